@@ -1,0 +1,1 @@
+"""The harness: scenes, effects, runs, extraction of common quantities, reports and the CLI."""

@@ -1,0 +1,128 @@
+"""The output contract: the files every solver writes for a run, and how they are read back.
+
+Under `<out>/<scene name>/<solver>/`:
+- `run.json`   scene, solver, version, parameters, status (ok / failed / not-applicable), reason, wall and CPU
+               seconds, steps, degrees of freedom, effects, and a SHA-256 of every data file;
+- `fronts.csv`     t, x_front                (tank coordinates, m)
+- `profiles.csv`   t, x, eta                 (free-surface height above the bed at the output times)
+- `interface.csv`  t, y, x_interface         (when the scene asks for the interface)
+- `velocity.csv`   t, x, u                   (depth-averaged, when the scene asks for velocity)
+`run.json` is written last, so a folder without it (or whose checksums disagree) is never read as a result.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import subprocess
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+STATUSES = ("ok", "failed", "not-applicable")
+COLUMNS = {
+    "fronts": ("t", "x_front"),
+    "profiles": ("t", "x", "eta"),
+    "interface": ("t", "y", "x_interface"),
+    "velocity": ("t", "x", "u"),
+}
+
+
+class OutputError(RuntimeError):
+    """An output folder that must not be read as data (missing, corrupt, or from another code version)."""
+
+
+def code_version() -> str:
+    """Package version plus the git commit of the checkout when there is one (with '+dirty' if modified)."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        v = version("dambreak-harness")
+    except PackageNotFoundError:
+        v = "0+unknown"
+    root = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                                text=True, timeout=5).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit, dirty = "", ""
+    return f"{v}+{commit}{'.dirty' if dirty else ''}" if commit else v
+
+
+@dataclass
+class RunRecord:
+    scene: str
+    scene_file: str
+    scene_digest: str
+    solver: str
+    status: str
+    reason: str = ""
+    solver_version: str = ""
+    code_version: str = field(default_factory=code_version)
+    parameters: dict = field(default_factory=dict)
+    effects: list = field(default_factory=list)
+    wall_s: float = 0.0
+    cpu_s: float = 0.0
+    steps: int = 0
+    dof: int = 0
+    notes: dict = field(default_factory=dict)
+    files: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.status not in STATUSES:
+            raise ValueError(f"status must be one of {STATUSES}, got {self.status!r}")
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def write_table(folder: Path, name: str, columns: dict[str, np.ndarray]) -> Path:
+    """Write one contract CSV; the columns must be exactly the contract's for `name`."""
+    if tuple(columns) != COLUMNS[name]:
+        raise ValueError(f"{name}.csv needs columns {COLUMNS[name]}, got {tuple(columns)}")
+    path = folder / f"{name}.csv"
+    pd.DataFrame(columns).to_csv(path, index=False, float_format="%.9g")
+    return path
+
+
+def write_run(folder: Path, record: RunRecord, tables: dict[str, dict[str, np.ndarray]]) -> Path:
+    """Write the data files, then run.json with their checksums (last, so that it marks a complete run)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "run.json").unlink(missing_ok=True)
+    for stale in COLUMNS:
+        if stale not in tables:
+            (folder / f"{stale}.csv").unlink(missing_ok=True)
+    record.files = {}
+    for name, cols in tables.items():
+        path = write_table(folder, name, cols)
+        record.files[path.name] = _sha256(path)
+    tmp = folder / "run.json.tmp"
+    tmp.write_text(json.dumps(asdict(record), indent=2, default=float) + "\n")
+    tmp.replace(folder / "run.json")
+    return folder / "run.json"
+
+
+def read_run(folder: Path, expect_version: str | None = None) -> tuple[RunRecord, dict[str, pd.DataFrame]]:
+    """Read a run folder back, verifying each file's checksum (and the code version when given)."""
+    folder = Path(folder)
+    path = folder / "run.json"
+    if not path.exists():
+        raise OutputError(f"{folder}: no run.json (the run did not finish)")
+    try:
+        record = RunRecord(**json.loads(path.read_text()))
+    except (json.JSONDecodeError, TypeError, ValueError) as exc:
+        raise OutputError(f"{path}: not a valid run record ({exc})") from None
+    if expect_version is not None and record.code_version != expect_version:
+        raise OutputError(f"{folder}: written by code version {record.code_version}, not {expect_version}")
+    tables = {}
+    for name, digest in record.files.items():
+        file = folder / name
+        if not file.exists():
+            raise OutputError(f"{file}: listed in run.json but missing")
+        if _sha256(file) != digest:
+            raise OutputError(f"{file}: checksum differs from run.json (corrupt or edited)")
+        tables[name.removesuffix(".csv")] = pd.read_csv(file)
+    return record, tables

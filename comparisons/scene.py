@@ -1,0 +1,345 @@
+"""Scene files: one TOML description of a dam-break experiment, shared by every solver.
+
+The schema below is the one documented table of keys and defaults. Solver tables (`[sph]`, `[openfoam]`,
+`[swe]`) are the solvers' own settings dataclasses, so their defaults live in one place. Loading checks
+every key and value and raises `SceneError` with one line per problem, each naming the file, the key,
+the value and what is allowed; nothing runs on a scene that does not load.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from openfoam_cases.config import FoamSettings
+from sph.config import SPHSettings
+from swe.config import SWESettings
+
+from swe.dambreak import G  # gravity, m/s^2, passed to every solver
+QUANTITIES = ("profile", "front", "interface", "velocity")
+SOLVERS = ("swe", "sph", "openfoam")
+REQUIRED = object()
+
+
+class SceneError(ValueError):
+    """A scene file that cannot be used; the message lists every problem, one line each."""
+
+
+@dataclass(frozen=True)
+class Key:
+    kind: type | tuple  # float, int, str, bool, or ("list", float) / ("list", str)
+    default: Any
+    unit: str
+    doc: str
+    limits: dict = dataclasses.field(default_factory=dict)
+
+
+SCHEMA: dict[str, dict[str, Key]] = {
+    "": {
+        "name": Key(str, REQUIRED, "-", "scene name; names the output folder"),
+        "source": Key(str, REQUIRED, "-", "experiment or paper section that the scene reproduces"),
+        "expected_runtime": Key(str, "", "-", "rough run time of each solver at the scene's resolution"),
+    },
+    "tank": {
+        "length": Key(float, REQUIRED, "m", "tank length along x (back wall at x = 0)", {"gt": 0.0}),
+        "height": Key(float, REQUIRED, "m", "tank height (bed at y = 0)", {"gt": 0.0}),
+        "gate_x": Key(float, REQUIRED, "m", "gate position; the reservoir fills 0 < x < gate_x", {"gt": 0.0}),
+    },
+    "water": {
+        "h0": Key(float, REQUIRED, "m", "reservoir depth upstream of the gate", {"gt": 0.0}),
+        "h1": Key(float, 0.0, "m", "tail-water depth downstream of the gate; 0 = dry bed", {"ge": 0.0}),
+    },
+    "gate": {
+        "lift_speed": Key(float, REQUIRED, "m/s", "speed at which the gate is lifted (table absent = "
+                          "instantaneous release)", {"gt": 0.0}),
+    },
+    "output": {
+        "end_time": Key(float, REQUIRED, "s", "physical time simulated after release", {"gt": 0.0}),
+        "times": Key(("list", float), REQUIRED, "s", "output times of profiles and frames, increasing"),
+        "quantities": Key(("list", str), ["profile", "front"], "-", "any of " + ", ".join(QUANTITIES),
+                          {"choices": QUANTITIES}),
+        "front_samples": Key(int, 100, "-", "front positions recorded over the run", {"ge": 2}),
+    },
+    "reference": {
+        "experiment": Key(str, "", "-", "experimental data set for the front (see comparisons.experiments)"),
+        "front": Key(str, "swe", "-", "reference of the front-speed check: 'swe' or 'experiment'",
+                     {"choices": ("swe", "experiment")}),
+        "window": Key(("list", float), [], "s", "[t0, t1] over which front speeds are fitted; [] = whole run"),
+    },
+}
+
+SOLVER_TABLES = {"sph": SPHSettings, "openfoam": FoamSettings, "swe": SWESettings}
+
+CHECK_KEYS: dict[str, Key] = {
+    "front_speed_rel_error": Key(float, REQUIRED, "-", "largest relative front-speed error against the "
+                                 "reference", {"gt": 0.0}),
+    "why": Key(str, REQUIRED, "-", "where the threshold comes from (physics or measurement)"),
+}
+
+
+@dataclass(frozen=True)
+class Scene:
+    path: Path
+    name: str
+    source: str
+    expected_runtime: str
+    length: float
+    height: float
+    gate_x: float
+    h0: float
+    h1: float
+    lift_speed: float | None
+    end_time: float
+    times: tuple[float, ...]
+    quantities: tuple[str, ...]
+    front_samples: int
+    experiment: str
+    front_reference: str
+    window: tuple[float, ...]
+    checks: dict[str, dict[str, Any]]
+    sph: SPHSettings
+    openfoam: FoamSettings
+    swe: SWESettings
+    raw: dict
+
+    @property
+    def wet_bed(self) -> bool:
+        return self.h1 > 0.0
+
+    def wants(self, quantity: str) -> bool:
+        return quantity in self.quantities
+
+    def digest(self, solver: str) -> str:
+        """Content hash of everything a solver's result depends on: the scene less other solvers' tables."""
+        others = set(SOLVER_TABLES) - {solver}
+        kept = {k: v for k, v in self.raw.items() if k not in others and k != "checks"}
+        return hashlib.sha256(json.dumps(kept, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _kind_name(kind) -> str:
+    if isinstance(kind, tuple):
+        return f"a list of {kind[1].__name__}"
+    return {float: "a number", int: "an integer", str: "a string", bool: "true or false"}[kind]
+
+
+def _check_value(value, key: Key) -> tuple[Any, str | None]:
+    """Return (converted value, None) or (None, what is allowed)."""
+    kind = key.kind
+    if isinstance(kind, tuple):
+        if not isinstance(value, list):
+            return None, f"must be {_kind_name(kind)}"
+        out = []
+        for item in value:
+            conv, why = _check_value(item, Key(kind[1], None, key.unit, key.doc, key.limits))
+            if why:
+                return None, f"every item {why.removeprefix('must be ')}" if why.startswith("must be") else why
+            out.append(conv)
+        return out, None
+    if kind is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return None, "must be a number"
+        value = float(value)
+        if not math.isfinite(value):
+            return None, "must be a finite number"
+    elif kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            return None, "must be an integer"
+    elif kind is bool:
+        if not isinstance(value, bool):
+            return None, "must be true or false"
+    elif kind is str:
+        if not isinstance(value, str):
+            return None, "must be a string"
+    lim = key.limits
+    if "choices" in lim and value not in lim["choices"]:
+        return None, "must be one of " + ", ".join(repr(c) for c in lim["choices"])
+    for op, test, word in (("gt", lambda a, b: a > b, ">"), ("ge", lambda a, b: a >= b, ">="),
+                           ("lt", lambda a, b: a < b, "<"), ("le", lambda a, b: a <= b, "<=")):
+        if op in lim and not test(value, lim[op]):
+            return None, f"must be {word} {lim[op]}"
+    return value, None
+
+
+def _settings_schema(cls) -> dict[str, Key]:
+    return {f.name: Key(f.type, f.default, f.metadata["unit"],
+                        f.metadata["doc"], {k: v for k, v in f.metadata.items() if k not in ("unit", "doc")})
+            for f in dataclasses.fields(cls)}
+
+
+def full_schema() -> dict[str, dict[str, Key]]:
+    """Every table of a scene file with its keys: the documented table of defaults."""
+    out = dict(SCHEMA)
+    for name, cls in SOLVER_TABLES.items():
+        out[name] = _settings_schema(cls)
+    return out
+
+
+class _Collector:
+    def __init__(self, path: Path):
+        self.path = path
+        self.problems: list[str] = []
+
+    def bad(self, key: str, value, allowed: str):
+        shown = "(missing)" if value is REQUIRED else repr(value)
+        self.problems.append(f"{self.path}: key '{key}' = {shown}: {allowed}")
+
+    def table(self, data: dict, section: str, schema: dict[str, Key]) -> dict:
+        prefix = f"{section}." if section else ""
+        out = {}
+        for k, v in data.items():
+            if section == "" and k in SCHEMA.keys() | SOLVER_TABLES.keys() | {"checks"}:
+                continue
+            if k not in schema:
+                self.bad(prefix + k, v, "unknown key; allowed: " + ", ".join(sorted(schema)))
+        for k, key in schema.items():
+            if k not in data:
+                if key.default is REQUIRED:
+                    self.bad(prefix + k, REQUIRED, f"required ({key.doc}, {_kind_name(key.kind)})")
+                else:
+                    out[k] = key.default
+                continue
+            conv, why = _check_value(data[k], key)
+            if why:
+                self.bad(prefix + k, data[k], why)
+            else:
+                out[k] = conv
+        return out
+
+    def sub(self, data: dict, name: str) -> dict:
+        value = data.get(name, {})
+        if not isinstance(value, dict):
+            self.bad(name, value, "must be a table [" + name + "]")
+            return {}
+        return value
+
+
+def _machine_memory() -> int:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError):
+        return 8 << 30
+
+
+SPH_BYTES_PER_PARTICLE = 2000  # generous: state, predictor copies, cell list, frames
+FOAM_BYTES_PER_CELL = 4000
+
+
+def load_scene(path: str | os.PathLike) -> Scene:
+    """Read and check a scene file; raise SceneError naming every bad key."""
+    path = Path(path)
+    col = _Collector(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise SceneError(f"{path}: no such scene file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SceneError(f"{path}: not valid TOML: {exc}") from None
+
+    for k, v in data.items():
+        if k not in SCHEMA[""] and k not in SCHEMA and k not in SOLVER_TABLES and k != "checks":
+            col.bad(k, v, "unknown key; allowed tables: " + ", ".join(sorted((set(SCHEMA) - {""}) |
+                                                                         set(SOLVER_TABLES) | {"checks"})))
+    top = col.table(data, "", SCHEMA[""])
+    tank = col.table(col.sub(data, "tank"), "tank", SCHEMA["tank"])
+    water = col.table(col.sub(data, "water"), "water", SCHEMA["water"])
+    gate = col.table(col.sub(data, "gate"), "gate", SCHEMA["gate"]) if "gate" in data else None
+    output = col.table(col.sub(data, "output"), "output", SCHEMA["output"])
+    reference = col.table(col.sub(data, "reference"), "reference", SCHEMA["reference"])
+    solver_settings = {name: col.table(col.sub(data, name), name, _settings_schema(cls))
+                       for name, cls in SOLVER_TABLES.items()}
+    checks_raw = col.sub(data, "checks")
+    checks = {}
+    for solver, table in checks_raw.items():
+        if solver not in SOLVERS:
+            col.bad(f"checks.{solver}", table, "unknown solver; allowed: " + ", ".join(SOLVERS))
+        elif not isinstance(table, dict):
+            col.bad(f"checks.{solver}", table, f"must be a table [checks.{solver}]")
+        else:
+            checks[solver] = col.table(table, f"checks.{solver}", CHECK_KEYS)
+
+    # Relations between keys, checked only where both sides loaded.
+    L, H, xg = tank.get("length"), tank.get("height"), tank.get("gate_x")
+    h0, h1 = water.get("h0"), water.get("h1")
+    if L is not None and xg is not None and xg >= L:
+        col.bad("tank.gate_x", xg, f"must lie inside the tank, 0 < gate_x < tank.length ({L})")
+    if H is not None and h0 is not None and h0 >= H:
+        col.bad("water.h0", h0, f"must be below the tank top, < tank.height ({H})")
+    if h0 is not None and h1 is not None and h1 >= h0:
+        col.bad("water.h1", h1, f"must be < water.h0 ({h0}); 0 = dry bed")
+    end, times = output.get("end_time"), output.get("times")
+    if times is not None:
+        if not times:
+            col.bad("output.times", times, "must hold at least one time")
+        elif any(b <= a for a, b in zip(times, times[1:])):
+            col.bad("output.times", times, "must be strictly increasing")
+        elif times[0] <= 0.0:
+            col.bad("output.times", times, "must be > 0 (t = 0 is the release)")
+        elif end is not None and times[-1] > end:
+            col.bad("output.times", times, f"must not pass output.end_time ({end})")
+    quantities = output.get("quantities") or []
+    if "interface" in quantities and h1 == 0.0:
+        col.bad("output.quantities", quantities, "'interface' needs tail water (water.h1 > 0)")
+    window = reference.get("window")
+    if window:
+        if len(window) != 2 or window[1] <= window[0] or window[0] < 0:
+            col.bad("reference.window", window, "must be [t0, t1] with 0 <= t0 < t1")
+        elif end is not None and window[1] > end:
+            col.bad("reference.window", window, f"must end by output.end_time ({end})")
+    if reference.get("front") == "experiment" and not reference.get("experiment"):
+        col.bad("reference.front", "experiment", "needs reference.experiment naming the data set")
+    if reference.get("experiment"):
+        from comparisons.experiments import EXPERIMENTS
+        if reference["experiment"] not in EXPERIMENTS:
+            col.bad("reference.experiment", reference["experiment"],
+                    "must be one of " + ", ".join(sorted(EXPERIMENTS)))
+    if L is not None and H is not None and h0 is not None and h1 is not None and xg is not None and xg < L:
+        memory = _machine_memory()
+        area = h0 * xg + h1 * (L - xg)
+        dr = solver_settings["sph"].get("dr")
+        if dr is not None:
+            n = area / (dr or h0 / 20) / (dr or h0 / 20)
+            if n * SPH_BYTES_PER_PARTICLE > memory:
+                col.bad("sph.dr", dr, f"needs about {n:.3g} particles ({n * SPH_BYTES_PER_PARTICLE / 2**30:.1f} "
+                        f"GiB); this machine has {memory / 2**30:.1f} GiB")
+        cell = solver_settings["openfoam"].get("cell")
+        if cell is not None:
+            n = L / (cell or h0 / 20) * H / (cell or h0 / 20)
+            if n * FOAM_BYTES_PER_CELL > memory:
+                col.bad("openfoam.cell", cell, f"needs about {n:.3g} cells "
+                        f"({n * FOAM_BYTES_PER_CELL / 2**30:.1f} GiB); this machine has {memory / 2**30:.1f} GiB")
+        if (solver_settings["sph"].get("dr") or h0 / 20) > h0 / 4:
+            col.bad("sph.dr", solver_settings["sph"].get("dr"), f"must give at least 4 particles across water.h0 ({h0})")
+
+    if col.problems:
+        raise SceneError("\n".join(col.problems))
+
+    return Scene(
+        path=path, name=top["name"], source=top["source"], expected_runtime=top["expected_runtime"],
+        length=L, height=H, gate_x=xg, h0=h0, h1=h1,
+        lift_speed=gate["lift_speed"] if gate else None,
+        end_time=end, times=tuple(times), quantities=tuple(dict.fromkeys(quantities)),
+        front_samples=output["front_samples"], experiment=reference["experiment"],
+        front_reference=reference["front"], window=tuple(window),
+        checks=checks,
+        sph=SPHSettings(**solver_settings["sph"]), openfoam=FoamSettings(**solver_settings["openfoam"]),
+        swe=SWESettings(**solver_settings["swe"]), raw=data,
+    )
+
+
+def schema_markdown() -> str:
+    """The documented table of scene keys and defaults, as Markdown (written to docs/scenes.md)."""
+    lines = ["| key | type | default | unit | meaning |", "|---|---|---|---|---|"]
+    for section, keys in full_schema().items():
+        for k, key in keys.items():
+            name = f"{section}.{k}" if section else k
+            default = "required" if key.default is REQUIRED else json.dumps(key.default)
+            lines.append(f"| `{name}` | {_kind_name(key.kind)} | {default} | {key.unit} | {key.doc} |")
+    for k, key in CHECK_KEYS.items():
+        lines.append(f"| `checks.<solver>.{k}` | {_kind_name(key.kind)} | required | {key.unit} | {key.doc} |")
+    return "\n".join(lines)

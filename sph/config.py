@@ -1,0 +1,45 @@
+"""Numerical settings of the WCSPH solver, with the reference study's values as defaults.
+
+Jian et al. (2015), section 2: cubic spline kernel with h = 1.0-1.3 dr, Monaghan (1994) artificial
+viscosity alpha = 0.02, beta = 0, eta^2 = 0.01 h^2, Monaghan (2000) tensile term 0.01 with n = 4, Tait
+equation of state gamma = 7, XSPH epsilon = 0.5, Shepard filter every 40 steps, Lennard-Jones walls.
+Each field's metadata gives its unit and meaning; the harness exposes these fields as the `[sph]` table
+of a scene file, so this dataclass is the one documented table of SPH defaults.
+"""
+from dataclasses import dataclass, field, fields
+
+
+def _f(default, unit, doc, **limits):
+    return field(default=default, metadata={"unit": unit, "doc": doc, **limits})
+
+
+@dataclass(frozen=True)
+class SPHSettings:
+    dr: float = _f(0.0, "m", "initial particle spacing; 0 = h0/20", ge=0.0)
+    h_factor: float = _f(1.3, "-", "smoothing length h = h_factor * dr (study: 1.0-1.3)", ge=1.0, le=1.3)
+    dt: float = _f(0.0, "s", "fixed time step (the study's); 0 = adaptive from CFL, force and viscous limits", ge=0.0)
+    cfl: float = _f(0.2, "-", "Courant factor of the adaptive time step", gt=0.0, le=1.0)
+    c0_factor: float = _f(10.0, "-", "c0 = c0_factor * sqrt(g h0): about 1 % hydrostatic density variation", gt=0.0)
+    alpha: float = _f(0.02, "-", "artificial viscosity alpha (Monaghan 1994; study: 0.02)", ge=0.0)
+    beta: float = _f(0.0, "-", "artificial viscosity beta", ge=0.0)
+    eta2_factor: float = _f(0.01, "-", "eta^2 = eta2_factor * h^2 in mu_ij", gt=0.0)
+    tensile: bool = _f(True, "-", "Monaghan (2000) tensile-instability term on/off")
+    tensile_eps: float = _f(0.01, "-", "tensile term coefficient", ge=0.0)
+    tensile_n: int = _f(4, "-", "tensile term exponent n in (W_ij/W(dr))^n", ge=1)
+    xsph_eps: float = _f(0.5, "-", "XSPH epsilon (0 = plain position update)", ge=0.0, le=1.0)
+    shepard_every: int = _f(40, "steps", "Shepard density filter period; 0 = off", ge=0)
+    wall_spacing: float = _f(0.5, "dr", "spacing of the Lennard-Jones wall particles, in units of dr", gt=0.0, le=1.0)
+    lj_strength: float = _f(5.0, "g h0", "Lennard-Jones strength D in units of g*h0 (Monaghan 1994: D ~ 5 g H)", gt=0.0)
+    settle: bool = _f(False, "-", "settle with the gate closed before release, until the kinetic energy is small")
+    settle_max_time: float = _f(0.0, "s", "longest settling phase; 0 = 3 * h0 / c_long (c_long = sqrt(g h0))", ge=0.0)
+    settle_speed_tol: float = _f(0.01, "sqrt(g h0)", "settling ends when the RMS speed falls below this", gt=0.0)
+    density_bound: float = _f(0.1, "-", "guard: the run fails when |rho/rho0 - 1| exceeds this", gt=0.0, le=1.0)
+    dt_collapse: float = _f(1e-3, "-", "guard: the run fails when dt falls below this fraction of its first value", gt=0.0, lt=1.0)
+    threads: int = _f(0, "-", "Numba threads; 0 = all available", ge=0)
+    checkpoint_every_s: float = _f(300.0, "s (wall)", "checkpoint interval in wall-clock seconds; 0 = none", ge=0.0)
+    vtk: bool = _f(True, "-", "write VTK frames with a .pvd index beside the .npz frames")
+
+
+def describe():
+    """Rows (name, default, unit, doc) of the settings table, for documentation and `dambreak scene-keys`."""
+    return [(f.name, f.default, f.metadata["unit"], f.metadata["doc"]) for f in fields(SPHSettings)]

@@ -1,0 +1,54 @@
+"""The output contract: swe runs end to end through it, and a corrupt or foreign folder is refused."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from comparisons.contract import OutputError, read_run
+from comparisons.extract import front_from_profile, front_speed
+from comparisons.runs import run_scene
+from comparisons.scene import load_scene
+from swe import DamBreak
+
+SCENES = Path(__file__).parent.parent / "scenes"
+
+
+def test_swe_run_writes_the_contract(tmp_path):
+    scene = load_scene(SCENES / "sec3_wet_bed_h1_1.0.toml")
+    record = run_scene(scene, "swe", tmp_path)
+    assert record.status == "ok"
+    rec, tables = read_run(tmp_path / scene.name / "swe", expect_version=record.code_version)
+    assert set(tables) == {"fronts", "profiles", "interface", "velocity"}
+    sol = DamBreak(10.0, 1.0, 100.0)
+    f = tables["fronts"]
+    np.testing.assert_allclose(f.x_front, 100.0 + sol.shock_speed * f.t, rtol=1e-8)
+    # the common front definition recovers the bore from the written profile, within one sample
+    p = tables["profiles"][tables["profiles"].t == 4.0]
+    assert front_from_profile(p.x.values, p.eta.values, 10.0, 1.0) == pytest.approx(float(sol.front(4.0)),
+                                                                                     abs=0.1)
+    assert front_speed(f.t, f.x_front, scene.window) == pytest.approx(sol.shock_speed, rel=1e-9)
+    # the water volume of each written profile equals the initial volume (no wall reached yet)
+    for _, prof in tables["profiles"].groupby("t"):
+        assert np.trapezoid(prof.eta, prof.x) == pytest.approx(10.0 * 100 + 1.0 * 100, rel=2e-4)
+
+
+def test_corrupt_or_foreign_output_is_refused(tmp_path):
+    scene = load_scene(SCENES / "sec3_dry_bed.toml")
+    record = run_scene(scene, "swe", tmp_path)
+    folder = tmp_path / scene.name / "swe"
+    with pytest.raises(OutputError, match="code version"):
+        read_run(folder, expect_version=record.code_version + "-other")
+    path = folder / "profiles.csv"
+    path.write_text(path.read_text()[:-200])  # truncated
+    with pytest.raises(OutputError, match="checksum"):
+        read_run(folder)
+    (folder / "run.json").unlink()
+    with pytest.raises(OutputError, match="did not finish"):
+        read_run(folder)
+
+
+def test_gate_scene_recorded_not_applicable_for_swe(tmp_path):
+    scene = load_scene(SCENES / "sec4_mixing_h1_0.030.toml")
+    record = run_scene(scene, "swe", tmp_path)
+    assert record.status == "not-applicable" and "moving_gate" in record.reason
+    assert sorted(p.name for p in (tmp_path / scene.name / "swe").iterdir()) == ["run.json"]
