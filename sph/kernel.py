@@ -1,0 +1,50 @@
+"""The 2D cubic spline kernel (Monaghan & Lattanzio 1985), support 2h.
+
+W(q) = sigma / h^2 * (1 - 1.5 q^2 + 0.75 q^3)   for 0 <= q < 1
+     = sigma / h^2 * 0.25 (2 - q)^3              for 1 <= q < 2,     q = r / h,  sigma = 10 / (7 pi)
+and 0 beyond; dW/dr is its radial derivative. Each function has a NumPy twin (suffix _np) for the tests.
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+SIGMA_2D = 10.0 / (7.0 * math.pi)
+
+
+@njit(inline="always", cache=True)
+def w(r, h):
+    """Kernel value W(r, h)."""
+    q = r / h
+    s = SIGMA_2D / (h * h)
+    if q < 1.0:
+        return s * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
+    if q < 2.0:
+        t = 2.0 - q
+        return s * 0.25 * t * t * t
+    return 0.0
+
+
+@njit(inline="always", cache=True)
+def dw_dr(r, h):
+    """Radial derivative dW/dr (negative inside the support); grad_i W_ij = dW/dr * r_ij / r."""
+    q = r / h
+    s = SIGMA_2D / (h * h * h)
+    if q < 1.0:
+        return s * (-3.0 * q + 2.25 * q * q)
+    if q < 2.0:
+        t = 2.0 - q
+        return -s * 0.75 * t * t
+    return 0.0
+
+
+def w_np(r, h):
+    q = np.asarray(r, dtype=float) / h
+    s = SIGMA_2D / h**2
+    return s * np.where(q < 1, 1 - 1.5 * q**2 + 0.75 * q**3, np.where(q < 2, 0.25 * (2 - q) ** 3, 0.0))
+
+
+def dw_dr_np(r, h):
+    q = np.asarray(r, dtype=float) / h
+    s = SIGMA_2D / h**3
+    return s * np.where(q < 1, -3 * q + 2.25 * q**2, np.where(q < 2, -0.75 * (2 - q) ** 2, 0.0))

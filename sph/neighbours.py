@@ -1,0 +1,83 @@
+"""Cell-list neighbour search: a counting sort of particles into square cells of side >= 2h.
+
+`CellGrid` covers the tank with one ghost column and row on every side. After `bin_particles`, the particles
+of cell c are order[start[c]:start[c+1]]; cells are numbered row by row (c = cy * ncx + cx), so the three cells
+(cx-1..cx+1) of one row are one contiguous range of `order`: a search visits three ranges, not nine cells.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+
+@dataclass(frozen=True)
+class CellGrid:
+    x0: float
+    y0: float
+    size: float
+    ncx: int
+    ncy: int
+
+    @classmethod
+    def covering(cls, length: float, height: float, size: float) -> "CellGrid":
+        """Cells of side `size` over [0, length] x [0, height], plus one ghost cell on each side."""
+        ncx = int(np.ceil(length / size)) + 2
+        ncy = int(np.ceil(height / size)) + 2
+        return cls(-size, -size, size, ncx, ncy)
+
+    @property
+    def ncells(self) -> int:
+        return self.ncx * self.ncy
+
+
+@njit(cache=True)
+def bin_particles(x, y, x0, y0, inv_size, ncx, ncy, cell, start, order):
+    """Counting sort: fill cell[i], start (ncells + 1) and order. A particle outside the grid gets cell -1
+    and is left out of `order` (callers treat it as having left the domain). Returns the count binned."""
+    ncells = ncx * ncy
+    start[:] = 0
+    n = x.shape[0]
+    for i in range(n):
+        cx = int(np.floor((x[i] - x0) * inv_size))
+        cy = int(np.floor((y[i] - y0) * inv_size))
+        if cx < 1 or cx > ncx - 2 or cy < 1 or cy > ncy - 2:
+            cell[i] = -1
+        else:
+            c = cy * ncx + cx
+            cell[i] = c
+            start[c + 1] += 1
+    for c in range(ncells):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    for i in range(n):
+        c = cell[i]
+        if c >= 0:
+            order[fill[c]] = i
+            fill[c] += 1
+    return start[ncells]
+
+
+def pairs_cell_list(x, y, radius, grid: CellGrid):
+    """All pairs (i < j) closer than `radius` (<= grid.size), found through the cell list (for tests)."""
+    n = x.size
+    cell = np.empty(n, np.int64)
+    start = np.empty(grid.ncells + 1, np.int64)
+    order = np.empty(n, np.int64)
+    bin_particles(x, y, grid.x0, grid.y0, 1.0 / grid.size, grid.ncx, grid.ncy, cell, start, order)
+    out = set()
+    for i in range(n):
+        c = cell[i]
+        cx, cy = c % grid.ncx, c // grid.ncx
+        for row in (cy - 1, cy, cy + 1):
+            lo, hi = start[row * grid.ncx + cx - 1], start[row * grid.ncx + cx + 2]
+            for j in order[lo:hi]:
+                if j > i and (x[i] - x[j]) ** 2 + (y[i] - y[j]) ** 2 < radius**2:
+                    out.add((i, int(j)))
+    return out
+
+
+def pairs_brute_force(x, y, radius):
+    """All pairs (i < j) closer than `radius`, by checking every pair (the reference)."""
+    d2 = (x[:, None] - x[None, :]) ** 2 + (y[:, None] - y[None, :]) ** 2
+    i, j = np.nonzero(np.triu(d2 < radius**2, k=1))
+    return set(zip(i.tolist(), j.tolist()))

@@ -1,0 +1,379 @@
+"""The run loop: initial state, optional settling, release, Monaghan (1994) predictor-corrector, guards,
+frames, samples, checkpoints and resume.
+
+Predictor-corrector (Monaghan 1994, modified Euler), for every fluid quantity q with rate F(q):
+    q^(n+1/2) = q^n + dt/2 F(q^n),   q^(n+1/2) <- q^n + dt/2 F(q^(n+1/2)),   q^(n+1) = 2 q^(n+1/2) - q^n
+with the positions advanced by the XSPH velocity. The adaptive step (Monaghan & Kos 1999) is
+dt = cfl * min( min_i sqrt(h / |a_i|),  min_i h / (c0 + max_j |mu_ij|) ), taken from the rates at the step start.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+from numba import njit, prange, set_num_threads, config as numba_config
+
+from sph.config import SPHSettings
+from sph.geometry import Geometry, build_particles
+from sph.kernel import w
+from sph.neighbours import CellGrid, bin_particles
+from sph.output import load_checkpoint, save_checkpoint, write_frame, write_pvd
+from sph.scheme import Constants, Switches, make_rates, shepard_filter
+from sph.terms import GAMMA
+
+RHO0 = 1000.0
+G = 9.81
+CHECKPOINT = "checkpoint.npz"
+
+
+@dataclass(frozen=True)
+class Problem:
+    """Everything the solver needs to know, in the solver's own terms (no scene)."""
+    geometry: Geometry
+    settings: SPHSettings
+    end_time: float
+    output_times: tuple[float, ...]
+    sample_times: tuple[float, ...] = ()
+    lift_speed: float | None = None  # None: instantaneous release
+    g: float = G
+
+
+@dataclass
+class Result:
+    status: str  # "ok" or "failed"
+    reason: str
+    t: float
+    steps: int
+    particles: int
+    wall_particles: int
+    dt_first: float
+    dt_min: float
+    dt_mode: str
+    c0: float
+    samples: list = field(default_factory=list)  # (t, dict of arrays) from the sampler
+    frames: list = field(default_factory=list)
+    settle: dict = field(default_factory=dict)
+    max_density_deviation: float = 0.0
+    interactions: int = 0  # pairs within 2h, summed over particles and force evaluations
+    represented: dict = field(default_factory=dict)
+    wall_s: float = 0.0
+
+
+class RunFailed(RuntimeError):
+    pass
+
+
+@njit(parallel=True, cache=True)
+def _advance(q0, rate, half_dt, out):
+    for i in prange(q0.shape[0]):
+        out[i] = q0[i] + half_dt * rate[i]
+
+
+@njit(parallel=True, cache=True)
+def _extrapolate(q0, q_half, out):
+    for i in prange(q0.shape[0]):
+        out[i] = 2.0 * q_half[i] - q0[i]
+
+
+@njit(cache=True)
+def _first_bad(x, y, u, v, rho, rho0, bound, length):
+    """Index and kind of the first particle that breaks a guard: 1 not finite, 2 outside the tank,
+    3 density beyond the bound; (-1, 0) when all are good."""
+    for i in range(x.shape[0]):
+        if not (np.isfinite(x[i]) and np.isfinite(y[i]) and np.isfinite(u[i]) and np.isfinite(v[i])
+                and np.isfinite(rho[i])):
+            return i, 1
+        if x[i] < 0.0 or x[i] > length or y[i] < 0.0:
+            return i, 2
+        if abs(rho[i] / rho0 - 1.0) > bound:
+            return i, 3
+    return -1, 0
+
+
+def hydrostatic_density(y, depth, b, g, rho0=RHO0):
+    """Tait density under the hydrostatic pressure rho0 g (depth - y): rho = rho0 (1 + P/B)^(1/gamma)."""
+    return rho0 * (1.0 + rho0 * g * np.maximum(depth - y, 0.0) / b) ** (1.0 / GAMMA)
+
+
+class Solver:
+    """One run: owns the particle state and advances it."""
+
+    def __init__(self, problem: Problem):
+        self.p = problem
+        s = problem.settings
+        geo = problem.geometry
+        self.dr = s.dr or geo.h0 / 20
+        self.h = s.h_factor * self.dr
+        self.c0 = s.c0_factor * math.sqrt(problem.g * geo.h0)
+        b = self.c0**2 * RHO0 / GAMMA
+        self.consts = Constants(h=self.h, mass=RHO0 * self.dr**2, rho0=RHO0, c0=self.c0, b=b, alpha=s.alpha,
+                                beta=s.beta, eta2=s.eta2_factor * self.h**2, tensile_eps=s.tensile_eps,
+                                tensile_n=s.tensile_n, w_dr=w(self.dr, self.h), xsph_eps=s.xsph_eps,
+                                lj_r0=0.5 * self.dr, lj_strength=s.lj_strength * problem.g * geo.h0, g=problem.g)
+        self.switches = Switches(viscosity=s.alpha > 0 or s.beta > 0, tensile=s.tensile and s.tensile_eps > 0,
+                                 xsph=s.xsph_eps > 0)
+        self.rates_fn = make_rates(self.switches)
+        with_gate = problem.lift_speed is not None or s.settle
+        parts = build_particles(geo, self.dr, s.wall_spacing, with_gate)
+        self.represented = parts.represented
+        self.x, self.y, self.body = parts.x, parts.y, parts.body
+        n = self.x.size
+        self.u = np.zeros(n)
+        self.v = np.zeros(n)
+        depth = np.where(self.body == 0, parts.represented["h0"], parts.represented["h1"])
+        self.rho = hydrostatic_density(self.y, depth, b, problem.g)
+        self.wall_x, self.wall_y = parts.wall_x, parts.wall_y
+        self.gate_x, self.gate_y0 = parts.gate_x, parts.gate_y
+        self.gate_mode = "closed" if with_gate else "none"
+        self._static_boundary = None
+        # the grid reaches twice the tank height so splashes above the tank top stay binned
+        self.grid = CellGrid.covering(geo.length, 2.0 * geo.height, 2.0 * self.h)
+        g = self.grid
+        self._cell = np.empty(n, np.int64)
+        self._start = np.empty(g.ncells + 1, np.int64)
+        self._order = np.empty(n, np.int64)
+        self._buf = {k: np.empty(n) for k in ("ax", "ay", "drho", "xu", "xv", "mu")}
+        self._nnb = np.empty(n, np.int64)
+        self.t = 0.0
+        self.step = 0
+        self.dt_first = 0.0
+        self.dt_min = math.inf
+        self.interactions = 0
+        self.max_dev = 0.0
+
+    # --- walls and gate -------------------------------------------------------------------------------------
+    def _boundary(self, t: float):
+        """Wall and gate particles at time t, binned in the fluid grid. The gate is `closed` (settling),
+        `lifting` (raised at lift_speed from t = 0) or `none`; static boundaries are binned once."""
+        if self.gate_mode != "lifting" and self._static_boundary is not None:
+            return self._static_boundary
+        if self.gate_mode == "none":
+            bx, by = self.wall_x, self.wall_y
+        else:
+            lift = self.p.lift_speed * t if self.gate_mode == "lifting" else 0.0
+            bx = np.concatenate([self.wall_x, self.gate_x])
+            by = np.concatenate([self.wall_y, self.gate_y0 + lift])
+        g = self.grid
+        cell = np.empty(bx.size, np.int64)
+        start = np.empty(g.ncells + 1, np.int64)
+        order = np.empty(bx.size, np.int64)
+        nb = bin_particles(bx, by, g.x0, g.y0, 1.0 / g.size, g.ncx, g.ncy, cell, start, order)
+        out = (bx, by, order[:nb], cell, start)
+        if self.gate_mode != "lifting":
+            self._static_boundary = out
+        return out
+
+    def set_gate(self, mode: str):
+        self.gate_mode = mode
+        self._static_boundary = None
+
+    # --- one force evaluation ------------------------------------------------------------------------------
+    def _rates(self, x, y, u, v, rho, boundary):
+        g = self.grid
+        nb = bin_particles(x, y, g.x0, g.y0, 1.0 / g.size, g.ncx, g.ncy, self._cell, self._start, self._order)
+        if nb < x.size:
+            i = int(np.nonzero(self._cell < 0)[0][0])
+            raise RunFailed(f"particle {i} left the tank at ({x[i]:.4g}, {y[i]:.4g}) m")
+        b = self._buf
+        bx, by, border, bcell, bstart = boundary
+        self.rates_fn(x, y, u, v, rho, self._order, self._cell, self._start, g.ncx, bx, by, border, bcell, bstart,
+                      self.consts.as_tuple(), b["ax"], b["ay"], b["drho"], b["xu"], b["xv"], b["mu"], self._nnb)
+        self.interactions += int(self._nnb.sum())
+        return b["ax"].copy(), b["ay"].copy(), b["drho"].copy(), b["xu"].copy(), b["xv"].copy(), b["mu"]
+
+    def _time_step(self, ax, ay, mu):
+        s = self.p.settings
+        if s.dt > 0:
+            return s.dt
+        a = np.sqrt(ax * ax + ay * ay).max()
+        dt_f = math.sqrt(self.h / a) if a > 0 else math.inf
+        dt_cv = self.h / (self.c0 + mu.max())
+        return s.cfl * min(dt_f, dt_cv)
+
+    def advance(self, t_stop: float) -> float:
+        """One predictor-corrector step, shortened so as not to pass t_stop. Returns the step taken."""
+        x, y, u, v, rho = self.x, self.y, self.u, self.v, self.rho
+        bnd = self._boundary(self.t)
+        ax, ay, dr_, xu, xv, mu = self._rates(x, y, u, v, rho, bnd)
+        dt_raw = self._time_step(ax, ay, mu)
+        self._check_time_step(dt_raw)
+        dt = min(dt_raw, t_stop - self.t)
+        hd = 0.5 * dt
+        n = x.size
+        xh, yh, uh, vh, rh = (np.empty(n) for _ in range(5))
+        for q0, r, out in ((x, xu, xh), (y, xv, yh), (u, ax, uh), (v, ay, vh), (rho, dr_, rh)):
+            _advance(q0, r, hd, out)
+        bnd_h = self._boundary(self.t + hd)
+        ax, ay, dr_, xu, xv, _ = self._rates(xh, yh, uh, vh, rh, bnd_h)
+        for q0, r, out in ((x, xu, xh), (y, xv, yh), (u, ax, uh), (v, ay, vh), (rho, dr_, rh)):
+            _advance(q0, r, hd, out)
+        for q0, out in ((x, xh), (y, yh), (u, uh), (v, vh), (rho, rh)):
+            _extrapolate(q0, out, out)
+        self.x, self.y, self.u, self.v, self.rho = xh, yh, uh, vh, rh
+        self.step += 1
+        s = self.p.settings
+        if s.shepard_every and self.step % s.shepard_every == 0:
+            g = self.grid
+            bin_particles(self.x, self.y, g.x0, g.y0, 1.0 / g.size, g.ncx, g.ncy, self._cell, self._start,
+                          self._order)
+            out = np.empty(n)
+            shepard_filter(self.x, self.y, self.rho, self._order, self._cell, self._start, g.ncx, self.h,
+                           self.consts.mass, out)
+            self.rho = out
+        self.t += dt
+        self._guard()
+        return dt
+
+    def _check_time_step(self, dt):
+        s = self.p.settings
+        if self.dt_first == 0.0:
+            self.dt_first = dt
+        self.dt_min = min(self.dt_min, dt)
+        if dt < s.dt_collapse * self.dt_first:
+            raise RunFailed(f"time step {dt:.3g} s collapsed below {s.dt_collapse} x its first value "
+                            f"{self.dt_first:.3g} s at step {self.step}, t = {self.t:.6g} s")
+
+    def _guard(self):
+        s = self.p.settings
+        i, kind = _first_bad(self.x, self.y, self.u, self.v, self.rho, RHO0, s.density_bound,
+                             self.p.geometry.length)
+        where = f"at step {self.step}, t = {self.t:.6g} s"
+        if kind == 1:
+            raise RunFailed(f"particle {i} has a non-finite value {where}")
+        if kind == 2:
+            raise RunFailed(f"particle {i} left the tank at ({self.x[i]:.4g}, {self.y[i]:.4g}) m {where}")
+        if kind == 3:
+            raise RunFailed(f"particle {i} density {self.rho[i]:.6g} kg/m3 is beyond rho0 (1 +/- "
+                            f"{s.density_bound}) {where}")
+        self.max_dev = max(self.max_dev, float(np.abs(self.rho / RHO0 - 1.0).max()))
+
+    # --- phases ---------------------------------------------------------------------------------------------
+    def settle(self) -> dict:
+        """Run with the gate closed until the RMS speed is below tol * sqrt(g h0), then zero the velocities."""
+        geo, s = self.p.geometry, self.p.settings
+        c_long = math.sqrt(self.p.g * geo.h0)
+        t_max = s.settle_max_time or 3.0 * geo.h0 / c_long
+        t_min = min(0.5 * geo.h0 / c_long, t_max)
+        rms = 0.0
+        while self.t < t_max:
+            self.advance(t_max)
+            rms = float(np.sqrt(np.mean(self.u**2 + self.v**2)))
+            if self.t >= t_min and rms < s.settle_speed_tol * c_long:
+                break
+        info = {"settle_time_s": self.t, "settle_steps": self.step, "residual_rms_speed": rms,
+                "residual_over_sqrt_gh0": rms / c_long}
+        self.u[:] = 0.0
+        self.v[:] = 0.0
+        self.t, self.step, self.dt_first, self.dt_min = 0.0, 0, 0.0, math.inf
+        return info
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        return {"x": self.x, "y": self.y, "u": self.u, "v": self.v, "rho": self.rho, "body": self.body}
+
+    def pressure(self) -> np.ndarray:
+        return self.consts.b * ((self.rho / RHO0) ** GAMMA - 1.0)
+
+
+def simulate(problem: Problem, folder: Path, sampler: Callable[[float, dict], dict] | None = None,
+             resume: bool = False, progress: bool = False) -> Result:
+    """Run `problem`, writing frames and checkpoints under `folder`; never raises for a failed run."""
+    s = problem.settings
+    if s.threads:
+        set_num_threads(min(s.threads, numba_config.NUMBA_NUM_THREADS))
+    folder = Path(folder)
+    frames_dir = folder / "frames"
+    wall0 = time.perf_counter()
+    solver = Solver(problem)
+    stops = sorted(set(problem.output_times) | set(problem.sample_times) | {problem.end_time})
+    samples: list = []
+    frame_times: list[float] = []
+    settle_info: dict = {}
+    if resume:
+        solver, samples, frame_times, settle_info = _restore(solver, folder / CHECKPOINT)
+    elif s.settle:
+        settle_info = solver.settle()
+    solver.set_gate("lifting" if problem.lift_speed is not None else "none")
+    reason, status = "", "ok"
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=problem.end_time, initial=solver.t, unit="s(sim)", bar_format=(
+            "{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}, {postfix}]"))
+    last_ckpt = time.perf_counter()
+    stop_index = sum(1 for t in stops if t <= solver.t + 1e-12)
+    try:
+        if solver.t == 0.0 and not resume and 0.0 in problem.sample_times and sampler:
+            samples.append((0.0, sampler(0.0, solver.state_arrays())))
+        for t_stop in stops[stop_index:]:
+            while solver.t < t_stop - 1e-12 * max(1.0, t_stop):
+                dt = solver.advance(t_stop)
+                if bar is not None:
+                    bar.update(dt)
+                    bar.set_postfix_str(f"step {solver.step}, dt {dt:.2e} s")
+                if s.checkpoint_every_s and time.perf_counter() - last_ckpt > s.checkpoint_every_s:
+                    _save(solver, folder / CHECKPOINT, samples, frame_times, settle_info)
+                    last_ckpt = time.perf_counter()
+            solver.t = t_stop  # exact landing (removes round-off of the summed steps)
+            state = solver.state_arrays()
+            if t_stop in problem.sample_times and sampler:
+                samples.append((t_stop, sampler(t_stop, state)))
+            if t_stop in problem.output_times:
+                write_frame(frames_dir, len(frame_times), t_stop, {**state, "p": solver.pressure()}, s.vtk)
+                frame_times.append(t_stop)
+                if s.vtk:
+                    write_pvd(frames_dir, frame_times)
+    except RunFailed as exc:
+        status, reason = "failed", str(exc)
+    except KeyboardInterrupt:
+        status, reason = "failed", f"interrupted at t = {solver.t:.6g} s (resume with --resume)"
+    finally:
+        if bar is not None:
+            bar.close()
+    if status == "ok" or "interrupted" in reason:
+        _save(solver, folder / CHECKPOINT, samples, frame_times, settle_info)
+    return Result(status=status, reason=reason, t=solver.t, steps=solver.step, particles=solver.x.size,
+                  wall_particles=solver.wall_x.size + solver.gate_x.size, dt_first=solver.dt_first,
+                  dt_min=solver.dt_min if math.isfinite(solver.dt_min) else solver.dt_first,
+                  dt_mode="fixed" if s.dt > 0 else "adaptive", c0=solver.c0, samples=samples,
+                  frames=[str(frames_dir / f"frame_{i:04d}.npz") for i in range(len(frame_times))],
+                  settle=settle_info, max_density_deviation=solver.max_dev, interactions=solver.interactions,
+                  represented=solver.represented, wall_s=time.perf_counter() - wall0)
+
+
+def _save(solver: Solver, path: Path, samples, frame_times, settle_info):
+    arrays = {f"state_{k}": v for k, v in solver.state_arrays().items()}
+    arrays.update(scalars=np.array([solver.t, solver.step, solver.dt_first, solver.dt_min, solver.interactions,
+                                    solver.max_dev], dtype=float),
+                  frame_times=np.array(frame_times, dtype=float),
+                  settle=np.array([settle_info.get(k, np.nan) for k in SETTLE_KEYS]),
+                  sample_times=np.array([t for t, _ in samples], dtype=float))
+    for i, (_, data) in enumerate(samples):
+        for k, v in data.items():
+            arrays[f"sample_{i}_{k}"] = np.asarray(v)
+    save_checkpoint(path, arrays)
+
+
+SETTLE_KEYS = ("settle_time_s", "settle_steps", "residual_rms_speed", "residual_over_sqrt_gh0")
+
+
+def _restore(solver: Solver, path: Path):
+    data = load_checkpoint(path)
+    for k in ("x", "y", "u", "v", "rho", "body"):
+        arr = data[f"state_{k}"]
+        if arr.shape != getattr(solver, k).shape:
+            from sph.output import CheckpointError
+            raise CheckpointError(f"{path}: holds {arr.size} particles, the problem has {getattr(solver, k).size}")
+        setattr(solver, k, arr.copy())
+    t, step, dt_first, dt_min, inter, max_dev = data["scalars"]
+    solver.t, solver.step, solver.dt_first, solver.dt_min = float(t), int(step), float(dt_first), float(dt_min)
+    solver.interactions, solver.max_dev = int(inter), float(max_dev)
+    settle = {k: float(v) for k, v in zip(SETTLE_KEYS, data["settle"]) if np.isfinite(v)}
+    samples = []
+    for i, ts in enumerate(data["sample_times"]):
+        prefix = f"sample_{i}_"
+        samples.append((float(ts), {k[len(prefix):]: v for k, v in data.items() if k.startswith(prefix)}))
+    return solver, samples, [float(t) for t in data["frame_times"]], settle

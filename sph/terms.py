@@ -1,0 +1,69 @@
+"""The physical terms of the study's WCSPH scheme (Jian et al. 2015, section 2), one small function each.
+
+Every function acts on one pair (i, j) or one particle and is inlined into the Numba loops of `sph.scheme`;
+`sph.reference` holds the same equations written with NumPy over all pairs, for the tests.
+"""
+from numba import njit
+
+GAMMA = 7.0  # Tait exponent
+
+
+@njit(inline="always", cache=True)
+def tait_pressure(rho, rho0, b):
+    """Tait equation of state (eq. 8): P = B ((rho/rho0)^gamma - 1), B = c0^2 rho0 / gamma."""
+    r = rho / rho0
+    r2 = r * r
+    return b * (r2 * r2 * r2 * r - 1.0)
+
+
+@njit(inline="always", cache=True)
+def sound_speed(rho, rho0, c0):
+    """Local sound speed of the Tait fluid, c = c0 (rho/rho0)^((gamma - 1)/2)."""
+    r = rho / rho0
+    return c0 * r * r * r
+
+
+@njit(inline="always", cache=True)
+def continuity(m_j, du, dv, gx, gy):
+    """Continuity (eq. 4): d rho_i/dt += m_j (v_i - v_j) . grad_i W_ij."""
+    return m_j * (du * gx + dv * gy)
+
+
+@njit(inline="always", cache=True)
+def pressure_factor(p_i, rho_i, p_j, rho_j):
+    """Symmetric pressure term of the momentum equation (eq. 11): P_i/rho_i^2 + P_j/rho_j^2."""
+    return p_i / (rho_i * rho_i) + p_j / (rho_j * rho_j)
+
+
+@njit(inline="always", cache=True)
+def artificial_viscosity(vr, r2, h, eta2, c_ij, rho_ij, alpha, beta):
+    """Monaghan (1994): Pi_ij = (-alpha c_ij mu_ij + beta mu_ij^2) / rho_ij for v_ij . r_ij < 0, else 0,
+    with mu_ij = h v_ij . r_ij / (r_ij^2 + eta^2) and mean sound speed c_ij and density rho_ij."""
+    if vr >= 0.0:
+        return 0.0
+    mu = h * vr / (r2 + eta2)
+    return (-alpha * c_ij * mu + beta * mu * mu) / rho_ij
+
+
+@njit(inline="always", cache=True)
+def tensile_correction(p_i, rho_i, p_j, rho_j, w_ij, w_dr, eps, n):
+    """Monaghan (2000) anti-clumping term (eq. 10): f_ij = eps (|P_i|/rho_i^2 + |P_j|/rho_j^2) (W_ij/W(dr))^n.
+
+    The study writes P_i/rho_i^2 + P_j/rho_j^2; with absolute values the term equals it for the positive
+    pressures of a Tait fluid and stays repulsive where a pressure turns negative, as Monaghan intended."""
+    return eps * (abs(p_i) / (rho_i * rho_i) + abs(p_j) / (rho_j * rho_j)) * (w_ij / w_dr) ** n
+
+
+@njit(inline="always", cache=True)
+def xsph_velocity(m_j, rho_j, du, w_ij, eps):
+    """XSPH (eq. 9): dr_i/dt = v_i - eps sum_j (m_j / rho_j) v_ij W_ij; this is one pair's share of the sum."""
+    return -eps * m_j / rho_j * du * w_ij
+
+
+@njit(inline="always", cache=True)
+def lennard_jones(r2, r0, strength):
+    """Monaghan (1994) repulsive wall force per unit mass over r: f = D ((r0/r)^12 - (r0/r)^4) / r^2 for r < r0
+    (multiply by the separation vector r_i - r_k to get the force on fluid particle i)."""
+    q2 = r0 * r0 / r2
+    q4 = q2 * q2
+    return strength * (q4 * q4 * q4 - q4) / r2
