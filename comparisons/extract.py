@@ -3,8 +3,10 @@
 Definitions (the same for every solver):
 - free surface eta(x): height of water above the bed in each column (VOF: sum of alpha * dy; SPH: the top of
   the kernel-interpolated fluid fraction's 0.5 level, see `eta_from_particles`);
-- front: the most downstream x where eta > h1 + FRONT_THRESHOLD * h0 (h1 = 0 for a dry bed), so that a wet
-  bed's still tail water is not taken for the front;
+- front: the most downstream x where eta > h1 + threshold * h0, with threshold 0.02 on a dry bed (a single
+  particle layer of an h0/20 resolution counts) and 0.1 on a wet bed (above the surface noise of still tail
+  water, about one particle at coarse SPH resolutions, and below every bore jump (h2 - h1)/h0 of the shipped
+  scenes, the smallest being 0.14 at h1/h0 = 0.7);
 - front speed: the least-squares slope of x_front(t) over the scene's window.
 """
 from __future__ import annotations
@@ -16,14 +18,14 @@ from numba import njit
 
 from sph.kernel import w
 
-FRONT_THRESHOLD = 0.02  # of h0
+FRONT_THRESHOLD_DRY = 0.02  # of h0
+FRONT_THRESHOLD_WET = 0.1  # of h0
 
 
-def front_from_profile(x: np.ndarray, eta: np.ndarray, h0: float, h1: float,
-                       threshold: float = FRONT_THRESHOLD) -> float:
+def front_from_profile(x: np.ndarray, eta: np.ndarray, h0: float, h1: float) -> float:
     """Most downstream x with eta > h1 + threshold * h0, linearly interpolated to the crossing; NaN if none."""
     x, eta = np.asarray(x, float), np.asarray(eta, float)
-    level = h1 + threshold * h0
+    level = h1 + (FRONT_THRESHOLD_WET if h1 > 0 else FRONT_THRESHOLD_DRY) * h0
     above = np.nonzero(eta > level)[0]
     if above.size == 0:
         return float("nan")
@@ -114,25 +116,27 @@ def eta_from_fraction(grid: FractionGrid) -> np.ndarray:
     return eta
 
 
-def interface_from_fraction(grid: FractionGrid, heights: np.ndarray) -> np.ndarray:
-    """Reservoir/tail interface at each height: the most downstream x where the reservoir share psi crosses
-    0.5 from above (linear between grid points); NaN where a row holds no such crossing."""
-    out = np.full(len(heights), np.nan)
-    for k, yk in enumerate(heights):
-        j = int(round(yk / (grid.y[1] - grid.y[0])))
-        if j >= grid.psi.shape[0]:
-            continue
-        row = grid.psi[j]
+def interface_in_rows(share: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Reservoir/tail interface in each row of a reservoir-share field (NaN outside the water): the most
+    downstream x where the share crosses 0.5 from above into tail water (linear between grid points); NaN
+    where a row holds no such crossing (for instance above the tail water, where the reservoir meets air).
+    The one rule for every solver: SPH passes psi, VOF the normalised tracer."""
+    out = np.full(share.shape[0], np.nan)
+    for j, row in enumerate(share):
         res = np.nonzero(row >= 0.5)[0]
         if res.size == 0:
             continue
         i = res[-1]
         if i + 1 < row.size and np.isfinite(row[i + 1]):
             a, b = row[i], row[i + 1]
-            out[k] = grid.x[i] + (a - 0.5) / (a - b) * (grid.x[i + 1] - grid.x[i])
-        else:
-            out[k] = grid.x[i]
+            out[j] = x[i] + (a - 0.5) / (a - b) * (x[i + 1] - x[i])
     return out
+
+
+def interface_from_fraction(grid: FractionGrid, heights: np.ndarray) -> np.ndarray:
+    """The interface (see `interface_in_rows`) at the given heights, from the grid rows nearest to them."""
+    rows = np.abs(grid.y[None, :] - np.asarray(heights, float)[:, None]).argmin(axis=1)
+    return interface_in_rows(grid.psi[rows], grid.x)
 
 
 def depth_averaged_velocity(x, u, columns: np.ndarray) -> np.ndarray:

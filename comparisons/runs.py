@@ -44,6 +44,7 @@ def run_scene(scene: Scene, solver: str, out: Path = Path("runs"), **options) ->
     tables = {}
     try:
         tables, notes, counts = adapter.run(scene, folder, **options)
+        record.solver_version = notes.pop("solver_version", record.solver_version)
         record.notes.update(notes)
         record.steps, record.dof = counts["steps"], counts["dof"]
         if notes.get("failed"):
@@ -62,5 +63,10 @@ def run_scene(scene: Scene, solver: str, out: Path = Path("runs"), **options) ->
 
 
 def _package_version(solver: str) -> str:
-    module = importlib.import_module(SOLVER_PACKAGES[solver])
-    return getattr(module, "__version__", "")
+    """The distribution's version for our own solvers; an adapter may name an external build instead
+    (notes["solver_version"], e.g. the OpenFOAM build)."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return f"{SOLVER_PACKAGES[solver]} {version('dambreak-harness')}"
+    except PackageNotFoundError:
+        return SOLVER_PACKAGES[solver]

@@ -29,7 +29,6 @@ class SPHSettings:
     tensile_n: int = _f(4, "-", "tensile term exponent n in (W_ij/W(dr))^n", ge=1)
     xsph_eps: float = _f(0.5, "-", "XSPH epsilon (0 = plain position update)", ge=0.0, le=1.0)
     shepard_every: int = _f(40, "steps", "Shepard density filter period; 0 = off", ge=0)
-    wall_spacing: float = _f(0.25, "dr", "spacing of the Lennard-Jones wall particles, in units of dr", gt=0.0, le=1.0)
     lj_strength: float = _f(5.0, "g h0", "Lennard-Jones strength D in units of g*h0 (Monaghan 1994: D ~ 5 g H)", gt=0.0)
     settle: bool = _f(False, "-", "settle with the gate closed before release, until the kinetic energy is small")
     settle_max_time: float = _f(0.0, "s", "longest settling phase; 0 = 3 * h0 / c_long (c_long = sqrt(g h0))", ge=0.0)

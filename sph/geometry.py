@@ -1,9 +1,12 @@
-"""Initial particles: the reservoir and tail water on a lattice, and the Lennard-Jones wall and gate rows.
+"""Initial particles (the reservoir and tail water on a lattice) and the walls and gate as line segments.
 
 Fluid particles sit at the centres of dr x dr squares, so a lattice of n_x by n_y particles fills exactly
-n_x dr by n_y dr; wall particles lie on the walls (bed y = 0, back wall x = 0, far wall x = L) and the gate
-on x = gate_x, spaced `wall_spacing` dr apart. Only what the problem holds is built: no tail particles for a
-dry bed, no gate unless it is lifted or the water settles behind it.
+n_x dr by n_y dr. The bed (y = 0), the back wall (x = 0), the far wall (x = L) and the gate (x = gate_x) are
+segments that repel fluid with the Lennard-Jones force of Monaghan (1994) taken from the nearest point of the
+segment: the limit of a row of repulsive particles as their spacing goes to zero. A row at finite spacing is
+corrugated, and its bumps trap the bottom layer (a spacing of dr/4 held it at rest and cut the bore velocity
+by a quarter); the segment is smooth, which is the study's frictionless wall. Only what the problem holds is
+built: no tail particles for a dry bed, no gate unless it is lifted or the water settles behind it.
 """
 from dataclasses import dataclass
 
@@ -20,17 +23,22 @@ class Geometry:
     h0: float
     h1: float
 
+    def walls(self) -> np.ndarray:
+        """Bed, back wall and far wall as segments (x_a, y_a, x_b, y_b)."""
+        return np.array([[0.0, 0.0, self.length, 0.0], [0.0, 0.0, 0.0, self.height],
+                         [self.length, 0.0, self.length, self.height]])
+
+    def gate(self, lift: float) -> np.ndarray:
+        """The gate segment raised by `lift` from the bed."""
+        return np.array([[self.gate_x, lift, self.gate_x, lift + self.height]])
+
 
 @dataclass
 class Particles:
     x: np.ndarray
     y: np.ndarray
     body: np.ndarray  # RESERVOIR or TAIL, the body each particle started in
-    wall_x: np.ndarray
-    wall_y: np.ndarray
-    gate_x: np.ndarray  # gate particles (empty when there is no gate)
-    gate_y: np.ndarray
-    represented: dict  # the depths and widths the lattice represents exactly
+    represented: dict  # the depths and volume the lattice represents exactly
 
 
 def _block(x_lo, x_hi, h, dr):
@@ -41,14 +49,9 @@ def _block(x_lo, x_hi, h, dr):
     return X.ravel(), Y.ravel(), ny * dr
 
 
-def _row(a, b, spacing):
-    n = max(int(round((b - a) / spacing)), 1)
-    return a + np.arange(n + 1) * (b - a) / n
-
-
-def build_particles(geo: Geometry, dr: float, wall_spacing: float, with_gate: bool) -> Particles:
-    """Lattice fluid, walls and (optionally) the gate. Columns are spread to fill each width exactly; depths are
-    whole numbers of dr (the represented depths are returned, so volume checks use the real ones)."""
+def build_particles(geo: Geometry, dr: float) -> Particles:
+    """Lattice fluid. Columns are spread to fill each width exactly; depths are whole numbers of dr (the
+    represented depths are returned, so that volume checks use the real ones)."""
     xr, yr, h0_rep = _block(0.0, geo.gate_x, geo.h0, dr)
     parts = [(xr, yr, np.full(xr.size, RESERVOIR, np.int8))]
     h1_rep = 0.0
@@ -58,15 +61,4 @@ def build_particles(geo: Geometry, dr: float, wall_spacing: float, with_gate: bo
     x = np.concatenate([p[0] for p in parts])
     y = np.concatenate([p[1] for p in parts])
     body = np.concatenate([p[2] for p in parts])
-    ws = wall_spacing * dr
-    bed = _row(0.0, geo.length, ws)
-    side = _row(0.0, geo.height, ws)[1:]
-    wall_x = np.concatenate([bed, np.zeros(side.size), np.full(side.size, geo.length)])
-    wall_y = np.concatenate([np.zeros(bed.size), side, side])
-    if with_gate:
-        gate_y = _row(0.0, geo.height, ws)[1:]
-        gate_x = np.full(gate_y.size, geo.gate_x)
-    else:
-        gate_x = gate_y = np.empty(0)
-    return Particles(x, y, body, wall_x, wall_y, gate_x, gate_y,
-                     {"h0": h0_rep, "h1": h1_rep, "volume": x.size * dr * dr})
+    return Particles(x, y, body, {"h0": h0_rep, "h1": h1_rep, "volume": x.size * dr * dr})

@@ -12,7 +12,7 @@ from numba import njit, prange
 
 from sph.kernel import dw_dr, w
 from sph.terms import (artificial_viscosity, continuity, lennard_jones, pressure_factor, sound_speed,
-                       tait_pressure, tensile_correction, xsph_velocity)
+                       tait_pressure, tensile_correction, wall_offset, xsph_velocity)
 
 
 @dataclass(frozen=True)
@@ -53,8 +53,7 @@ def make_rates(switches: Switches):
     VISCOSITY, TENSILE, XSPH = switches.viscosity, switches.tensile, switches.xsph
 
     @njit(parallel=True, cache=False)
-    def rates(x, y, u, v, rho, order, cell, start, ncx, wx, wy, worder, wcell, wstart, consts,
-              ax, ay, drho, xu, xv, mu_max, n_neighbours):
+    def rates(x, y, u, v, rho, order, cell, start, ncx, walls, consts, ax, ay, drho, xu, xv, mu_max, n_neighbours):
         """Fill, per fluid particle: acceleration (ax, ay), d rho/dt, XSPH velocity (xu, xv), the largest
         |mu_ij| (for the viscous time-step limit) and the number of neighbours within 2h."""
         (h, m, rho0, c0, b, alpha, beta, eta2, t_eps, t_n, w_dr, x_eps, r0, lj_d, g) = consts
@@ -78,12 +77,6 @@ def make_rates(switches: Switches):
             rs[k] = rho[i]
             ps[k] = tait_pressure(rho[i], rho0, b)
             cs[k] = sound_speed(rho[i], rho0, c0)
-        nw = worder.shape[0]
-        wxs = np.empty(nw)
-        wys = np.empty(nw)
-        for k in range(nw):
-            wxs[k] = wx[worder[k]]
-            wys[k] = wy[worder[k]]
         for k in prange(n):
             i = order[k]
             c = cell[i]
@@ -134,17 +127,13 @@ def make_rates(switches: Switches):
                             sy += xsph_velocity(m, rj, dv, wij, x_eps)
                     fx -= m * coef * gx
                     fy -= m * coef * gy
-                # Lennard-Jones walls (and gate) in the same three cell ranges
-                wlo = wstart[row * ncx + cx - 1]
-                whi = wstart[row * ncx + cx + 2]
-                for kk in range(wlo, whi):
-                    dx = xi - wxs[kk]
-                    dy = yi - wys[kk]
-                    r2 = dx * dx + dy * dy
-                    if r2 < r02:
-                        f = lennard_jones(r2, r0, lj_d)
-                        fx += f * dx
-                        fy += f * dy
+            for s_ in range(walls.shape[0]):  # Lennard-Jones walls and gate, from the nearest point
+                dx, dy = wall_offset(xi, yi, walls[s_, 0], walls[s_, 1], walls[s_, 2], walls[s_, 3])
+                r2 = dx * dx + dy * dy
+                if r2 < r02:
+                    f = lennard_jones(r2, r0, lj_d)
+                    fx += f * dx
+                    fy += f * dy
             ax[i] = fx
             ay[i] = fy - g
             drho[i] = dr_

@@ -49,7 +49,6 @@ class Result:
     t: float
     steps: int
     particles: int
-    wall_particles: int
     dt_first: float
     dt_min: float
     dt_mode: str
@@ -118,7 +117,7 @@ class Solver:
                                  xsph=s.xsph_eps > 0)
         self.rates_fn = make_rates(self.switches)
         with_gate = problem.lift_speed is not None or s.settle
-        parts = build_particles(geo, self.dr, s.wall_spacing, with_gate)
+        parts = build_particles(geo, self.dr)
         self.represented = parts.represented
         self.x, self.y, self.body = parts.x, parts.y, parts.body
         n = self.x.size
@@ -126,10 +125,7 @@ class Solver:
         self.v = np.zeros(n)
         depth = np.where(self.body == 0, parts.represented["h0"], parts.represented["h1"])
         self.rho = hydrostatic_density(self.y, depth, b, problem.g)
-        self.wall_x, self.wall_y = parts.wall_x, parts.wall_y
-        self.gate_x, self.gate_y0 = parts.gate_x, parts.gate_y
         self.gate_mode = "closed" if with_gate else "none"
-        self._static_boundary = None
         # the grid reaches twice the tank height so splashes above the tank top stay binned
         self.grid = CellGrid.covering(geo.length, 2.0 * geo.height, 2.0 * self.h)
         g = self.grid
@@ -146,42 +142,28 @@ class Solver:
         self.max_dev = 0.0
 
     # --- walls and gate -------------------------------------------------------------------------------------
-    def _boundary(self, t: float):
-        """Wall and gate particles at time t, binned in the fluid grid. The gate is `closed` (settling),
-        `lifting` (raised at lift_speed from t = 0) or `none`; static boundaries are binned once."""
-        if self.gate_mode != "lifting" and self._static_boundary is not None:
-            return self._static_boundary
+    def _boundary(self, t: float) -> np.ndarray:
+        """Wall segments at time t; the gate is `closed` (settling), `lifting` (raised at lift_speed from
+        t = 0) or `none`."""
+        walls = self.p.geometry.walls()
         if self.gate_mode == "none":
-            bx, by = self.wall_x, self.wall_y
-        else:
-            lift = self.p.lift_speed * t if self.gate_mode == "lifting" else 0.0
-            bx = np.concatenate([self.wall_x, self.gate_x])
-            by = np.concatenate([self.wall_y, self.gate_y0 + lift])
-        g = self.grid
-        cell = np.empty(bx.size, np.int64)
-        start = np.empty(g.ncells + 1, np.int64)
-        order = np.empty(bx.size, np.int64)
-        nb = bin_particles(bx, by, g.x0, g.y0, 1.0 / g.size, g.ncx, g.ncy, cell, start, order)
-        out = (bx, by, order[:nb], cell, start)
-        if self.gate_mode != "lifting":
-            self._static_boundary = out
-        return out
+            return walls
+        lift = self.p.lift_speed * t if self.gate_mode == "lifting" else 0.0
+        return np.concatenate([walls, self.p.geometry.gate(lift)])
 
     def set_gate(self, mode: str):
         self.gate_mode = mode
-        self._static_boundary = None
 
     # --- one force evaluation ------------------------------------------------------------------------------
-    def _rates(self, x, y, u, v, rho, boundary):
+    def _rates(self, x, y, u, v, rho, walls):
         g = self.grid
         nb = bin_particles(x, y, g.x0, g.y0, 1.0 / g.size, g.ncx, g.ncy, self._cell, self._start, self._order)
         if nb < x.size:
             i = int(np.nonzero(self._cell < 0)[0][0])
             raise RunFailed(f"particle {i} left the tank at ({x[i]:.4g}, {y[i]:.4g}) m")
         b = self._buf
-        bx, by, border, bcell, bstart = boundary
-        self.rates_fn(x, y, u, v, rho, self._order, self._cell, self._start, g.ncx, bx, by, border, bcell, bstart,
-                      self.consts.as_tuple(), b["ax"], b["ay"], b["drho"], b["xu"], b["xv"], b["mu"], self._nnb)
+        self.rates_fn(x, y, u, v, rho, self._order, self._cell, self._start, g.ncx, walls, self.consts.as_tuple(),
+                      b["ax"], b["ay"], b["drho"], b["xu"], b["xv"], b["mu"], self._nnb)
         self.interactions += int(self._nnb.sum())
         return b["ax"].copy(), b["ay"].copy(), b["drho"].copy(), b["xu"].copy(), b["xv"].copy(), b["mu"]
 
@@ -201,7 +183,8 @@ class Solver:
         ax, ay, dr_, xu, xv, mu = self._rates(x, y, u, v, rho, bnd)
         dt_raw = self._time_step(ax, ay, mu)
         self._check_time_step(dt_raw)
-        dt = min(dt_raw, t_stop - self.t)
+        lands = dt_raw >= t_stop - self.t
+        dt = t_stop - self.t if lands else dt_raw
         hd = 0.5 * dt
         n = x.size
         xh, yh, uh, vh, rh = (np.empty(n) for _ in range(5))
@@ -224,7 +207,7 @@ class Solver:
             shepard_filter(self.x, self.y, self.rho, self._order, self._cell, self._start, g.ncx, self.h,
                            self.consts.mass, out)
             self.rho = out
-        self.t += dt
+        self.t = t_stop if lands else self.t + dt  # land exactly on output and sample times
         self._guard()
         return dt
 
@@ -253,14 +236,21 @@ class Solver:
 
     # --- phases ---------------------------------------------------------------------------------------------
     def settle(self) -> dict:
-        """Run with the gate closed until the RMS speed is below tol * sqrt(g h0), then zero the velocities."""
+        """Relax with the gate closed until the RMS speed is below tol * sqrt(g h0), then zero the velocities.
+
+        Velocities are damped as v <- v exp(-dt / tau) with tau = 2 h0 / c0 (an acoustic transit), which removes
+        the start-up pressure waves of the hydrostatic lattice within a few transits."""
         geo, s = self.p.geometry, self.p.settings
         c_long = math.sqrt(self.p.g * geo.h0)
         t_max = s.settle_max_time or 3.0 * geo.h0 / c_long
-        t_min = min(0.5 * geo.h0 / c_long, t_max)
+        t_min = min(2.0 * geo.h0 / c_long, t_max)
+        tau = 2.0 * geo.h0 / self.c0
         rms = 0.0
         while self.t < t_max:
-            self.advance(t_max)
+            dt = self.advance(t_max)
+            damping = math.exp(-dt / tau)
+            self.u *= damping
+            self.v *= damping
             rms = float(np.sqrt(np.mean(self.u**2 + self.v**2)))
             if self.t >= t_min and rms < s.settle_speed_tol * c_long:
                 break
@@ -304,20 +294,20 @@ def simulate(problem: Problem, folder: Path, sampler: Callable[[float, dict], di
         bar = tqdm(total=problem.end_time, initial=solver.t, unit="s(sim)", bar_format=(
             "{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}, {postfix}]"))
     last_ckpt = time.perf_counter()
-    stop_index = sum(1 for t in stops if t <= solver.t + 1e-12)
+    stop_index = sum(1 for t in stops if t <= solver.t)
     try:
         if solver.t == 0.0 and not resume and 0.0 in problem.sample_times and sampler:
             samples.append((0.0, sampler(0.0, solver.state_arrays())))
         for t_stop in stops[stop_index:]:
-            while solver.t < t_stop - 1e-12 * max(1.0, t_stop):
+            while solver.t < t_stop:
+                # checkpoints only here, where every stop before t has been handled and t < t_stop
+                if s.checkpoint_every_s and time.perf_counter() - last_ckpt > s.checkpoint_every_s:
+                    _save(solver, folder / CHECKPOINT, samples, frame_times, settle_info)
+                    last_ckpt = time.perf_counter()
                 dt = solver.advance(t_stop)
                 if bar is not None:
                     bar.update(dt)
                     bar.set_postfix_str(f"step {solver.step}, dt {dt:.2e} s")
-                if s.checkpoint_every_s and time.perf_counter() - last_ckpt > s.checkpoint_every_s:
-                    _save(solver, folder / CHECKPOINT, samples, frame_times, settle_info)
-                    last_ckpt = time.perf_counter()
-            solver.t = t_stop  # exact landing (removes round-off of the summed steps)
             state = solver.state_arrays()
             if t_stop in problem.sample_times and sampler:
                 samples.append((t_stop, sampler(t_stop, state)))
@@ -333,10 +323,10 @@ def simulate(problem: Problem, folder: Path, sampler: Callable[[float, dict], di
     finally:
         if bar is not None:
             bar.close()
-    if status == "ok" or "interrupted" in reason:
+    if status == "ok":  # an interrupted or failed run keeps its last periodic checkpoint
         _save(solver, folder / CHECKPOINT, samples, frame_times, settle_info)
     return Result(status=status, reason=reason, t=solver.t, steps=solver.step, particles=solver.x.size,
-                  wall_particles=solver.wall_x.size + solver.gate_x.size, dt_first=solver.dt_first,
+                  dt_first=solver.dt_first,
                   dt_min=solver.dt_min if math.isfinite(solver.dt_min) else solver.dt_first,
                   dt_mode="fixed" if s.dt > 0 else "adaptive", c0=solver.c0, samples=samples,
                   frames=[str(frames_dir / f"frame_{i:04d}.npz") for i in range(len(frame_times))],

@@ -63,7 +63,16 @@ def xsph_velocity(m_j, rho_j, du, w_ij, eps):
 @njit(inline="always", cache=True)
 def lennard_jones(r2, r0, strength):
     """Monaghan (1994) repulsive wall force per unit mass over r: f = D ((r0/r)^12 - (r0/r)^4) / r^2 for r < r0
-    (multiply by the separation vector r_i - r_k to get the force on fluid particle i)."""
+    (multiply by the separation vector from the wall to fluid particle i to get its acceleration)."""
     q2 = r0 * r0 / r2
     q4 = q2 * q2
     return strength * (q4 * q4 * q4 - q4) / r2
+
+
+@njit(inline="always", cache=True)
+def wall_offset(x, y, xa, ya, xb, yb):
+    """Vector from the nearest point of the wall segment (a, b) to the particle (x, y)."""
+    ex, ey = xb - xa, yb - ya
+    s = ((x - xa) * ex + (y - ya) * ey) / (ex * ex + ey * ey)
+    s = min(max(s, 0.0), 1.0)
+    return x - (xa + s * ex), y - (ya + s * ey)

@@ -21,15 +21,26 @@ def test_swe_run_writes_the_contract(tmp_path):
     assert set(tables) == {"fronts", "profiles", "interface", "velocity"}
     sol = DamBreak(10.0, 1.0, 100.0)
     f = tables["fronts"]
-    np.testing.assert_allclose(f.x_front, 100.0 + sol.shock_speed * f.t, rtol=1e-8)
+    np.testing.assert_allclose(f.x_front, 100.0 + sol.shock_speed * f.t, atol=0.1)  # the sampling dx
     # the common front definition recovers the bore from the written profile, within one sample
     p = tables["profiles"][tables["profiles"].t == 4.0]
     assert front_from_profile(p.x.values, p.eta.values, 10.0, 1.0) == pytest.approx(float(sol.front(4.0)),
                                                                                      abs=0.1)
-    assert front_speed(f.t, f.x_front, scene.window) == pytest.approx(sol.shock_speed, rel=1e-9)
+    assert front_speed(f.t, f.x_front, scene.window) == pytest.approx(sol.shock_speed, rel=1e-3)
     # the water volume of each written profile equals the initial volume (no wall reached yet)
     for _, prof in tables["profiles"].groupby("t"):
         assert np.trapezoid(prof.eta, prof.x) == pytest.approx(10.0 * 100 + 1.0 * 100, rel=2e-4)
+
+
+def test_dry_bed_front_follows_the_common_threshold(tmp_path):
+    """On Ritter's profile h = (2 c0 - xi)^2 / (9 g) the front definition h = 0.02 h0 moves at
+    (2 - 3 sqrt(0.02)) c0 = 1.576 c0, not at the tip speed 2 c0."""
+    scene = load_scene(SCENES / "sec3_dry_bed.toml")
+    run_scene(scene, "swe", tmp_path)
+    _, tables = read_run(tmp_path / scene.name / "swe")
+    c0 = np.sqrt(9.81 * 10.0)
+    speed = front_speed(tables["fronts"].t, tables["fronts"].x_front, scene.window)
+    assert speed == pytest.approx((2 - 3 * np.sqrt(0.02)) * c0, rel=1e-3)
 
 
 def test_corrupt_or_foreign_output_is_refused(tmp_path):

@@ -42,7 +42,7 @@ def run(scene: Scene, folder: Path, resume: bool = False) -> tuple[dict, dict, d
     dr = scene.sph.dr or scene.h0 / 20
     red = Reducer(scene, dr, scene.sph.h_factor * dr)
     result = simulate(prob, folder, sampler=red.front, resume=resume, progress=sys.stderr.isatty())
-    notes = {"particles": result.particles, "wall_particles": result.wall_particles, "c0": result.c0,
+    notes = {"particles": result.particles, "c0": result.c0,
              "dt_mode": result.dt_mode, "dt_first": result.dt_first, "dt_min": result.dt_min,
              "max_density_deviation": result.max_density_deviation, "settle": result.settle,
              "interactions": result.interactions, "represented": result.represented, "t_reached": result.t,

@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from comparisons.effects import back_wall_time, front_arrival
+from comparisons.extract import front_from_profile
 from comparisons.scene import G, Scene
 from swe import DamBreak
 
@@ -21,9 +22,12 @@ def run(scene: Scene, folder) -> tuple[dict, dict]:
     t_front_end = min(scene.end_time, front_arrival(scene))
     t_back = back_wall_time(scene)
     tf = np.linspace(0.0, t_front_end, scene.front_samples)
-    tables = {"fronts": {"t": tf, "x_front": sol.front(tf)}}
+    # the common front definition applied to the exact profile (on a dry bed it trails Ritter's tip x0 + 2 c0 t)
+    xf = [front_from_profile(x, sol.depth(x, t), scene.h0, scene.h1) for t in tf]
+    tables = {"fronts": {"t": tf, "x_front": np.array(xf)}}
     valid = [t for t in scene.times if t <= min(t_back, t_front_end)]
-    notes = {"h2": sol.h2, "u2": sol.u2, "shock_speed": sol.shock_speed, "valid_until_back_wall_s": t_back,
+    notes = {"h2": sol.h2, "u2": sol.u2, "shock_speed": sol.shock_speed,
+             "valid_until_back_wall_s": t_back,
              "front_valid_until_s": t_front_end}
     if len(valid) < len(scene.times):
         notes["profiles_skipped"] = [t for t in scene.times if t not in valid]

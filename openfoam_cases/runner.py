@@ -1,0 +1,267 @@
+"""Run a written dam-break case: blockMesh, cell centres, (decomposePar), interFoam per segment,
+(reconstructPar), each with its log in the case folder.
+
+The solver's log is followed while it runs: "Time = " drives the progress bar and counts the steps;
+"deltaT = ", "Courant Number ... max:" and "Min(alpha.water) = ... Max(alpha.water) = " are recorded. A run
+is stopped and reported as failed when the solver exits with an error (the reason is taken from the log:
+FOAM FATAL ERROR, floating point exception, a killed process), when the time step falls below the case's
+floor, when the Courant number exceeds COURANT_BLOWUP times maxCo, when NaN appears, when the log stays
+silent for `stall_s` seconds, or when the run passes `timeout_s`.
+"""
+from __future__ import annotations
+
+import math
+import os
+import re
+import resource
+import shutil
+import signal
+import subprocess
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from tqdm import tqdm
+
+from openfoam_cases.case import DamBreakCase, write_case, write_control
+
+INSTALL_HINT = ("install OpenFOAM (Debian 12 / Ubuntu: `sudo apt-get install openfoam`, which gives v1912, "
+                "or `make openfoam`) or put the folder holding interFoam on PATH")
+DEBIAN_PROJECT_DIR = "/usr/share/openfoam"  # where Debian's package keeps etc/controlDict
+COURANT_BLOWUP = 20.0  # an adjustable step keeps Co near maxCo; 20 times over it is divergence, not a transient
+POLL_S = 0.2
+
+_BUILD = re.compile(r"^Build\s*:\s*(.+)")
+_TIME = re.compile(r"^Time = (\S+)")
+_DT = re.compile(r"^deltaT = (\S+)")
+_CO = re.compile(r"^Courant Number mean: (\S+) max: (\S+)")
+_ALPHA_CO = re.compile(r"^Interface Courant Number mean: (\S+) max: (\S+)")
+_ALPHA = re.compile(r"Min\(alpha\.water\) = (\S+)\s+Max\(alpha\.water\) = (\S+)")
+_NAN = re.compile(r"\bnan\b", re.I)
+_MPI_SIGNAL = re.compile(r"exited on signal (\d+)")
+
+
+class FoamNotFound(RuntimeError):
+    """OpenFOAM (an executable, or its etc folder) is not installed where the runner looks."""
+
+
+def foam_environment(env: dict | None = None) -> dict:
+    """The environment the OpenFOAM tools run in: `env` (default os.environ) plus WM_PROJECT_DIR, which
+    every v1912 tool needs to find etc/controlDict; Debian's package does not set it, so it defaults to
+    /usr/share/openfoam when that holds etc/controlDict."""
+    env = dict(os.environ if env is None else env)
+    if not env.get("WM_PROJECT_DIR"):
+        if not (Path(DEBIAN_PROJECT_DIR) / "etc" / "controlDict").is_file():
+            raise FoamNotFound("WM_PROJECT_DIR is not set and " + DEBIAN_PROJECT_DIR + "/etc/controlDict is "
+                               "missing: source OpenFOAM's etc/bashrc, or " + INSTALL_HINT)
+        env["WM_PROJECT_DIR"] = DEBIAN_PROJECT_DIR
+    return env
+
+
+def find_tool(name: str, env: dict) -> str:
+    """Full path of an OpenFOAM (or MPI) executable on env's PATH; FoamNotFound naming the PATH if absent."""
+    path = env.get("PATH", "")
+    found = shutil.which(name, path=path)
+    if not found:
+        raise FoamNotFound(f"{name} not found on PATH ({path or 'empty'}): {INSTALL_HINT}")
+    return found
+
+
+@dataclass
+class RunResult:
+    """What a run did. status: 'ok' or 'failed' (then `reason` says why, from the log); build: the
+    solver's "Build" line (OpenFOAM version and patch)."""
+    status: str
+    reason: str = ""
+    cells: int = 0
+    ranks: int = 1
+    steps: int = 0
+    sim_time: float = 0.0
+    wall_s: float = 0.0
+    cpu_s: float = 0.0
+    min_dt: float = math.inf
+    max_courant: float = 0.0
+    max_interface_courant: float = 0.0
+    alpha_min: float = math.inf
+    alpha_max: float = -math.inf
+    build: str = ""
+    logs: list[str] = field(default_factory=list)
+
+
+class _Failure(Exception):
+    """A tool or the solver failed; the message is the reason for the run record."""
+
+
+class _SolverLog:
+    """Parse the solver's log lines as they arrive; raise _Failure on divergence."""
+
+    def __init__(self, case: DamBreakCase, result: RunResult, bar: tqdm):
+        self.case, self.result, self.bar = case, result, bar
+        self.co_limit = COURANT_BLOWUP * case.settings.max_co
+
+    def __call__(self, line: str) -> None:
+        r = self.result
+        if _NAN.search(line):
+            raise _Failure(f"NaN in the solver output at t = {r.sim_time:.6g} s: {line.strip()}")
+        if m := _TIME.match(line):
+            r.steps += 1
+            r.sim_time = float(m.group(1))
+            self.bar.update(min(r.sim_time, self.case.end_time) - self.bar.n)
+        elif m := _DT.match(line):
+            dt = float(m.group(1))
+            r.min_dt = min(r.min_dt, dt)
+            if self.case.fixed_dt is None and dt < self.case.dt_floor:
+                raise _Failure(f"time step collapsed to {dt:.3g} s (floor {self.case.dt_floor:.3g} s) at "
+                               f"t = {r.sim_time:.6g} s, max Courant {r.max_courant:.3g}: the run diverged")
+        elif m := _CO.match(line):
+            co = float(m.group(2))
+            r.max_courant = max(r.max_courant, co)
+            if co > self.co_limit:
+                raise _Failure(f"Courant number {co:.3g} at t = {r.sim_time:.6g} s exceeds {COURANT_BLOWUP:g} x "
+                               f"maxCo ({self.co_limit:.3g}): the run diverged")
+        elif m := _ALPHA_CO.match(line):
+            r.max_interface_courant = max(r.max_interface_courant, float(m.group(2)))
+        elif m := _ALPHA.search(line):
+            r.alpha_min = min(r.alpha_min, float(m.group(1)))
+            r.alpha_max = max(r.alpha_max, float(m.group(2)))
+        elif m := _BUILD.match(line):
+            r.build = m.group(1).strip()
+
+
+def _log_reason(log: Path, rc: int, tool: str, sim_time: float | None) -> str:
+    """Why a tool ended with exit status rc (negative: killed by that signal), from the end of its log."""
+    text = log.read_text(errors="replace") if log.exists() else ""
+    at = f" at t = {sim_time:.6g} s" if sim_time is not None else ""
+    mpi = _MPI_SIGNAL.search(text)
+    signum = -rc if rc < 0 else int(mpi.group(1)) if mpi else None
+    if signum == signal.SIGFPE or "sigFpe::sigHandler" in text:
+        return f"{tool}: floating point exception{at} (the solution diverged); see {log}"
+    fatal = re.search(r"--> FOAM FATAL (?:IO )?ERROR:?\s*\n(.*?)(?:\n\s*\n|\Z)", text, re.S)
+    if fatal:
+        message = " ".join(fatal.group(1).split())
+        return f"{tool}: FOAM FATAL ERROR{at}: {message}; see {log}"
+    if signum:
+        try:
+            name = signal.Signals(signum).name
+        except ValueError:
+            name = f"signal {signum}"
+        return f"{tool} was killed by {name}{at}; see {log}"
+    return f"{tool} exited with status {rc}{at}; see {log}"
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    """End the process group started for one tool (mpirun and its ranks included)."""
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            proc.wait(timeout=5)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+
+
+def _execute(args: list[str], folder: Path, log: Path, env: dict, *, stall_s: float, deadline: float,
+             on_line=None, sim_time=None) -> None:
+    """Run one tool with its output appended to `log`, following the log; raise _Failure on error."""
+    tool = log.name.removeprefix("log.")
+    with open(log, "ab") as out:
+        start = out.tell()
+        proc = subprocess.Popen(args, cwd=folder, env=env, stdout=out, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, start_new_session=True)
+    pending, offset, last_output = "", start, time.monotonic()
+    try:
+        with open(log, "r", errors="replace") as follow:
+            follow.seek(offset)
+            while True:
+                rc = proc.poll()
+                chunk = follow.read()
+                if chunk:
+                    last_output = time.monotonic()
+                    pending += chunk
+                    *lines, pending = pending.split("\n")
+                    if on_line:
+                        for line in lines:
+                            on_line(line)
+                if rc is not None:
+                    break
+                now = time.monotonic()
+                if now - last_output > stall_s:
+                    raise _Failure(f"{tool} wrote nothing for {stall_s:g} s (hung); see {log}")
+                if now > deadline:
+                    raise _Failure(f"{tool} passed the run's time limit; see {log}")
+                time.sleep(POLL_S)
+    except BaseException:
+        _stop(proc)
+        raise
+    if pending and on_line:
+        on_line(pending)
+    if rc != 0:
+        raise _Failure(_log_reason(log, rc, tool, sim_time() if sim_time else None))
+
+
+def run_case(case: DamBreakCase, folder: str | os.PathLike, *, ranks: int | None = None, env: dict | None = None,
+             progress: bool = True, stall_s: float = 600.0, timeout_s: float | None = None) -> RunResult:
+    """Write `case` into `folder` and run it to case.end_time (serial, or `ranks` MPI ranks; default the
+    case's settings.ranks). Raises FoamNotFound before anything runs when a tool is missing; every other
+    failure is returned as status 'failed' with the reason. CPU seconds are those of the child processes."""
+    folder = Path(folder)
+    ranks = case.settings.ranks if ranks is None else ranks
+    if not (isinstance(ranks, int) and ranks >= 1):
+        raise ValueError(f"ranks = {ranks!r}: must be an integer >= 1")
+    env = foam_environment(env)
+    tools = ["interFoam", "blockMesh", "postProcess"] + (["decomposePar", "reconstructPar", "mpirun"]
+                                                         if ranks > 1 else [])
+    exe = {name: find_tool(name, env) for name in tools}
+    if ranks != case.settings.ranks:
+        case = replace(case, settings=replace(case.settings, ranks=ranks))
+    write_case(case, folder)
+
+    result = RunResult(status="ok", cells=case.cells, ranks=ranks)
+    deadline = math.inf if timeout_s is None else time.monotonic() + timeout_s
+    wall0 = time.perf_counter()
+    kids0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    bar = tqdm(total=case.end_time, unit="s", desc=f"interFoam {folder.name}", disable=not progress,
+               bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s simulated [{elapsed}<{remaining}]")
+
+    def step(args, log_name, **kw):
+        log = folder / log_name
+        if str(log) not in result.logs:
+            result.logs.append(str(log))
+        _execute(args, folder, log, env, stall_s=stall_s, deadline=deadline, **kw)
+
+    try:
+        step([exe["blockMesh"]], "log.blockMesh")
+        step([exe["postProcess"], "-func", "writeCellCentres", "-time", "0"], "log.writeCellCentres")
+        if ranks > 1:
+            step([exe["decomposePar"], "-force"], "log.decomposePar")
+            mpi = [exe["mpirun"], "-np", str(ranks)]
+            if os.geteuid() == 0:
+                mpi.append("--allow-run-as-root")
+            if ranks > (os.cpu_count() or 1):
+                mpi.append("--oversubscribe")
+            solver = mpi + [exe["interFoam"], "-parallel"]
+        else:
+            solver = [exe["interFoam"]]
+        parse = _SolverLog(case, result, bar)
+        for start, end, interval in case.segments():
+            write_control(case, folder, start, end, interval)
+            step(solver + ["-case", str(folder)], "log.interFoam", on_line=parse,
+                 sim_time=lambda: result.sim_time)
+            if abs(result.sim_time - end) > 1e-6 * end:
+                raise _Failure(f"interFoam stopped at t = {result.sim_time:.6g} s, before {end:.6g} s; "
+                               f"see {folder / 'log.interFoam'}")
+        if ranks > 1:
+            step([exe["reconstructPar"]], "log.reconstructPar")
+            for proc_dir in folder.glob("processor*"):
+                shutil.rmtree(proc_dir)
+    except _Failure as failure:
+        result.status, result.reason = "failed", str(failure)
+    finally:
+        bar.close()
+        kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+        result.wall_s = time.perf_counter() - wall0
+        result.cpu_s = (kids.ru_utime - kids0.ru_utime) + (kids.ru_stime - kids0.ru_stime)
+    return result

@@ -1,0 +1,73 @@
+"""The SPH building blocks against exact results and their NumPy references."""
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from sph.config import SPHSettings
+from sph.geometry import Geometry
+from sph.kernel import dw_dr_np, w_np
+from sph.neighbours import CellGrid, pairs_brute_force, pairs_cell_list
+from sph.reference import rates_reference, shepard_reference
+from sph.scheme import Switches, shepard_filter
+from sph.simulate import Problem, Solver
+
+
+@pytest.mark.parametrize("h", [0.013, 1.0, 7.5])
+def test_kernel_unit_integral_and_support(h):
+    integral, _ = quad(lambda r: 2 * np.pi * r * w_np(r, h), 0, 2 * h, points=[h], epsabs=1e-13)
+    assert integral == pytest.approx(1.0, abs=1e-10)
+    assert w_np(2 * h, h) == 0 and w_np(2.0001 * h, h) == 0 and dw_dr_np(2.5 * h, h) == 0
+
+
+def test_kernel_gradient_is_the_derivative():
+    h = 0.37
+    r = np.linspace(0.01, 1.99, 200) * h
+    eps = 1e-7 * h
+    fd = (w_np(r + eps, h) - w_np(r - eps, h)) / (2 * eps)
+    np.testing.assert_allclose(dw_dr_np(r, h), fd, rtol=1e-6, atol=1e-9 * np.abs(fd).max())
+
+
+@pytest.mark.parametrize("layout", ["random", "lattice"])
+def test_cell_list_finds_exactly_the_brute_force_pairs(layout):
+    rng = np.random.default_rng(3)
+    if layout == "random":
+        x, y = rng.uniform(0, 2.0, 1500), rng.uniform(0, 1.0, 1500)
+    else:
+        X, Y = np.meshgrid(np.arange(40) * 0.05 + 0.025, np.arange(20) * 0.05 + 0.025)
+        x, y = X.ravel(), Y.ravel()
+    radius = 0.13
+    grid = CellGrid.covering(2.0, 1.0, radius)
+    assert pairs_cell_list(x, y, radius, grid) == pairs_brute_force(x, y, radius)
+
+
+def _disturbed_solver(switches=None, **settings):
+    geo = Geometry(length=0.6, height=0.5, gate_x=0.25, h0=0.2, h1=0.05)
+    solver = Solver(Problem(geo, SPHSettings(dr=0.02, vtk=False, **settings), end_time=1.0, output_times=(1.0,)))
+    rng = np.random.default_rng(7)
+    n = solver.x.size
+    solver.x = solver.x + rng.uniform(-0.004, 0.004, n)
+    solver.y = np.abs(solver.y + rng.uniform(-0.004, 0.004, n))
+    solver.u, solver.v = rng.normal(0, 0.3, n), rng.normal(0, 0.3, n)
+    solver.rho = solver.rho * (1 + rng.normal(0, 0.003, n))
+    return solver
+
+
+@pytest.mark.parametrize("tensile,alpha,xsph", [(True, 0.02, 0.5), (False, 0.0, 0.0), (True, 0.3, 0.0)])
+def test_numba_rates_match_the_numpy_reference(tensile, alpha, xsph):
+    s = _disturbed_solver(tensile=tensile, alpha=alpha, xsph_eps=xsph)
+    s.set_gate("none")
+    got = s._rates(s.x, s.y, s.u, s.v, s.rho, s._boundary(0.0))[:5]
+    want = rates_reference(s.x, s.y, s.u, s.v, s.rho, s._boundary(0.0), s.consts, s.switches)
+    assert s.switches == Switches(viscosity=alpha > 0, tensile=tensile, xsph=xsph > 0)
+    for g, r in zip(got, want):
+        np.testing.assert_allclose(g, r, rtol=1e-9, atol=1e-9 * np.abs(r).max())
+
+
+def test_shepard_filter_matches_reference():
+    s = _disturbed_solver()
+    g = s.grid
+    from sph.neighbours import bin_particles
+    bin_particles(s.x, s.y, g.x0, g.y0, 1 / g.size, g.ncx, g.ncy, s._cell, s._start, s._order)
+    out = np.empty(s.x.size)
+    shepard_filter(s.x, s.y, s.rho, s._order, s._cell, s._start, g.ncx, s.h, s.consts.mass, out)
+    np.testing.assert_allclose(out, shepard_reference(s.x, s.y, s.rho, s.h, s.consts.mass), rtol=1e-12)
