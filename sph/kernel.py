@@ -38,6 +38,19 @@ def dw_dr(r, h):
     return 0.0
 
 
+@njit(inline="always", cache=True)
+def w_and_dw_dr(r, h):
+    """W and dW/dr together, sharing q and its powers (the pair loop needs both)."""
+    q = r / h
+    s = SIGMA_2D / (h * h)
+    if q < 1.0:
+        return s * (1.0 - 1.5 * q * q + 0.75 * q * q * q), s / h * (-3.0 * q + 2.25 * q * q)
+    if q < 2.0:
+        t = 2.0 - q
+        return s * 0.25 * t * t * t, -s / h * 0.75 * t * t
+    return 0.0, 0.0
+
+
 def w_np(r, h):
     q = np.asarray(r, dtype=float) / h
     s = SIGMA_2D / h**2

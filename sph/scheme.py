@@ -10,7 +10,7 @@ from functools import lru_cache
 import numpy as np
 from numba import njit, prange
 
-from sph.kernel import dw_dr, w
+from sph.kernel import w, w_and_dw_dr
 from sph.terms import (artificial_viscosity, continuity, lennard_jones, pressure_factor, sound_speed,
                        tait_pressure, tensile_correction, wall_offset, xsph_velocity)
 
@@ -52,7 +52,7 @@ def make_rates(switches: Switches):
     """Compile the rates loop for one set of switches (cached per process)."""
     VISCOSITY, TENSILE, XSPH = switches.viscosity, switches.tensile, switches.xsph
 
-    @njit(parallel=True, cache=False)
+    @njit(parallel=True, fastmath=True, cache=False)
     def rates(x, y, u, v, rho, order, cell, start, ncx, walls, consts, ax, ay, drho, xu, xv, mu_max, n_neighbours):
         """Fill, per fluid particle: acceleration (ax, ay), d rho/dt, XSPH velocity (xu, xv), the largest
         |mu_ij| (for the viscous time-step limit) and the number of neighbours within 2h."""
@@ -60,13 +60,13 @@ def make_rates(switches: Switches):
         n = order.shape[0]
         support2 = 4.0 * h * h
         r02 = r0 * r0
-        # sorted copies: the pair loop then reads memory in cell order
+        # sorted copies, so that the pair loop reads memory in cell order; per-particle P/rho^2 and c
         xs = np.empty(n)
         ys = np.empty(n)
         us = np.empty(n)
         vs = np.empty(n)
         rs = np.empty(n)
-        ps = np.empty(n)
+        prs = np.empty(n)
         cs = np.empty(n)
         for k in prange(n):
             i = order[k]
@@ -75,14 +75,14 @@ def make_rates(switches: Switches):
             us[k] = u[i]
             vs[k] = v[i]
             rs[k] = rho[i]
-            ps[k] = tait_pressure(rho[i], rho0, b)
+            prs[k] = tait_pressure(rho[i], rho0, b) / (rho[i] * rho[i])
             cs[k] = sound_speed(rho[i], rho0, c0)
         for k in prange(n):
             i = order[k]
             c = cell[i]
             cx = c % ncx
             cy = c // ncx
-            xi, yi, ui, vi, ri, pi_, ci = xs[k], ys[k], us[k], vs[k], rs[k], ps[k], cs[k]
+            xi, yi, ui, vi, ri, pri, ci = xs[k], ys[k], us[k], vs[k], rs[k], prs[k], cs[k]
             fx = 0.0
             fy = 0.0
             dr_ = 0.0
@@ -94,37 +94,32 @@ def make_rates(switches: Switches):
                 lo = start[row * ncx + cx - 1]
                 hi = start[row * ncx + cx + 2]
                 for kk in range(lo, hi):
-                    if kk == k:
-                        continue
                     dx = xi - xs[kk]
                     dy = yi - ys[kk]
                     r2 = dx * dx + dy * dy
-                    if r2 >= support2:
+                    if r2 >= support2 or kk == k:
                         continue
                     count += 1
                     r = np.sqrt(r2)
-                    dwr = dw_dr(r, h) / r
+                    wij, dwij = w_and_dw_dr(r, h)
+                    dwr = dwij / r
                     gx = dwr * dx
                     gy = dwr * dy
                     du = ui - us[kk]
                     dv = vi - vs[kk]
-                    rj, pj = rs[kk], ps[kk]
                     dr_ += continuity(m, du, dv, gx, gy)
-                    coef = pressure_factor(pi_, ri, pj, rj)
+                    coef = pressure_factor(pri, prs[kk])
                     vr = du * dx + dv * dy
-                    if VISCOSITY:
-                        coef += artificial_viscosity(vr, r2, h, eta2, 0.5 * (ci + cs[kk]), 0.5 * (ri + rj),
-                                                     alpha, beta)
                     mu = abs(h * vr / (r2 + eta2))
-                    if mu > mu_m:
-                        mu_m = mu
-                    if TENSILE or XSPH:
-                        wij = w(r, h)
-                        if TENSILE:
-                            coef += tensile_correction(pi_, ri, pj, rj, wij, w_dr, t_eps, t_n)
-                        if XSPH:
-                            sx += xsph_velocity(m, rj, du, wij, x_eps)
-                            sy += xsph_velocity(m, rj, dv, wij, x_eps)
+                    mu_m = max(mu_m, mu)
+                    if VISCOSITY:
+                        coef += artificial_viscosity(vr, r2, h, eta2, 0.5 * (ci + cs[kk]), 0.5 * (ri + rs[kk]),
+                                                     alpha, beta)
+                    if TENSILE:
+                        coef += tensile_correction(pri, prs[kk], wij, w_dr, t_eps, t_n)
+                    if XSPH:
+                        sx += xsph_velocity(m, rs[kk], du, wij, x_eps)
+                        sy += xsph_velocity(m, rs[kk], dv, wij, x_eps)
                     fx -= m * coef * gx
                     fy -= m * coef * gy
             for s_ in range(walls.shape[0]):  # Lennard-Jones walls and gate, from the nearest point

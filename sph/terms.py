@@ -30,9 +30,10 @@ def continuity(m_j, du, dv, gx, gy):
 
 
 @njit(inline="always", cache=True)
-def pressure_factor(p_i, rho_i, p_j, rho_j):
-    """Symmetric pressure term of the momentum equation (eq. 11): P_i/rho_i^2 + P_j/rho_j^2."""
-    return p_i / (rho_i * rho_i) + p_j / (rho_j * rho_j)
+def pressure_factor(pr_i, pr_j):
+    """Symmetric pressure term of the momentum equation (eq. 11): P_i/rho_i^2 + P_j/rho_j^2, from each
+    particle's P/rho^2 (computed once per particle)."""
+    return pr_i + pr_j
 
 
 @njit(inline="always", cache=True)
@@ -46,12 +47,12 @@ def artificial_viscosity(vr, r2, h, eta2, c_ij, rho_ij, alpha, beta):
 
 
 @njit(inline="always", cache=True)
-def tensile_correction(p_i, rho_i, p_j, rho_j, w_ij, w_dr, eps, n):
+def tensile_correction(pr_i, pr_j, w_ij, w_dr, eps, n):
     """Monaghan (2000) anti-clumping term (eq. 10): f_ij = eps (|P_i|/rho_i^2 + |P_j|/rho_j^2) (W_ij/W(dr))^n.
 
     The study writes P_i/rho_i^2 + P_j/rho_j^2; with absolute values the term equals it for the positive
     pressures of a Tait fluid and stays repulsive where a pressure turns negative, as Monaghan intended."""
-    return eps * (abs(p_i) / (rho_i * rho_i) + abs(p_j) / (rho_j * rho_j)) * (w_ij / w_dr) ** n
+    return eps * (abs(pr_i) + abs(pr_j)) * (w_ij / w_dr) ** n
 
 
 @njit(inline="always", cache=True)

@@ -1,0 +1,64 @@
+"""A switched-off term is compiled out, and the result changes the way the term predicts.
+
+Same collapse (Koshizuka & Oka column, 16 particles across, 0.15 s) with each term on and off:
+- Shepard filter off: the density field is noisier (larger spread of rho_i about its kernel average);
+- artificial viscosity off (alpha = 0): less kinetic energy is dissipated;
+- tensile term off: more particle pairs come closer than dr/2 (clumping).
+"""
+import numpy as np
+import pytest
+
+from sph.config import SPHSettings
+from sph.geometry import Geometry
+from sph.kernel import w_np
+from sph.neighbours import pairs_brute_force
+from sph.scheme import Switches, make_rates
+from sph.simulate import Problem, Solver
+
+L = 0.146
+GEO = Geometry(length=4 * L, height=4 * L, gate_x=L, h0=2 * L, h1=0.0)
+T_END = 0.15
+
+
+def _run(**settings):
+    s = Solver(Problem(GEO, SPHSettings(dr=L / 16, vtk=False, **settings), T_END, (T_END,)))
+    s.set_gate("none")
+    while s.t < T_END:
+        s.advance(T_END)
+    pairs = np.array(sorted(pairs_brute_force(s.x, s.y, 2 * s.h))).T
+    i, j = pairs
+    d = np.hypot(s.x[i] - s.x[j], s.y[i] - s.y[j])
+    wij, m = w_np(d, s.h), s.consts.mass
+    num, den = np.zeros(s.x.size), np.zeros(s.x.size)
+    for a, b in ((i, j), (j, i)):
+        np.add.at(num, a, m * wij)
+        np.add.at(den, a, m / s.rho[b] * wij)
+    return {"rho_noise": float(np.std(s.rho - num / den)), "close_pairs": int((d < 0.5 * s.dr).sum()),
+            "kinetic": float(0.5 * m * (s.u**2 + s.v**2).sum()), "switches": s.switches}
+
+
+@pytest.fixture(scope="module")
+def base():
+    return _run()
+
+
+def test_switches_select_distinct_compiled_loops():
+    assert make_rates(Switches(tensile=False)) is not make_rates(Switches())
+    assert make_rates(Switches()) is make_rates(Switches())  # compiled once per process
+
+
+def test_shepard_filter_smooths_density(base):
+    off = _run(shepard_every=0)
+    assert off["rho_noise"] > 1.5 * base["rho_noise"], (off, base)
+
+
+def test_viscosity_dissipates_energy(base):
+    off = _run(alpha=0.0)
+    assert off["switches"].viscosity is False
+    assert off["kinetic"] > base["kinetic"], (off, base)
+
+
+def test_tensile_term_prevents_clumping(base):
+    off = _run(tensile=False)
+    assert off["switches"].tensile is False
+    assert off["close_pairs"] > base["close_pairs"], (off, base)
