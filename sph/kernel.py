@@ -45,10 +45,8 @@ def w_and_dw_dr(r, h):
     s = SIGMA_2D / (h * h)
     if q < 1.0:
         return s * (1.0 - 1.5 * q * q + 0.75 * q * q * q), s / h * (-3.0 * q + 2.25 * q * q)
-    if q < 2.0:
-        t = 2.0 - q
-        return s * 0.25 * t * t * t, -s / h * 0.75 * t * t
-    return 0.0, 0.0
+    t = 2.0 - q  # callers pass r < 2h only
+    return s * 0.25 * t * t * t, -s / h * 0.75 * t * t
 
 
 def w_np(r, h):

@@ -7,7 +7,7 @@ of cell c are order[start[c]:start[c+1]]; cells are numbered row by row (c = cy 
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 
 @dataclass(frozen=True)
@@ -81,3 +81,35 @@ def pairs_brute_force(x, y, radius):
     d2 = (x[:, None] - x[None, :]) ** 2 + (y[:, None] - y[None, :]) ** 2
     i, j = np.nonzero(np.triu(d2 < radius**2, k=1))
     return set(zip(i.tolist(), j.tolist()))
+
+
+@njit(parallel=True, cache=True)
+def build_neighbour_list(x, y, order, cell, start, ncx, radius, nbr, count):
+    """Verlet list in cell order: for sorted particle k, nbr[k, :count[k]] are the sorted indices of the
+    particles closer than `radius` (the support plus a skin), in the order of the cell ranges, so that sums
+    over it are the same for any thread count. Returns the largest count; when it exceeds nbr's width the
+    list is incomplete and the caller must widen nbr and rebuild."""
+    n = order.shape[0]
+    width = nbr.shape[1]
+    r2max = radius * radius
+    xs = np.empty(n)
+    ys = np.empty(n)
+    for k in prange(n):
+        xs[k] = x[order[k]]
+        ys[k] = y[order[k]]
+    for k in prange(n):
+        c = cell[order[k]]
+        cx = c % ncx
+        cy = c // ncx
+        cnt = 0
+        for row in range(cy - 1, cy + 2):
+            lo = start[row * ncx + cx - 1]
+            hi = start[row * ncx + cx + 2]
+            for kk in range(lo, hi):
+                dx = xs[k] - xs[kk]
+                dy = ys[k] - ys[kk]
+                near = dx * dx + dy * dy < r2max and kk != k
+                nbr[k, min(cnt, width - 1)] = kk  # branch-free compaction: kept only if near
+                cnt += near
+        count[k] = cnt
+    return count.max()

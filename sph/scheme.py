@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit, prange
 
 from sph.kernel import w, w_and_dw_dr
-from sph.terms import (artificial_viscosity, continuity, lennard_jones, pressure_factor, sound_speed,
+from sph.terms import (artificial_viscosity, continuity, lennard_jones, mu_ij, pressure_factor, sound_speed,
                        tait_pressure, tensile_correction, wall_offset, xsph_velocity)
 
 
@@ -53,9 +53,10 @@ def make_rates(switches: Switches):
     VISCOSITY, TENSILE, XSPH = switches.viscosity, switches.tensile, switches.xsph
 
     @njit(parallel=True, fastmath=True, cache=False)
-    def rates(x, y, u, v, rho, order, cell, start, ncx, walls, consts, ax, ay, drho, xu, xv, mu_max, n_neighbours):
+    def rates(x, y, u, v, rho, order, nbr, count, walls, consts, ax, ay, drho, xu, xv, mu_max, n_neighbours):
         """Fill, per fluid particle: acceleration (ax, ay), d rho/dt, XSPH velocity (xu, xv), the largest
-        |mu_ij| (for the viscous time-step limit) and the number of neighbours within 2h."""
+        |mu_ij| (for the viscous time-step limit) and the number of neighbours within 2h. Pairs come from the
+        Verlet list (nbr, count) in cell order (`sph.neighbours.build_neighbour_list`)."""
         (h, m, rho0, c0, b, alpha, beta, eta2, t_eps, t_n, w_dr, x_eps, r0, lj_d, g) = consts
         n = order.shape[0]
         support2 = 4.0 * h * h
@@ -79,9 +80,6 @@ def make_rates(switches: Switches):
             cs[k] = sound_speed(rho[i], rho0, c0)
         for k in prange(n):
             i = order[k]
-            c = cell[i]
-            cx = c % ncx
-            cy = c // ncx
             xi, yi, ui, vi, ri, pri, ci = xs[k], ys[k], us[k], vs[k], rs[k], prs[k], cs[k]
             fx = 0.0
             fy = 0.0
@@ -89,39 +87,35 @@ def make_rates(switches: Switches):
             sx = 0.0
             sy = 0.0
             mu_m = 0.0
-            count = 0
-            for row in range(cy - 1, cy + 2):
-                lo = start[row * ncx + cx - 1]
-                hi = start[row * ncx + cx + 2]
-                for kk in range(lo, hi):
-                    dx = xi - xs[kk]
-                    dy = yi - ys[kk]
-                    r2 = dx * dx + dy * dy
-                    if r2 >= support2 or kk == k:
-                        continue
-                    count += 1
-                    r = np.sqrt(r2)
-                    wij, dwij = w_and_dw_dr(r, h)
-                    dwr = dwij / r
-                    gx = dwr * dx
-                    gy = dwr * dy
-                    du = ui - us[kk]
-                    dv = vi - vs[kk]
-                    dr_ += continuity(m, du, dv, gx, gy)
-                    coef = pressure_factor(pri, prs[kk])
-                    vr = du * dx + dv * dy
-                    mu = abs(h * vr / (r2 + eta2))
-                    mu_m = max(mu_m, mu)
-                    if VISCOSITY:
-                        coef += artificial_viscosity(vr, r2, h, eta2, 0.5 * (ci + cs[kk]), 0.5 * (ri + rs[kk]),
-                                                     alpha, beta)
-                    if TENSILE:
-                        coef += tensile_correction(pri, prs[kk], wij, w_dr, t_eps, t_n)
-                    if XSPH:
-                        sx += xsph_velocity(m, rs[kk], du, wij, x_eps)
-                        sy += xsph_velocity(m, rs[kk], dv, wij, x_eps)
-                    fx -= m * coef * gx
-                    fy -= m * coef * gy
+            n_in = 0
+            for q in range(count[k]):
+                kk = nbr[k, q]
+                dx = xi - xs[kk]
+                dy = yi - ys[kk]
+                r2 = dx * dx + dy * dy
+                if r2 >= support2:
+                    continue
+                n_in += 1
+                r = np.sqrt(r2)
+                wij, dwij = w_and_dw_dr(r, h)
+                dwr = dwij / r
+                gx = dwr * dx
+                gy = dwr * dy
+                du = ui - us[kk]
+                dv = vi - vs[kk]
+                dr_ += continuity(m, du, dv, gx, gy)
+                coef = pressure_factor(pri, prs[kk])
+                mu = mu_ij(du * dx + dv * dy, r2, h, eta2)
+                mu_m = max(mu_m, abs(mu))
+                if VISCOSITY:
+                    coef += artificial_viscosity(mu, 0.5 * (ci + cs[kk]), 0.5 * (ri + rs[kk]), alpha, beta)
+                if TENSILE:
+                    coef += tensile_correction(pri, prs[kk], wij, w_dr, t_eps, t_n)
+                if XSPH:
+                    sx += xsph_velocity(m, rs[kk], du, wij, x_eps)
+                    sy += xsph_velocity(m, rs[kk], dv, wij, x_eps)
+                fx -= m * coef * gx
+                fy -= m * coef * gy
             for s_ in range(walls.shape[0]):  # Lennard-Jones walls and gate, from the nearest point
                 dx, dy = wall_offset(xi, yi, walls[s_, 0], walls[s_, 1], walls[s_, 2], walls[s_, 3])
                 r2 = dx * dx + dy * dy
@@ -135,7 +129,7 @@ def make_rates(switches: Switches):
             xu[i] = ui + sx
             xv[i] = vi + sy
             mu_max[i] = mu_m
-            n_neighbours[i] = count
+            n_neighbours[i] = n_in
 
     return rates
 

@@ -20,12 +20,13 @@ from numba import njit, prange, set_num_threads, config as numba_config
 from sph.config import SPHSettings
 from sph.geometry import Geometry, build_particles
 from sph.kernel import w
-from sph.neighbours import CellGrid, bin_particles
+from sph.neighbours import CellGrid, bin_particles, build_neighbour_list
 from sph.output import load_checkpoint, save_checkpoint, write_frame, write_pvd
 from sph.scheme import Constants, Switches, make_rates, shepard_filter
 from sph.terms import GAMMA
 
 RHO0 = 1000.0
+SKIN = 0.2  # Verlet-list skin, in units of h: the list reaches 2.2 h
 G = 9.81
 CHECKPOINT = "checkpoint.npz"
 
@@ -78,6 +79,15 @@ def _extrapolate(q0, q_half, out):
         out[i] = 2.0 * q_half[i] - q0[i]
 
 
+@njit(parallel=True, cache=True)
+def max_displacement(x, y, x0, y0):
+    """Largest distance any particle has moved from (x0, y0)."""
+    d2 = 0.0
+    for i in prange(x.shape[0]):
+        d2 = max(d2, (x[i] - x0[i]) ** 2 + (y[i] - y0[i]) ** 2)
+    return np.sqrt(d2)
+
+
 @njit(cache=True)
 def _first_bad(x, y, u, v, rho, rho0, bound, length):
     """Index and kind of the first particle that breaks a guard: 1 not finite, 2 outside the tank,
@@ -127,13 +137,17 @@ class Solver:
         self.rho = hydrostatic_density(self.y, depth, b, problem.g)
         self.gate_mode = "closed" if with_gate else "none"
         # the grid reaches twice the tank height so splashes above the tank top stay binned
-        self.grid = CellGrid.covering(geo.length, 2.0 * geo.height, 2.0 * self.h)
+        self.list_radius = (2.0 + SKIN) * self.h
+        self.grid = CellGrid.covering(geo.length, 2.0 * geo.height, self.list_radius)
         g = self.grid
         self._cell = np.empty(n, np.int64)
         self._start = np.empty(g.ncells + 1, np.int64)
         self._order = np.empty(n, np.int64)
         self._buf = {k: np.empty(n) for k in ("ax", "ay", "drho", "xu", "xv", "mu")}
         self._nnb = np.empty(n, np.int64)
+        self._nbr = np.empty((n, 48), np.int32)
+        self._count = np.empty(n, np.int64)
+        self._list_xy = None
         self.t = 0.0
         self.step = 0
         self.dt_first = 0.0
@@ -155,14 +169,25 @@ class Solver:
         self.gate_mode = mode
 
     # --- one force evaluation ------------------------------------------------------------------------------
-    def _rates(self, x, y, u, v, rho, walls):
+    def _build_list(self, x, y):
+        """Bin the particles and build the Verlet list of radius (2 + SKIN) h at these positions."""
         g = self.grid
         nb = bin_particles(x, y, g.x0, g.y0, 1.0 / g.size, g.ncx, g.ncy, self._cell, self._start, self._order)
         if nb < x.size:
             i = int(np.nonzero(self._cell < 0)[0][0])
             raise RunFailed(f"particle {i} left the tank at ({x[i]:.4g}, {y[i]:.4g}) m")
+        while build_neighbour_list(x, y, self._order, self._cell, self._start, g.ncx, self.list_radius,
+                                   self._nbr, self._count) > self._nbr.shape[1]:
+            self._nbr = np.empty((x.size, 2 * self._nbr.shape[1]), np.int32)
+        self._list_xy = (x, y)
+
+    def _rates(self, x, y, u, v, rho, walls):
+        """Rates at a state; the Verlet list is rebuilt unless every particle has moved less than half the
+        skin since it was built (then no pair within 2h can be missing from it)."""
+        if self._list_xy is None or max_displacement(x, y, *self._list_xy) >= 0.5 * SKIN * self.h:
+            self._build_list(x, y)
         b = self._buf
-        self.rates_fn(x, y, u, v, rho, self._order, self._cell, self._start, g.ncx, walls, self.consts.as_tuple(),
+        self.rates_fn(x, y, u, v, rho, self._order[:x.size], self._nbr, self._count, walls, self.consts.as_tuple(),
                       b["ax"], b["ay"], b["drho"], b["xu"], b["xv"], b["mu"], self._nnb)
         self.interactions += int(self._nnb.sum())
         return b["ax"].copy(), b["ay"].copy(), b["drho"].copy(), b["xu"].copy(), b["xv"].copy(), b["mu"]
@@ -206,6 +231,7 @@ class Solver:
             out = np.empty(n)
             shepard_filter(self.x, self.y, self.rho, self._order, self._cell, self._start, g.ncx, self.h,
                            self.consts.mass, out)
+            self._list_xy = None  # the binning changed: the Verlet list is rebuilt at the next evaluation
             self.rho = out
         self.t = t_stop if lands else self.t + dt  # land exactly on output and sample times
         self._guard()
@@ -336,6 +362,8 @@ def simulate(problem: Problem, folder: Path, sampler: Callable[[float, dict], di
 
 def _save(solver: Solver, path: Path, samples, frame_times, settle_info):
     arrays = {f"state_{k}": v for k, v in solver.state_arrays().items()}
+    if solver._list_xy is not None:  # where the Verlet list was built: resuming rebuilds the same list
+        arrays["list_x"], arrays["list_y"] = solver._list_xy
     arrays.update(scalars=np.array([solver.t, solver.step, solver.dt_first, solver.dt_min, solver.interactions,
                                     solver.max_dev], dtype=float),
                   frame_times=np.array(frame_times, dtype=float),
@@ -358,6 +386,8 @@ def _restore(solver: Solver, path: Path):
             from sph.output import CheckpointError
             raise CheckpointError(f"{path}: holds {arr.size} particles, the problem has {getattr(solver, k).size}")
         setattr(solver, k, arr.copy())
+    if "list_x" in data:
+        solver._build_list(data["list_x"], data["list_y"])
     t, step, dt_first, dt_min, inter, max_dev = data["scalars"]
     solver.t, solver.step, solver.dt_first, solver.dt_min = float(t), int(step), float(dt_first), float(dt_min)
     solver.interactions, solver.max_dev = int(inter), float(max_dev)

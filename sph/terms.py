@@ -37,13 +37,19 @@ def pressure_factor(pr_i, pr_j):
 
 
 @njit(inline="always", cache=True)
-def artificial_viscosity(vr, r2, h, eta2, c_ij, rho_ij, alpha, beta):
-    """Monaghan (1994): Pi_ij = (-alpha c_ij mu_ij + beta mu_ij^2) / rho_ij for v_ij . r_ij < 0, else 0,
-    with mu_ij = h v_ij . r_ij / (r_ij^2 + eta^2) and mean sound speed c_ij and density rho_ij."""
-    if vr >= 0.0:
+def artificial_viscosity(mu, c_ij, rho_ij, alpha, beta):
+    """Monaghan (1994): Pi_ij = (-alpha c_ij mu_ij + beta mu_ij^2) / rho_ij for approaching particles
+    (v_ij . r_ij < 0, so mu_ij < 0), else 0, with mu_ij = h v_ij . r_ij / (r_ij^2 + eta^2) (`mu_ij`) and mean
+    sound speed c_ij and density rho_ij."""
+    if mu >= 0.0:
         return 0.0
-    mu = h * vr / (r2 + eta2)
     return (-alpha * c_ij * mu + beta * mu * mu) / rho_ij
+
+
+@njit(inline="always", cache=True)
+def mu_ij(vr, r2, h, eta2):
+    """mu_ij = h v_ij . r_ij / (r_ij^2 + eta^2), shared by the viscosity and the viscous time-step limit."""
+    return h * vr / (r2 + eta2)
 
 
 @njit(inline="always", cache=True)
@@ -52,7 +58,11 @@ def tensile_correction(pr_i, pr_j, w_ij, w_dr, eps, n):
 
     The study writes P_i/rho_i^2 + P_j/rho_j^2; with absolute values the term equals it for the positive
     pressures of a Tait fluid and stays repulsive where a pressure turns negative, as Monaghan intended."""
-    return eps * (abs(pr_i) + abs(pr_j)) * (w_ij / w_dr) ** n
+    f = w_ij / w_dr
+    fn = 1.0
+    for _ in range(n):
+        fn *= f
+    return eps * (abs(pr_i) + abs(pr_j)) * fn
 
 
 @njit(inline="always", cache=True)
