@@ -131,6 +131,19 @@ def test_mass_count_and_energy(ko_run):
             e = energy(f["x"], f["y"], f["u"], f["v"], f["rho"])
             assert e <= e0 + 0.005 * released
             assert (f["x"] > 0).all() and (f["x"] < scene.length).all() and (f["y"] > 0).all()
+            # c0 = 20 sqrt(g h0) keeps the density within about 1 %: 99 % of particles within 2 %
+            assert np.percentile(np.abs(f["rho"] / RHO0 - 1), 99) < 0.02
+
+
+def test_vtk_frames_with_time_index(ko_run):
+    import meshio
+    _, folder, record = ko_run
+    pvd = (folder / "frames" / "frames.pvd").read_text()
+    assert pvd.count("<DataSet") == 2 and 'timestep="0.24"' in pvd
+    mesh = meshio.read(folder / "frames" / "frame_0001.vtu")
+    with np.load(folder / "frames" / "frame_0001.npz") as f:
+        np.testing.assert_array_equal(mesh.points[:, 0], f["x"])
+        np.testing.assert_allclose(mesh.point_data["rho"], f["rho"])
 
 
 def test_wet_bed_against_stoker(tmp_path):
