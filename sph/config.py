@@ -28,6 +28,8 @@ class SPHSettings:
     tensile_eps: float = _f(0.01, "-", "tensile term coefficient", ge=0.0)
     tensile_n: int = _f(4, "-", "tensile term exponent n in (W_ij/W(dr))^n", ge=1)
     xsph_eps: float = _f(0.5, "-", "XSPH epsilon (0 = plain position update)", ge=0.0, le=1.0)
+    pairing_fix: bool = _f(True, "-", "Thomas & Couchman (1992) kernel gradient (dW/dr held at q = 2/3 below it): "
+                           "our one departure from the study; off, pairs settle 0.004 dr apart in a wall corner")
     shepard_every: int = _f(40, "steps", "Shepard density filter period; 0 = off", ge=0)
     lj_strength: float = _f(5.0, "g h0", "Lennard-Jones strength D in units of g*h0 (Monaghan 1994: D ~ 5 g H)", gt=0.0)
     settle: bool = _f(False, "-", "settle with the gate closed before release, until the kinetic energy is small")
@@ -36,6 +38,10 @@ class SPHSettings:
     density_bound: float = _f(0.25, "-", "guard: the run fails when |rho/rho0 - 1| exceeds this (a wall impact "
                               "gives v/c0 ~ 0.1 for a moment)", gt=0.0, le=1.0)
     dt_collapse: float = _f(1e-3, "-", "guard: the run fails when dt falls below this fraction of its first value", gt=0.0, lt=1.0)
+    energy_tolerance: float = _f(0.01, "E_pot0", "guard: the run fails when the total energy rises by more than "
+                                 "this share of the initial potential energy", gt=0.0)
+    clumping_bound: float = _f(0.05, "dr", "guard: the run fails when two particles come closer than this",
+                               ge=0.0, lt=1.0)
     threads: int = _f(0, "-", "Numba threads; 0 = all available", ge=0)
     checkpoint_every_s: float = _f(300.0, "s (wall)", "checkpoint interval in wall-clock seconds; 0 = none", ge=0.0)
     vtk: bool = _f(True, "-", "write VTK frames with a .pvd index beside the .npz frames")

@@ -49,13 +49,25 @@ def w_and_dw_dr(r, h):
     return s * 0.25 * t * t * t, -s / h * 0.75 * t * t
 
 
+@njit(inline="always", cache=True)
+def w_and_dw_dr_tc(r, h):
+    """W and the Thomas & Couchman (1992) gradient: dW/dr held at its q = 2/3 extremum for q < 2/3, so that the
+    repulsion between two particles does not vanish as they approach (no pairing)."""
+    wv, dw = w_and_dw_dr(r, h)
+    if r < 2.0 / 3.0 * h:
+        return wv, -SIGMA_2D / (h * h * h)  # -3 q + 2.25 q^2 at q = 2/3
+    return wv, dw
+
+
 def w_np(r, h):
     q = np.asarray(r, dtype=float) / h
     s = SIGMA_2D / h**2
     return s * np.where(q < 1, 1 - 1.5 * q**2 + 0.75 * q**3, np.where(q < 2, 0.25 * (2 - q) ** 3, 0.0))
 
 
-def dw_dr_np(r, h):
+def dw_dr_np(r, h, thomas_couchman=False):
     q = np.asarray(r, dtype=float) / h
+    if thomas_couchman:
+        q = np.maximum(q, 2.0 / 3.0)
     s = SIGMA_2D / h**3
     return s * np.where(q < 1, -3 * q + 2.25 * q**2, np.where(q < 2, -0.75 * (2 - q) ** 2, 0.0))

@@ -20,7 +20,7 @@ def rates_reference(x, y, u, v, rho, walls, c, switches):
     r2 = dx**2 + dy**2
     inside = (r2 < 4 * h * h) & ~np.eye(x.size, dtype=bool)
     r = np.sqrt(np.where(inside, r2, 1.0))
-    dwr = np.where(inside, dw_dr_np(r, h) / r, 0.0)
+    dwr = np.where(inside, dw_dr_np(r, h, switches.pairing_fix) / r, 0.0)
     wij = np.where(inside, w_np(r, h), 0.0)
     gx, gy = dwr * dx, dwr * dy
     du = u[:, None] - u[None, :]

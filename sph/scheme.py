@@ -10,7 +10,7 @@ from functools import lru_cache
 import numpy as np
 from numba import njit, prange
 
-from sph.kernel import w, w_and_dw_dr
+from sph.kernel import w, w_and_dw_dr, w_and_dw_dr_tc
 from sph.terms import (artificial_viscosity, continuity, lennard_jones, mu_ij, pressure_factor, sound_speed,
                        tait_pressure, tensile_correction, wall_offset, xsph_velocity)
 
@@ -21,6 +21,7 @@ class Switches:
     viscosity: bool = True
     tensile: bool = True
     xsph: bool = True
+    pairing_fix: bool = True  # Thomas & Couchman (1992) gradient
 
 
 @dataclass(frozen=True)
@@ -51,6 +52,7 @@ class Constants:
 def make_rates(switches: Switches):
     """Compile the rates loop for one set of switches (cached per process)."""
     VISCOSITY, TENSILE, XSPH = switches.viscosity, switches.tensile, switches.xsph
+    kernel_pair = w_and_dw_dr_tc if switches.pairing_fix else w_and_dw_dr
 
     @njit(parallel=True, fastmath=True, cache=False)
     def rates(x, y, u, v, rho, order, nbr, count, walls, consts, ax, ay, drho, xu, xv, mu_max, n_neighbours):
@@ -97,7 +99,7 @@ def make_rates(switches: Switches):
                     continue
                 n_in += 1
                 r = np.sqrt(r2)
-                wij, dwij = w_and_dw_dr(r, h)
+                wij, dwij = kernel_pair(r, h)
                 dwr = dwij / r
                 gx = dwr * dx
                 gy = dwr * dy

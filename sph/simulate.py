@@ -58,6 +58,7 @@ class Result:
     frames: list = field(default_factory=list)
     settle: dict = field(default_factory=dict)
     max_density_deviation: float = 0.0
+    worst: dict = field(default_factory=dict)  # worst value of each stability bound over the output steps
     interactions: int = 0  # pairs within 2h, summed over particles and force evaluations
     represented: dict = field(default_factory=dict)
     wall_s: float = 0.0
@@ -86,6 +87,20 @@ def max_displacement(x, y, x0, y0):
     for i in prange(x.shape[0]):
         d2 = max(d2, (x[i] - x0[i]) ** 2 + (y[i] - y0[i]) ** 2)
     return np.sqrt(d2)
+
+
+@njit(cache=True)
+def min_pair_distance(x, y, order, nbr, count):
+    """Smallest distance between list neighbours, and the sorted index of one particle of that pair."""
+    best, where = np.inf, 0
+    for k in range(order.shape[0]):
+        i = order[k]
+        for q in range(count[k]):
+            j = order[nbr[k, q]]
+            d = (x[i] - x[j]) ** 2 + (y[i] - y[j]) ** 2
+            if d < best:
+                best, where = d, k
+    return np.sqrt(best), where
 
 
 @njit(cache=True)
@@ -124,7 +139,7 @@ class Solver:
                                 tensile_n=s.tensile_n, w_dr=w(self.dr, self.h), xsph_eps=s.xsph_eps,
                                 lj_r0=0.5 * self.dr, lj_strength=s.lj_strength * problem.g * geo.h0, g=problem.g)
         self.switches = Switches(viscosity=s.alpha > 0 or s.beta > 0, tensile=s.tensile and s.tensile_eps > 0,
-                                 xsph=s.xsph_eps > 0)
+                                 xsph=s.xsph_eps > 0, pairing_fix=s.pairing_fix)
         self.rates_fn = make_rates(self.switches)
         with_gate = problem.lift_speed is not None or s.settle
         parts = build_particles(geo, self.dr)
@@ -148,6 +163,9 @@ class Solver:
         self._nbr = np.empty((n, 48), np.int32)
         self._count = np.empty(n, np.int64)
         self._list_xy = None
+        self._energy0 = None
+        self._potential0 = np.nan
+        self.worst: dict = {}
         self.t = 0.0
         self.step = 0
         self.dt_first = 0.0
@@ -260,6 +278,52 @@ class Solver:
                             f"{s.density_bound}) {where}")
         self.max_dev = max(self.max_dev, float(np.abs(self.rho / RHO0 - 1.0).max()))
 
+    def energy(self) -> float:
+        """Kinetic + gravitational + Tait elastic energy, sum m (|v|^2/2 + g y + e(rho)), with
+        e(rho) = integral of P/rho^2 d rho from rho0 (the walls' spring energy is left out)."""
+        b, rho, m = self.consts.b, self.rho, self.consts.mass
+        elastic = b * (rho ** (GAMMA - 1) / ((GAMMA - 1) * RHO0**GAMMA) + 1 / rho - GAMMA / ((GAMMA - 1) * RHO0))
+        return float(m * (0.5 * (self.u**2 + self.v**2) + self.p.g * self.y + elastic).sum())
+
+    def check_invariants(self):
+        """The bounds checked at every output and sample step: particle count, energy not rising by more than
+        energy_tolerance of the initial potential energy, no pair closer than clumping_bound * dr, and (while
+        the gate is closed) no particle on the wrong side of it. Worst values are kept in self.worst."""
+        s = self.p.settings
+        where = f"at step {self.step}, t = {self.t:.6g} s"
+        if self._energy0 is None:
+            self._energy0 = self.energy()
+            self._potential0 = float(self.consts.mass * self.p.g * self.y.sum())
+        rise = (self.energy() - self._energy0) / self._potential0
+        if self._list_xy is None:
+            self._build_list(self.x, self.y)
+        gap, k = min_pair_distance(self.x, self.y, self._order[:self.x.size], self._nbr, self._count)
+        gap /= self.dr
+        w = self.worst
+        w["energy_rise"] = max(w.get("energy_rise", -np.inf), rise)
+        w["min_pair_over_dr"] = min(w.get("min_pair_over_dr", np.inf), gap)
+        w["max_density_deviation"] = self.max_dev
+        w["min_dt_over_first"] = self.dt_min / self.dt_first if self.dt_first else 1.0
+        if self.x.size != self.body.size:
+            raise RunFailed(f"particle count changed to {self.x.size} {where}")
+        if rise > s.energy_tolerance:
+            raise RunFailed(f"total energy rose by {rise:.3g} of the initial potential energy (bound "
+                            f"{s.energy_tolerance}) {where}")
+        if gap < s.clumping_bound:
+            i = self._order[k]
+            raise RunFailed(f"particles clump: particle {i} at ({self.x[i]:.4g}, {self.y[i]:.4g}) m has a "
+                            f"neighbour {gap:.3g} dr away (bound {s.clumping_bound} dr) {where}")
+        if self.gate_mode == "closed":
+            self._check_gate_sides()
+
+    def _check_gate_sides(self):
+        """While the gate is closed, reservoir water stays upstream of it and tail water downstream."""
+        wrong = np.nonzero((self.body == 0) == (self.x > self.p.geometry.gate_x))[0]
+        if wrong.size:
+            i = wrong[0]
+            raise RunFailed(f"particle {i} passed through the closed gate to x = {self.x[i]:.4g} m at step "
+                            f"{self.step}, t = {self.t:.6g} s")
+
     # --- phases ---------------------------------------------------------------------------------------------
     def settle(self) -> dict:
         """Relax with the gate closed until the RMS speed is below tol * sqrt(g h0), then zero the velocities.
@@ -280,6 +344,7 @@ class Solver:
             rms = float(np.sqrt(np.mean(self.u**2 + self.v**2)))
             if self.t >= t_min and rms < s.settle_speed_tol * c_long:
                 break
+        self._check_gate_sides()
         info = {"settle_time_s": self.t, "settle_steps": self.step, "residual_rms_speed": rms,
                 "residual_over_sqrt_gh0": rms / c_long}
         self.u[:] = 0.0
@@ -322,8 +387,10 @@ def simulate(problem: Problem, folder: Path, sampler: Callable[[float, dict], di
     last_ckpt = time.perf_counter()
     stop_index = sum(1 for t in stops if t <= solver.t)
     try:
-        if solver.t == 0.0 and not resume and 0.0 in problem.sample_times and sampler:
-            samples.append((0.0, sampler(0.0, solver.state_arrays())))
+        if solver.t == 0.0 and not resume:
+            solver.check_invariants()  # the released state: the energy reference
+            if 0.0 in problem.sample_times and sampler:
+                samples.append((0.0, sampler(0.0, solver.state_arrays())))
         for t_stop in stops[stop_index:]:
             while solver.t < t_stop:
                 # checkpoints only here, where every stop before t has been handled and t < t_stop
@@ -334,6 +401,7 @@ def simulate(problem: Problem, folder: Path, sampler: Callable[[float, dict], di
                 if bar is not None:
                     bar.update(dt)
                     bar.set_postfix_str(f"step {solver.step}, dt {dt:.2e} s")
+            solver.check_invariants()
             state = solver.state_arrays()
             if t_stop in problem.sample_times and sampler:
                 samples.append((t_stop, sampler(t_stop, state)))
@@ -356,7 +424,8 @@ def simulate(problem: Problem, folder: Path, sampler: Callable[[float, dict], di
                   dt_min=solver.dt_min if math.isfinite(solver.dt_min) else solver.dt_first,
                   dt_mode="fixed" if s.dt > 0 else "adaptive", c0=solver.c0, samples=samples,
                   frames=[str(frames_dir / f"frame_{i:04d}.npz") for i in range(len(frame_times))],
-                  settle=settle_info, max_density_deviation=solver.max_dev, interactions=solver.interactions,
+                  settle=settle_info, max_density_deviation=solver.max_dev, worst=dict(solver.worst),
+                  interactions=solver.interactions,
                   represented=solver.represented, wall_s=time.perf_counter() - wall0)
 
 
@@ -367,6 +436,8 @@ def _save(solver: Solver, path: Path, samples, frame_times, settle_info):
     arrays.update(scalars=np.array([solver.t, solver.step, solver.dt_first, solver.dt_min, solver.interactions,
                                     solver.max_dev], dtype=float),
                   frame_times=np.array(frame_times, dtype=float),
+                  energy0=np.array([np.nan if solver._energy0 is None else solver._energy0, solver._potential0]),
+                  worst=np.array([solver.worst.get(k, np.nan) for k in WORST_KEYS]),
                   settle=np.array([settle_info.get(k, np.nan) for k in SETTLE_KEYS]),
                   sample_times=np.array([t for t, _ in samples], dtype=float))
     for i, (_, data) in enumerate(samples):
@@ -375,6 +446,7 @@ def _save(solver: Solver, path: Path, samples, frame_times, settle_info):
     save_checkpoint(path, arrays)
 
 
+WORST_KEYS = ("energy_rise", "min_pair_over_dr", "max_density_deviation", "min_dt_over_first")
 SETTLE_KEYS = ("settle_time_s", "settle_steps", "residual_rms_speed", "residual_over_sqrt_gh0")
 
 
@@ -392,6 +464,9 @@ def _restore(solver: Solver, path: Path):
     solver.t, solver.step, solver.dt_first, solver.dt_min = float(t), int(step), float(dt_first), float(dt_min)
     solver.interactions, solver.max_dev = int(inter), float(max_dev)
     settle = {k: float(v) for k, v in zip(SETTLE_KEYS, data["settle"]) if np.isfinite(v)}
+    if np.isfinite(data["energy0"][0]):
+        solver._energy0, solver._potential0 = float(data["energy0"][0]), float(data["energy0"][1])
+    solver.worst = {k: float(v) for k, v in zip(WORST_KEYS, data["worst"]) if np.isfinite(v)}
     samples = []
     for i, ts in enumerate(data["sample_times"]):
         prefix = f"sample_{i}_"

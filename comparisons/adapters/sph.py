@@ -44,7 +44,8 @@ def run(scene: Scene, folder: Path, resume: bool = False) -> tuple[dict, dict, d
     result = simulate(prob, folder, sampler=red.front, resume=resume, progress=sys.stderr.isatty())
     notes = {"particles": result.particles, "c0": result.c0,
              "dt_mode": result.dt_mode, "dt_first": result.dt_first, "dt_min": result.dt_min,
-             "max_density_deviation": result.max_density_deviation, "settle": result.settle,
+             "max_density_deviation": result.max_density_deviation, "stability": result.worst,
+             "settle": result.settle,
              "interactions": result.interactions, "represented": result.represented, "t_reached": result.t,
              "frames": [str(Path(f).relative_to(folder)) for f in result.frames]}
     if result.status != "ok":
