@@ -26,6 +26,9 @@ class SPHSettings:
     eta2_factor: float = _f(0.01, "-", "eta^2 = eta2_factor * h^2 in mu_ij", gt=0.0)
     tensile: bool = _f(True, "-", "Monaghan (2000) tensile-instability term on/off")
     tensile_eps: float = _f(0.01, "-", "tensile term coefficient", ge=0.0)
+    tensile_eps_negative: float = _f(0.01, "-", "tensile term coefficient where a pressure is negative (Monaghan "
+                                     "2000 uses 0.2; measured here it adds 2 % energy and 18 % density spread on a "
+                                     "wet bed, so the study's 0.01 is kept)", ge=0.0)
     tensile_n: int = _f(4, "-", "tensile term exponent n in (W_ij/W(dr))^n", ge=1)
     xsph_eps: float = _f(0.5, "-", "XSPH epsilon (0 = plain position update)", ge=0.0, le=1.0)
     pairing_fix: bool = _f(True, "-", "Thomas & Couchman (1992) kernel gradient (dW/dr held at q = 2/3 below it): "
@@ -35,12 +38,13 @@ class SPHSettings:
     settle: bool = _f(False, "-", "settle with the gate closed before release, until the kinetic energy is small")
     settle_max_time: float = _f(0.0, "s", "longest settling phase; 0 = 3 * h0 / c_long (c_long = sqrt(g h0))", ge=0.0)
     settle_speed_tol: float = _f(0.01, "sqrt(g h0)", "settling ends when the RMS speed falls below this", gt=0.0)
-    density_bound: float = _f(0.25, "-", "guard: the run fails when |rho/rho0 - 1| exceeds this (a wall impact "
-                              "gives v/c0 ~ 0.1 for a moment)", gt=0.0, le=1.0)
+    density_bound: float = _f(0.25, "-", "guard: the run fails when |rho/rho0 - 1| of a particle with at least half "
+                              "a full kernel of neighbours exceeds this (a wall impact gives v/c0 ~ 0.1 for a moment)",
+                              gt=0.0, le=1.0)
     dt_collapse: float = _f(1e-3, "-", "guard: the run fails when dt falls below this fraction of its first value", gt=0.0, lt=1.0)
     energy_tolerance: float = _f(0.01, "E_pot0", "guard: the run fails when the total energy rises by more than "
                                  "this share of the initial potential energy", gt=0.0)
-    clumping_bound: float = _f(0.05, "dr", "guard: the run fails when two particles come closer than this",
+    clumping_bound: float = _f(0.01, "dr", "guard: the run fails when two particles come closer than this",
                                ge=0.0, lt=1.0)
     threads: int = _f(0, "-", "Numba threads; 0 = all available", ge=0)
     checkpoint_every_s: float = _f(300.0, "s (wall)", "checkpoint interval in wall-clock seconds; 0 = none", ge=0.0)

@@ -2,7 +2,7 @@
 
 Frames: `frames/frame_NNNN.npz` (x, y, u, v, rho, p, body) at each output time, and, when asked, the same
 particles as VTK (`frame_NNNN.vtu`, meshio) indexed by `frames.pvd` for ParaView. Checkpoints: one `.npz`
-with the whole state, written atomically next to a `.sha256` file; a checkpoint whose checksum disagrees is
+with the whole state and its SHA-256, written atomically; a checkpoint whose checksum disagrees is
 refused, never resumed from.
 """
 from __future__ import annotations
@@ -40,30 +40,35 @@ def write_pvd(folder: Path, times: list[float]) -> Path:
     return path
 
 
-def _digest(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+def _digest(arrays: dict[str, np.ndarray]) -> str:
+    h = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(f"{name}:{a.dtype.str}:{a.shape}".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
 
 
 def save_checkpoint(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    """Write arrays to `path` (.npz) and its checksum, each through a temporary file, so a crash mid-write
-    leaves the previous checkpoint intact."""
+    """Write arrays and their SHA-256 into one .npz through a temporary file and an atomic rename, so that a
+    crash mid-write leaves the previous checkpoint intact."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "wb") as fh:
-        np.savez(fh, **arrays)
-    digest = _digest(tmp)
-    sha_tmp = path.with_name(path.name + ".sha256.tmp")
-    sha_tmp.write_text(digest + "\n")
+        np.savez(fh, **arrays, __sha256__=np.frombuffer(_digest(arrays).encode(), np.uint8))
     tmp.replace(path)
-    sha_tmp.replace(path.with_name(path.name + ".sha256"))
 
 
 def load_checkpoint(path: Path) -> dict[str, np.ndarray]:
-    sha = path.with_name(path.name + ".sha256")
-    if not path.exists() or not sha.exists():
+    if not path.exists():
         raise CheckpointError(f"{path}: no checkpoint to resume from")
-    if _digest(path) != sha.read_text().strip():
-        raise CheckpointError(f"{path}: checksum differs from {sha.name}: the checkpoint is truncated or "
-                              "corrupt and is not used")
-    with np.load(path) as data:
-        return {k: data[k] for k in data.files}
+    try:
+        with np.load(path) as data:
+            arrays = {k: data[k] for k in data.files}
+    except Exception as exc:  # a truncated zip fails in several ways (BadZipFile, EOFError, ValueError, ...)
+        raise CheckpointError(f"{path}: cannot be read ({type(exc).__name__}): the checkpoint is truncated or "
+                              "corrupt and is not used") from None
+    stored = arrays.pop("__sha256__", np.empty(0, np.uint8)).tobytes().decode(errors="replace")
+    if stored != _digest(arrays):
+        raise CheckpointError(f"{path}: checksum differs: the checkpoint is truncated or corrupt and is not used")
+    return arrays

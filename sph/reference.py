@@ -34,8 +34,9 @@ def rates_reference(x, y, u, v, rho, walls, c, switches):
         rho_ij = 0.5 * (rho[:, None] + rho[None, :])
         coef = coef + np.where(vr < 0, (-c.alpha * c_ij * mu + c.beta * mu**2) / rho_ij, 0.0)
     if switches.tensile:
-        coef = coef + c.tensile_eps * (np.abs(p)[:, None] / rho[:, None] ** 2 + np.abs(p)[None, :] /
-                                       rho[None, :] ** 2) * (wij / c.w_dr) ** c.tensile_n
+        pr = p / rho**2
+        share = np.where(pr >= 0, c.tensile_eps * pr, -c.tensile_eps_negative * pr)
+        coef = coef + (share[:, None] + share[None, :]) * (wij / c.w_dr) ** c.tensile_n
     ax = -(m * coef * gx).sum(axis=1)
     ay = -(m * coef * gy).sum(axis=1) - c.g
     # Lennard-Jones walls: f = D ((r0/d)^12 - (r0/d)^4) / d^2 * d_vec, d_vec from the nearest wall point, d < r0

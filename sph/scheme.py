@@ -12,7 +12,7 @@ from numba import njit, prange
 
 from sph.kernel import w, w_and_dw_dr, w_and_dw_dr_tc
 from sph.terms import (artificial_viscosity, continuity, lennard_jones, mu_ij, pressure_factor, sound_speed,
-                       tait_pressure, tensile_correction, wall_offset, xsph_velocity)
+                       tait_pressure, tensile_correction, tensile_share, wall_offset, xsph_velocity)
 
 
 @dataclass(frozen=True)
@@ -36,6 +36,7 @@ class Constants:
     beta: float
     eta2: float
     tensile_eps: float
+    tensile_eps_negative: float
     tensile_n: int
     w_dr: float  # W(dr, h), for the tensile term
     xsph_eps: float
@@ -45,7 +46,8 @@ class Constants:
 
     def as_tuple(self):
         return (self.h, self.mass, self.rho0, self.c0, self.b, self.alpha, self.beta, self.eta2, self.tensile_eps,
-                self.tensile_n, self.w_dr, self.xsph_eps, self.lj_r0, self.lj_strength, self.g)
+                self.tensile_eps_negative, self.tensile_n, self.w_dr, self.xsph_eps, self.lj_r0, self.lj_strength,
+                self.g)
 
 
 @lru_cache(maxsize=None)
@@ -59,7 +61,7 @@ def make_rates(switches: Switches):
         """Fill, per fluid particle: acceleration (ax, ay), d rho/dt, XSPH velocity (xu, xv), the largest
         |mu_ij| (for the viscous time-step limit) and the number of neighbours within 2h. Pairs come from the
         Verlet list (nbr, count) in cell order (`sph.neighbours.build_neighbour_list`)."""
-        (h, m, rho0, c0, b, alpha, beta, eta2, t_eps, t_n, w_dr, x_eps, r0, lj_d, g) = consts
+        (h, m, rho0, c0, b, alpha, beta, eta2, t_eps, t_eps_neg, t_n, w_dr, x_eps, r0, lj_d, g) = consts
         n = order.shape[0]
         support2 = 4.0 * h * h
         r02 = r0 * r0
@@ -70,6 +72,7 @@ def make_rates(switches: Switches):
         vs = np.empty(n)
         rs = np.empty(n)
         prs = np.empty(n)
+        trs = np.empty(n)
         cs = np.empty(n)
         for k in prange(n):
             i = order[k]
@@ -79,6 +82,7 @@ def make_rates(switches: Switches):
             vs[k] = v[i]
             rs[k] = rho[i]
             prs[k] = tait_pressure(rho[i], rho0, b) / (rho[i] * rho[i])
+            trs[k] = tensile_share(prs[k], t_eps, t_eps_neg)
             cs[k] = sound_speed(rho[i], rho0, c0)
         for k in prange(n):
             i = order[k]
@@ -112,7 +116,7 @@ def make_rates(switches: Switches):
                 if VISCOSITY:
                     coef += artificial_viscosity(mu, 0.5 * (ci + cs[kk]), 0.5 * (ri + rs[kk]), alpha, beta)
                 if TENSILE:
-                    coef += tensile_correction(pri, prs[kk], wij, w_dr, t_eps, t_n)
+                    coef += tensile_correction(trs[k], trs[kk], wij, w_dr, t_n)
                 if XSPH:
                     sx += xsph_velocity(m, rs[kk], du, wij, x_eps)
                     sy += xsph_velocity(m, rs[kk], dv, wij, x_eps)

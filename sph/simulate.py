@@ -23,7 +23,7 @@ from sph.kernel import w
 from sph.neighbours import CellGrid, bin_particles, build_neighbour_list
 from sph.output import load_checkpoint, save_checkpoint, write_frame, write_pvd
 from sph.scheme import Constants, Switches, make_rates, shepard_filter
-from sph.terms import GAMMA
+from sph.terms import GAMMA, wall_offset
 
 RHO0 = 1000.0
 SKIN = 0.2  # Verlet-list skin, in units of h: the list reaches 2.2 h
@@ -90,6 +90,21 @@ def max_displacement(x, y, x0, y0):
 
 
 @njit(cache=True)
+def wall_potential(x, y, walls, r0, strength):
+    """Sum over particles and walls of the Lennard-Jones potential per unit mass,
+    phi(r) = D ((r0/r)^12 / 12 - (r0/r)^4 / 4 + 1/6) for r < r0 (zero at r0; -dphi/dr is the wall force)."""
+    total = 0.0
+    for i in range(x.shape[0]):
+        for s_ in range(walls.shape[0]):
+            dx, dy = wall_offset(x[i], y[i], walls[s_, 0], walls[s_, 1], walls[s_, 2], walls[s_, 3])
+            r2 = dx * dx + dy * dy
+            if r2 < r0 * r0:
+                q4 = (r0 * r0 / r2) ** 2
+                total += strength * (q4 * q4 * q4 / 12.0 - q4 / 4.0 + 1.0 / 6.0)
+    return total
+
+
+@njit(cache=True)
 def min_pair_distance(x, y, order, nbr, count):
     """Smallest distance between list neighbours, and the sorted index of one particle of that pair."""
     best, where = np.inf, 0
@@ -104,16 +119,17 @@ def min_pair_distance(x, y, order, nbr, count):
 
 
 @njit(cache=True)
-def _first_bad(x, y, u, v, rho, rho0, bound, length):
+def _first_bad(x, y, u, v, rho, rho0, bound, length, n_neighbours, bulk):
     """Index and kind of the first particle that breaks a guard: 1 not finite, 2 outside the tank,
-    3 density beyond the bound; (-1, 0) when all are good."""
+    3 density beyond the bound (checked for particles with at least `bulk` neighbours: a splash particle with
+    a truncated kernel has no material density to check); (-1, 0) when all are good."""
     for i in range(x.shape[0]):
         if not (np.isfinite(x[i]) and np.isfinite(y[i]) and np.isfinite(u[i]) and np.isfinite(v[i])
                 and np.isfinite(rho[i])):
             return i, 1
         if x[i] < 0.0 or x[i] > length or y[i] < 0.0:
             return i, 2
-        if abs(rho[i] / rho0 - 1.0) > bound:
+        if n_neighbours[i] >= bulk and abs(rho[i] / rho0 - 1.0) > bound:
             return i, 3
     return -1, 0
 
@@ -136,6 +152,7 @@ class Solver:
         b = self.c0**2 * RHO0 / GAMMA
         self.consts = Constants(h=self.h, mass=RHO0 * self.dr**2, rho0=RHO0, c0=self.c0, b=b, alpha=s.alpha,
                                 beta=s.beta, eta2=s.eta2_factor * self.h**2, tensile_eps=s.tensile_eps,
+                                tensile_eps_negative=s.tensile_eps_negative,
                                 tensile_n=s.tensile_n, w_dr=w(self.dr, self.h), xsph_eps=s.xsph_eps,
                                 lj_r0=0.5 * self.dr, lj_strength=s.lj_strength * problem.g * geo.h0, g=problem.g)
         self.switches = Switches(viscosity=s.alpha > 0 or s.beta > 0, tensile=s.tensile and s.tensile_eps > 0,
@@ -153,13 +170,15 @@ class Solver:
         self.gate_mode = "closed" if with_gate else "none"
         # the grid reaches twice the tank height so splashes above the tank top stay binned
         self.list_radius = (2.0 + SKIN) * self.h
+        # half the neighbours of a full support (pi (2h)^2 / dr^2): fewer means a truncated kernel
+        self.bulk_neighbours = int(0.5 * math.pi * (2.0 * self.h / self.dr) ** 2)
         self.grid = CellGrid.covering(geo.length, 2.0 * geo.height, self.list_radius)
         g = self.grid
         self._cell = np.empty(n, np.int64)
         self._start = np.empty(g.ncells + 1, np.int64)
         self._order = np.empty(n, np.int64)
         self._buf = {k: np.empty(n) for k in ("ax", "ay", "drho", "xu", "xv", "mu")}
-        self._nnb = np.empty(n, np.int64)
+        self._nnb = np.zeros(n, np.int64)
         self._nbr = np.empty((n, 48), np.int32)
         self._count = np.empty(n, np.int64)
         self._list_xy = None
@@ -267,7 +286,7 @@ class Solver:
     def _guard(self):
         s = self.p.settings
         i, kind = _first_bad(self.x, self.y, self.u, self.v, self.rho, RHO0, s.density_bound,
-                             self.p.geometry.length)
+                             self.p.geometry.length, self._nnb, self.bulk_neighbours)
         where = f"at step {self.step}, t = {self.t:.6g} s"
         if kind == 1:
             raise RunFailed(f"particle {i} has a non-finite value {where}")
@@ -276,19 +295,23 @@ class Solver:
         if kind == 3:
             raise RunFailed(f"particle {i} density {self.rho[i]:.6g} kg/m3 is beyond rho0 (1 +/- "
                             f"{s.density_bound}) {where}")
-        self.max_dev = max(self.max_dev, float(np.abs(self.rho / RHO0 - 1.0).max()))
+        bulk = self._nnb >= self.bulk_neighbours
+        if bulk.any():
+            self.max_dev = max(self.max_dev, float(np.abs(self.rho[bulk] / RHO0 - 1.0).max()))
 
     def energy(self) -> float:
-        """Kinetic + gravitational + Tait elastic energy, sum m (|v|^2/2 + g y + e(rho)), with
-        e(rho) = integral of P/rho^2 d rho from rho0 (the walls' spring energy is left out)."""
+        """Kinetic + gravitational + Tait elastic + wall spring energy, sum m (|v|^2/2 + g y + e(rho) + phi),
+        with e(rho) = integral of P/rho^2 d rho from rho0 and phi the Lennard-Jones potential of each wall."""
         b, rho, m = self.consts.b, self.rho, self.consts.mass
         elastic = b * (rho ** (GAMMA - 1) / ((GAMMA - 1) * RHO0**GAMMA) + 1 / rho - GAMMA / ((GAMMA - 1) * RHO0))
-        return float(m * (0.5 * (self.u**2 + self.v**2) + self.p.g * self.y + elastic).sum())
+        springs = wall_potential(self.x, self.y, self._boundary(self.t), self.consts.lj_r0, self.consts.lj_strength)
+        return float(m * ((0.5 * (self.u**2 + self.v**2) + self.p.g * self.y + elastic).sum() + springs))
 
     def check_invariants(self):
         """The bounds checked at every output and sample step: particle count, energy not rising by more than
-        energy_tolerance of the initial potential energy, no pair closer than clumping_bound * dr, and (while
-        the gate is closed) no particle on the wrong side of it. Worst values are kept in self.worst."""
+        energy_tolerance of the initial potential energy (recorded, not enforced, while a lifted gate does work
+        on the water), no pair closer than clumping_bound * dr, and (while the gate is closed) no particle on the
+        wrong side of it. Worst values are kept in self.worst."""
         s = self.p.settings
         where = f"at step {self.step}, t = {self.t:.6g} s"
         if self._energy0 is None:
@@ -306,7 +329,7 @@ class Solver:
         w["min_dt_over_first"] = self.dt_min / self.dt_first if self.dt_first else 1.0
         if self.x.size != self.body.size:
             raise RunFailed(f"particle count changed to {self.x.size} {where}")
-        if rise > s.energy_tolerance:
+        if rise > s.energy_tolerance and self.gate_mode != "lifting":  # a lifted gate does work on the water
             raise RunFailed(f"total energy rose by {rise:.3g} of the initial potential energy (bound "
                             f"{s.energy_tolerance}) {where}")
         if gap < s.clumping_bound:

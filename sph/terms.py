@@ -53,16 +53,21 @@ def mu_ij(vr, r2, h, eta2):
 
 
 @njit(inline="always", cache=True)
-def tensile_correction(pr_i, pr_j, w_ij, w_dr, eps, n):
-    """Monaghan (2000) anti-clumping term (eq. 10): f_ij = eps (|P_i|/rho_i^2 + |P_j|/rho_j^2) (W_ij/W(dr))^n.
+def tensile_share(pr, eps, eps_negative):
+    """One particle's share R_i of the Monaghan (2000) term: eps P_i/rho_i^2 for P_i >= 0 (the study's 0.01),
+    eps_negative |P_i|/rho_i^2 where P_i < 0 (Monaghan's 0.2), so that the term repels in tension too."""
+    return eps * pr if pr >= 0.0 else -eps_negative * pr
 
-    The study writes P_i/rho_i^2 + P_j/rho_j^2; with absolute values the term equals it for the positive
-    pressures of a Tait fluid and stays repulsive where a pressure turns negative, as Monaghan intended."""
+
+@njit(inline="always", cache=True)
+def tensile_correction(r_i, r_j, w_ij, w_dr, n):
+    """Monaghan (2000) anti-clumping term (eq. 10): f_ij = (R_i + R_j) (W_ij/W(dr))^n; with both pressures
+    positive R_i + R_j = 0.01 (P_i/rho_i^2 + P_j/rho_j^2) as the study writes it."""
     f = w_ij / w_dr
     fn = 1.0
     for _ in range(n):
         fn *= f
-    return eps * (abs(pr_i) + abs(pr_j)) * fn
+    return (r_i + r_j) * fn
 
 
 @njit(inline="always", cache=True)

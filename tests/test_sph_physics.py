@@ -258,7 +258,15 @@ def test_corrupt_checkpoint_is_refused(tmp_path):
     path = tmp_path / "c.npz"
     save_checkpoint(path, {"a": np.arange(1000.0)})
     assert np.array_equal(load_checkpoint(path)["a"], np.arange(1000.0))
-    path.write_bytes(path.read_bytes()[:-100])
+    good = path.read_bytes()
+    path.write_bytes(good[:-100])
+    with pytest.raises(CheckpointError, match="truncated or corrupt"):
+        load_checkpoint(path)
+    save_checkpoint(path, {"a": np.arange(1000.0)})
+    raw = bytearray(path.read_bytes())
+    at = raw.index(np.arange(1000.0)[500:501].tobytes())  # flip one stored value
+    raw[at] ^= 0xFF
+    path.write_bytes(bytes(raw))
     with pytest.raises(CheckpointError, match="truncated or corrupt"):
         load_checkpoint(path)
 
