@@ -6,6 +6,7 @@ the case writes exactly. Walls and bed are slip (the study's frictionless bed).
 """
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -24,10 +25,11 @@ def make_case(scene: Scene) -> DamBreakCase:
                         tracer=scene.wants("interface"), settings=scene.openfoam, g=G)
 
 
-def run(scene: Scene, folder, ranks: int | None = None, progress: bool = True) -> tuple[dict, dict, dict]:
+def run(scene: Scene, folder, ranks: int | None = None, progress: bool | None = None) -> tuple[dict, dict, dict]:
     """Return (tables, notes, counts); a failed run has notes["failed"] and no tables."""
     try:
         case = make_case(scene)
+        progress = sys.stderr.isatty() if progress is None else progress
         result = run_case(case, Path(folder) / "case", ranks=ranks, progress=progress)
     except (CaseError, FoamNotFound) as exc:
         return {}, {"failed": str(exc)}, {"steps": 0, "dof": 0}

@@ -1,0 +1,55 @@
+"""Hard scenes stay numerically stable: every bound holds over the whole run (scenes/stability/)."""
+import shutil
+
+import pytest
+
+from comparisons.runs import run_scene
+from comparisons.scene import load_scene
+from comparisons.stability import STABILITY_SCENES, run_suite
+
+CI_SPH = ["very_coarse", "terms_off", "tall_column", "gate_full_reservoir", "dry_bed_run_back"]
+CI_VOF = ["very_coarse", "tall_column"]
+LONG = ["deep_wet_bed_0.7", "thin_wet_bed_0.05", "thin_wet_bed_0.01"]
+HAS_FOAM = shutil.which("interFoam") is not None
+
+
+def _assert_all_bounds_hold(table):
+    bad = table[~table.ok]
+    assert bad.empty, bad.to_string()
+
+
+@pytest.mark.parametrize("name", CI_SPH)
+def test_sph_hard_scene_within_bounds(tmp_path, name):
+    table = run_suite([STABILITY_SCENES / f"{name}.toml"], solvers=("sph",), out=tmp_path)
+    assert len(table) == 5
+    _assert_all_bounds_hold(table)
+
+
+@pytest.mark.openfoam
+@pytest.mark.skipif(not HAS_FOAM, reason="interFoam not found: apt-get install -y openfoam")
+@pytest.mark.parametrize("name", CI_VOF)
+def test_vof_hard_scene_within_bounds(tmp_path, name):
+    table = run_suite([STABILITY_SCENES / f"{name}.toml"], solvers=("openfoam",), out=tmp_path)
+    assert len(table) == 5
+    _assert_all_bounds_hold(table)
+
+
+def test_tensile_term_and_shepard_filter_earn_their_place(tmp_path):
+    """With both off the collapse stays within its bounds but is rougher: more density spread and closer pairs
+    than the same scene with the defaults."""
+    off = run_scene(load_scene(STABILITY_SCENES / "terms_off.toml"), "sph", tmp_path / "off")
+    text = (STABILITY_SCENES / "terms_off.toml").read_text()
+    on_path = tmp_path / "on.toml"
+    on_path.write_text(text.replace("tensile = false\nshepard_every = 0\n", ""))
+    on = run_scene(load_scene(on_path), "sph", tmp_path / "on")
+    assert off.status == on.status == "ok"
+    w_off, w_on = off.notes["stability"], on.notes["stability"]
+    assert w_off["max_density_deviation"] > w_on["max_density_deviation"]
+    assert w_off["min_pair_over_dr"] < w_on["min_pair_over_dr"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", LONG)
+def test_long_hard_scenes_within_bounds(tmp_path, name):
+    solvers = ("sph", "openfoam") if HAS_FOAM else ("sph",)
+    _assert_all_bounds_hold(run_suite([STABILITY_SCENES / f"{name}.toml"], solvers=solvers, out=tmp_path))
