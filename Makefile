@@ -2,10 +2,13 @@
 # Both create .venv when it is missing and install the project (and OpenFOAM, where apt-get is usable).
 VENV   := .venv
 PY     := $(VENV)/bin/python
+DAMBREAK := $(VENV)/bin/dambreak
 STAMP  := $(VENV)/.installed-stamp
 THREADS ?= 2
+JOBS   ?= $(shell nproc 2>/dev/null || echo 2)
+CAMPAIGN ?= demo
 
-.PHONY: demo test validate bench openfoam clean
+.PHONY: demo test validate report paper bench openfoam clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -25,15 +28,36 @@ openfoam:
 	  echo "The tests that need interFoam will be skipped."; \
 	fi
 
+# The demo campaign (a dry-bed and a wet-bed scene, every applicable solver, coarse tiers: a few minutes),
+# then its report; prints the path of reports/demo/index.html.
 demo: $(STAMP) openfoam
-	NUMBA_NUM_THREADS=$(THREADS) $(VENV)/bin/dambreak demo
+	NUMBA_NUM_THREADS=$(THREADS) $(DAMBREAK) demo --jobs $(JOBS)
 
+# pytest, then the smoke campaign and its CI check (a front beyond its scene's threshold fails here).
 test: $(STAMP) openfoam
 	NUMBA_NUM_THREADS=$(THREADS) $(PY) -m pytest -q
+	@if command -v interFoam >/dev/null 2>&1; then \
+	  status=0; $(DAMBREAK) validate smoke --jobs $(JOBS) || status=1; $(DAMBREAK) check smoke || status=1; \
+	  exit $$status; \
+	else echo "interFoam is missing: the smoke campaign and its check are skipped (make openfoam installs it)"; fi
 
-# Long validation runs, skipped by `make test`.
+# Long validation: the tests marked slow, the whole stability suite (reports/stability/), then the convergence campaign (2-4 hours on 2 cores), its check and report.
 validate: $(STAMP) openfoam
 	NUMBA_NUM_THREADS=$(THREADS) $(PY) -m pytest -q -m slow
+	NUMBA_NUM_THREADS=$(THREADS) $(DAMBREAK) stability --all
+	$(DAMBREAK) validate convergence --jobs $(JOBS)
+	$(DAMBREAK) check convergence
+	$(DAMBREAK) report convergence
+
+# The report of a campaign already run (make report CAMPAIGN=smoke); reports/<campaign>/index.html.
+report: $(STAMP)
+	$(DAMBREAK) report $(CAMPAIGN)
+
+# The study's section 3 at the study's resolution. This takes HOURS (several hours per SPH and per VOF run).
+paper: $(STAMP) openfoam
+	@echo "make paper: the study's resolution (dr = 0.1 m, 0.1 m cells); this takes hours on 2 cores"
+	$(DAMBREAK) validate paper --jobs $(JOBS)
+	$(DAMBREAK) report paper
 
 bench: $(STAMP)
 	$(PY) -m sph.bench --out reports/bench/sph.json

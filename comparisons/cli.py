@@ -1,19 +1,18 @@
-"""The `dambreak` command: run scenes, run the demo, list scene keys."""
+"""The `dambreak` command: run scenes, run and report campaigns, check them, run the demo, list scene keys."""
 from __future__ import annotations
 
 import argparse
 import sys
 from pathlib import Path
 
+from comparisons.campaign import CampaignError, ClusterError, worker_count
 from comparisons.scene import SOLVERS, SceneError, load_scene, schema_markdown
 
-ROOT = Path(__file__).resolve().parent.parent
-SCENES = ROOT / "scenes"
 
-
-def _print_record(record, folder: Path) -> None:
+def _print_record(record, folder: Path, note: str = "") -> None:
     extra = f" ({record.reason})" if record.reason else ""
-    print(f"{record.scene:32s} {record.solver:9s} {record.status:15s} {record.wall_s:8.2f} s  {folder}{extra}")
+    print(f"{record.scene:32s} {record.solver:9s} {record.status:15s} {record.wall_s:8.2f} s {note:6s} "
+          f"{folder}{extra}")
 
 
 def cmd_run(args) -> int:
@@ -35,15 +34,60 @@ def cmd_run(args) -> int:
     return 1 if failed else 0
 
 
-def cmd_demo(args) -> int:
-    from comparisons.runs import run_folder, run_scene
-    out = Path(args.out)
-    for path in sorted(SCENES.glob("*.toml")):
-        scene = load_scene(path)
-        record = run_scene(scene, "swe", out)
-        _print_record(record, run_folder(scene, "swe", out))
-    print(f"\nThe outputs are under {out.resolve()}")
+def _validate(name: str, out: str, jobs: int, scheduler: str | None) -> tuple[object, int]:
+    from comparisons.campaign import load_campaign, validate
+    campaign = load_campaign(name)
+    where = f"the cluster at {scheduler}" if scheduler else f"{jobs} local worker(s)"
+    print(f"campaign {campaign.name}: {len(campaign.runs)} runs on {where} "
+          f"(expected: {campaign.expected_runtime or 'not stated'})", file=sys.stderr)
+    outcomes = validate(campaign, out=out, jobs=jobs, scheduler=scheduler, progress=True)
+    for o in outcomes:
+        _print_record(o.record, o.run.folder(Path(out)), "cached" if o.cached else "")
+    failed = sum(o.record.status == "failed" for o in outcomes)
+    ran = sum(not o.cached for o in outcomes)
+    print(f"\n{len(outcomes)} runs: {ran} run, {len(outcomes) - ran} reused from the cache, {failed} failed")
+    return campaign, 1 if failed else 0
+
+
+def cmd_validate(args) -> int:
+    return _validate(args.campaign, args.out, args.jobs, args.scheduler)[1]
+
+
+def cmd_report(args) -> int:
+    from comparisons.campaign import load_campaign
+    from comparisons.report import write_report
+    print(write_report(load_campaign(args.campaign), out=args.runs, reports=args.out))
     return 0
+
+
+def cmd_check(args) -> int:
+    from comparisons.campaign import load_campaign
+    from comparisons.check import checks
+    from comparisons.results import load_results
+    campaign = load_campaign(args.campaign)
+    results = checks(load_results(campaign, args.runs))
+    for c in results:
+        print(c.line())
+    failed = [c for c in results if not c.passed]
+    print(f"check {campaign.name}: {len(results)} checks, {len(failed)} failed", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def cmd_demo(args) -> int:
+    from comparisons.report import write_report
+    campaign, status = _validate("demo", args.out, args.jobs, None)
+    print(write_report(campaign, out=args.out, reports=args.reports))
+    return status
+
+
+def cmd_stability(args) -> int:
+    from comparisons.stability import CI_SCENES, STABILITY_SCENES, run_suite, write_table
+    names = CI_SCENES if not args.all else sorted(p.stem for p in STABILITY_SCENES.glob("*.toml"))
+    table = run_suite([STABILITY_SCENES / f"{n}.toml" for n in names], out=Path(args.out) / "stability")
+    path = write_table(table, Path(args.reports) / "stability")
+    print(path.read_text())
+    print(f"written to {path.resolve()}")
+    return 0 if table.ok.all() else 1
 
 
 def cmd_keys(args) -> int:
@@ -61,16 +105,47 @@ def main(argv=None) -> int:
     p.add_argument("--resume", action="store_true", help="sph: continue from the last checkpoint")
     p.add_argument("--ranks", type=int, default=0, help="openfoam: MPI ranks (overrides the scene)")
     p.set_defaults(func=cmd_run)
-    p = sub.add_parser("demo", help="the main job: run the shipped scenes and write their outputs")
-    p.add_argument("--out", default="runs")
+    jobs = worker_count()
+    p = sub.add_parser("validate", help="run a campaign (scenes x solvers x tiers), reusing unchanged runs")
+    p.add_argument("campaign", help="campaign name (scenes/campaigns/<name>.toml) or file")
+    p.add_argument("--jobs", type=int, default=jobs, help=f"parallel runs on this machine (default {jobs})")
+    p.add_argument("--scheduler", help="address of a Dask scheduler to run on instead (e.g. tcp://host:8786)")
+    p.add_argument("--out", default="runs", help="runs folder (default runs/)")
+    p.set_defaults(func=cmd_validate)
+    p = sub.add_parser("report", help="write reports/<campaign>/index.md and index.html from a campaign's runs")
+    p.add_argument("campaign")
+    p.add_argument("--out", default="reports", help="reports folder (default reports/)")
+    p.add_argument("--runs", default="runs", help="runs folder (default runs/)")
+    p.set_defaults(func=cmd_report)
+    p = sub.add_parser("check", help="evaluate the scenes' declared thresholds on a campaign's runs (CI)")
+    p.add_argument("campaign")
+    p.add_argument("--runs", default="runs", help="runs folder (default runs/)")
+    p.set_defaults(func=cmd_check)
+    p = sub.add_parser("demo", help="the main job: run the demo campaign, write its report, print its path")
+    p.add_argument("--out", default="runs", help="runs folder (default runs/)")
+    p.add_argument("--reports", default="reports", help="reports folder (default reports/)")
+    p.add_argument("--jobs", type=int, default=jobs, help=f"parallel runs (default {jobs})")
     p.set_defaults(func=cmd_demo)
+    p = sub.add_parser("stability", help="run the stability suite (scenes/stability/) and write its table")
+    p.add_argument("--all", action="store_true", help="every hard scene (long), not only the CI-sized ones")
+    p.add_argument("--out", default="runs", help="runs folder (default runs/)")
+    p.add_argument("--reports", default="reports", help="reports folder (default reports/)")
+    p.set_defaults(func=cmd_stability)
     p = sub.add_parser("keys", help="print the table of scene keys and defaults")
     p.set_defaults(func=cmd_keys)
     args = parser.parse_args(argv)
+    if getattr(args, "jobs", 1) < 1:
+        parser.error(f"--jobs must be >= 1, got {args.jobs}")
     try:
         return args.func(args)
     except SceneError as exc:
         print(f"dambreak: bad scene file\n{exc}", file=sys.stderr)
+        return 2
+    except CampaignError as exc:
+        print(f"dambreak: bad campaign file\n{exc}", file=sys.stderr)
+        return 2
+    except ClusterError as exc:
+        print(f"dambreak: {exc}", file=sys.stderr)
         return 2
 
 

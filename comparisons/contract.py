@@ -34,21 +34,38 @@ class OutputError(RuntimeError):
 
 
 def code_version() -> str:
-    """Package version plus the git commit of the checkout when there is one (with '+dirty' if modified)."""
+    """Package version plus the git commit of the checkout when there is one. A checkout with uncommitted
+    changes adds '.dirty-' and a hash of the uncommitted state of the code that runs depend on (PACKAGES: the
+    diff of tracked files and the untracked files), so that two different uncommitted states never pass for
+    the same version."""
     from importlib.metadata import PackageNotFoundError, version
     try:
         v = version("dambreak-harness")
     except PackageNotFoundError:
         v = "0+unknown"
     root = Path(__file__).resolve().parent.parent
+
+    def git(*args) -> bytes:
+        return subprocess.run(["git", "-C", str(root), *args], capture_output=True, timeout=10).stdout
+
     try:
-        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
-                                text=True, timeout=5).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=5).stdout.strip()
+        commit = git("rev-parse", "--short", "HEAD").decode().strip()
+        dirty = git("status", "--porcelain", "--untracked-files=no").strip()
+        changes = hashlib.sha256(git("diff", "HEAD", "--", *PACKAGES))
+        for name in sorted(git("ls-files", "--others", "--exclude-standard", "-z", "--", *PACKAGES).split(b"\0")):
+            if name and (root / name.decode()).is_file():
+                changes.update(name + b"\0" + (root / name.decode()).read_bytes())
     except (OSError, subprocess.SubprocessError):
-        commit, dirty = "", ""
-    return f"{v}+{commit}{'.dirty' if dirty else ''}" if commit else v
+        commit, dirty = "", b""
+    if not commit:
+        return v
+    return f"{v}+{commit}" + (f".dirty-{changes.hexdigest()[:8]}" if dirty or changes.digest() != _EMPTY else "")
+
+
+_EMPTY = hashlib.sha256().digest()
+# The code (and data) that a run's outputs depend on: the harness's campaign, report and check modules are not.
+PACKAGES = ("sph", "swe", "openfoam_cases", "comparisons",
+            *(f":(exclude)comparisons/{m}.py" for m in ("campaign", "results", "metrics", "check", "report", "cli")))
 
 
 @dataclass

@@ -7,6 +7,7 @@ the value and what is allowed; nothing runs on a scene that does not load.
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import hashlib
 import json
@@ -79,7 +80,9 @@ SOLVER_TABLES = {"sph": SPHSettings, "openfoam": FoamSettings, "swe": SWESetting
 CHECK_KEYS: dict[str, Key] = {
     "front_speed_rel_error": Key(float, REQUIRED, "-", "largest relative front-speed error against the "
                                  "reference", {"gt": 0.0}),
-    "why": Key(str, REQUIRED, "-", "where the threshold comes from (physics or measurement)"),
+    "profile_l1": Key(float, 0.0, "-", "largest mean profile L1 error against the SWE profiles "
+                      "(comparisons.metrics.profile_l1); 0 = not checked", {"ge": 0.0}),
+    "why": Key(str, REQUIRED, "-", "where the thresholds come from (physics or measurement)"),
 }
 
 
@@ -180,8 +183,10 @@ def full_schema() -> dict[str, dict[str, Key]]:
     return out
 
 
-class _Collector:
-    def __init__(self, path: Path):
+class Collector:
+    """The problems found in one file (scene or campaign), one line each naming the file, key and value."""
+
+    def __init__(self, path: Path | str):
         self.path = path
         self.problems: list[str] = []
 
@@ -189,11 +194,12 @@ class _Collector:
         shown = "(missing)" if value is REQUIRED else repr(value)
         self.problems.append(f"{self.path}: key '{key}' = {shown}: {allowed}")
 
-    def table(self, data: dict, section: str, schema: dict[str, Key]) -> dict:
+    def table(self, data: dict, section: str, schema: dict[str, Key], skip=frozenset()) -> dict:
+        """Check `data` against `schema` (keys in `skip` are someone else's); return the converted values."""
         prefix = f"{section}." if section else ""
         out = {}
         for k, v in data.items():
-            if section == "" and k in SCHEMA.keys() | SOLVER_TABLES.keys() | {"checks"}:
+            if k in skip:
                 continue
             if k not in schema:
                 self.bad(prefix + k, v, "unknown key; allowed: " + ", ".join(sorted(schema)))
@@ -230,12 +236,33 @@ SPH_BYTES_PER_PARTICLE = 2000  # generous: state, predictor copies, cell list, f
 FOAM_BYTES_PER_CELL = 4000
 
 
-def load_scene(path: str | os.PathLike) -> Scene:
-    """Read and check a scene file; raise SceneError naming every bad key."""
+def merge(data: dict, overrides: dict) -> dict:
+    """A copy of `data` with `overrides` merged in, table by table (an override's value replaces the key's)."""
+    out = copy.deepcopy(data)
+    for k, v in overrides.items():
+        out[k] = merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else copy.deepcopy(v)
+    return out
+
+
+def flat_keys(overrides: dict, prefix: str = "") -> dict[str, Any]:
+    """{"sph": {"dr": 0.5}} -> {"sph.dr": 0.5}."""
+    out = {}
+    for k, v in overrides.items():
+        out.update(flat_keys(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+    return out
+
+
+def load_scene(path: str | os.PathLike, overrides: dict | None = None) -> Scene:
+    """Read and check a scene file, with `overrides` (nested tables of scene keys, e.g.
+    {"sph": {"dr": 0.01}}) merged into it first, so that they pass the same checks; raise SceneError naming
+    every bad key (and the overrides, when a problem may come from them)."""
     path = Path(path)
-    col = _Collector(path)
+    shown = path
+    if overrides:
+        shown = f"{path} (with " + ", ".join(f"{k} = {v!r}" for k, v in flat_keys(overrides).items()) + ")"
+    col = Collector(shown)
     try:
-        data = tomllib.loads(path.read_text())
+        data = merge(tomllib.loads(path.read_text()), overrides or {})
     except FileNotFoundError:
         raise SceneError(f"{path}: no such scene file") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
@@ -245,7 +272,7 @@ def load_scene(path: str | os.PathLike) -> Scene:
         if k not in SCHEMA[""] and k not in SCHEMA and k not in SOLVER_TABLES and k != "checks":
             col.bad(k, v, "unknown key; allowed tables: " + ", ".join(sorted((set(SCHEMA) - {""}) |
                                                                          set(SOLVER_TABLES) | {"checks"})))
-    top = col.table(data, "", SCHEMA[""])
+    top = col.table(data, "", SCHEMA[""], skip=SCHEMA.keys() | SOLVER_TABLES.keys() | {"checks"})
     tank = col.table(col.sub(data, "tank"), "tank", SCHEMA["tank"])
     water = col.table(col.sub(data, "water"), "water", SCHEMA["water"])
     gate = col.table(col.sub(data, "gate"), "gate", SCHEMA["gate"]) if "gate" in data else None
@@ -341,5 +368,6 @@ def schema_markdown() -> str:
             default = "required" if key.default is REQUIRED else json.dumps(key.default)
             lines.append(f"| `{name}` | {_kind_name(key.kind)} | {default} | {key.unit} | {key.doc} |")
     for k, key in CHECK_KEYS.items():
-        lines.append(f"| `checks.<solver>.{k}` | {_kind_name(key.kind)} | required | {key.unit} | {key.doc} |")
+        default = "required" if key.default is REQUIRED else json.dumps(key.default)
+        lines.append(f"| `checks.<solver>.{k}` | {_kind_name(key.kind)} | {default} | {key.unit} | {key.doc} |")
     return "\n".join(lines)

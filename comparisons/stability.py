@@ -49,6 +49,25 @@ def bounds_of(record) -> list[dict]:
     return out
 
 
+CI_SCENES = ("very_coarse", "terms_off", "tall_column", "gate_full_reservoir", "dry_bed_run_back")
+
+
+def write_table(table: pd.DataFrame, folder: Path) -> Path:
+    """The stability table as CSV and Markdown under `folder` (reports/stability/)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    table.to_csv(folder / "stability.csv", index=False)
+    shown = table.assign(ok=table.ok.map({True: "pass", False: "FAIL"}))
+    lines = ["# Stability suite", "", "Worst value of each bound over the run (scenes/stability/; SPH bounds are "
+             "checked at every output step, VOF bounds from the log and fields).", "",
+             "| scene | solver | bound | worst | limit | result |", "|---|---|---|---|---|---|"]
+    for r in shown.itertuples():
+        worst = f"{r.worst:.4g}" if isinstance(r.worst, float) else str(r.worst)
+        lines.append(f"| {r.scene} | {r.solver} | {r.bound} | {worst} | {r.limit} | {r.ok} |")
+    path = folder / "index.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
 def run_suite(scene_paths, solvers=("sph", "openfoam"), out: Path = Path("runs/stability")) -> pd.DataFrame:
     """Run each scene with each solver that applies and tabulate the bounds (not-applicable runs are listed
     with their reason)."""

@@ -207,7 +207,7 @@ def run_case(case: DamBreakCase, folder: str | os.PathLike, *, ranks: int | None
     """Write `case` into `folder` and run it to case.end_time (serial, or `ranks` MPI ranks; default the
     case's settings.ranks). Raises FoamNotFound before anything runs when a tool is missing; every other
     failure is returned as status 'failed' with the reason. CPU seconds are those of the child processes."""
-    folder = Path(folder)
+    folder = Path(folder).resolve()  # the tools run inside the folder with -case <folder>
     ranks = case.settings.ranks if ranks is None else ranks
     if not (isinstance(ranks, int) and ranks >= 1):
         raise ValueError(f"ranks = {ranks!r}: must be an integer >= 1")

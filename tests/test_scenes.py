@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from comparisons.effects import not_applicable_reason, scene_effects
 from comparisons.scene import SceneError, load_scene
 
-SCENES = sorted((Path(__file__).parent.parent / "scenes").rglob("*.toml"))
+SCENES = sorted(p for p in (Path(__file__).parent.parent / "scenes").rglob("*.toml") if "campaigns" not in p.parts)
 
 GOOD = """
 name = "t"

@@ -5,9 +5,9 @@ import pytest
 
 from comparisons.runs import run_scene
 from comparisons.scene import load_scene
-from comparisons.stability import STABILITY_SCENES, run_suite
+from comparisons.stability import CI_SCENES, STABILITY_SCENES, run_suite
 
-CI_SPH = ["very_coarse", "terms_off", "tall_column", "gate_full_reservoir", "dry_bed_run_back"]
+CI_SPH = list(CI_SCENES)
 CI_VOF = ["very_coarse", "tall_column"]
 LONG = ["deep_wet_bed_0.7", "thin_wet_bed_0.05", "thin_wet_bed_0.01"]
 HAS_FOAM = shutil.which("interFoam") is not None

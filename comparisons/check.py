@@ -1,0 +1,61 @@
+"""CI checks: every bound a scene declares in `[checks.<solver>]`, evaluated on a campaign's records.
+
+A check passes only when its run is `ok`, was read back (verified, current code version, same scene) and
+its value is within the bound. A failed, missing or refused run, or a missing reference, fails the check.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from comparisons.results import Result
+from comparisons.scene import CHECK_KEYS
+
+QUANTITIES = tuple(k for k in CHECK_KEYS if k != "why")  # each is a field of results.Errors
+
+
+@dataclass
+class Check:
+    scene: str
+    scene_file: str
+    tier: str
+    solver: str
+    quantity: str
+    value: float
+    threshold: float
+    why: str
+    problem: str = ""  # why there is no value
+
+    @property
+    def passed(self) -> bool:
+        return not self.problem and self.value <= self.threshold
+
+    def line(self) -> str:
+        word = "PASS" if self.passed else "FAIL"
+        text = (f"{word} scene={self.scene} tier={self.tier} solver={self.solver} quantity={self.quantity} "
+                f"value={self.value:.4g} threshold={self.threshold:.4g}")
+        return text + (f" ({self.problem})" if self.problem else "")
+
+
+def checks(results: list[Result]) -> list[Check]:
+    """One Check per declared bound (a bound of 0 is not checked) of each run of a solver the scene checks."""
+    out = []
+    for r in results:
+        table = r.run.scene.checks.get(r.run.solver)
+        if not table:
+            continue
+        for quantity in QUANTITIES:
+            if not table[quantity]:
+                continue
+            value, problem = math.nan, ""
+            if r.record is None:
+                problem = f"refused: {r.problem}"
+            elif r.status != "ok":
+                problem = f"run {r.status}: {r.record.reason}"
+            elif r.errors is None or not math.isfinite(getattr(r.errors, quantity)):
+                problem = "no value: the run or its reference (SWE run or experiment) has no data for it"
+            else:
+                value = getattr(r.errors, quantity)
+            out.append(Check(r.run.scene.name, str(r.run.scene.path), r.run.tier, r.run.solver, quantity, value,
+                             table[quantity], table["why"], problem))
+    return out

@@ -1,0 +1,548 @@
+"""Reports: a campaign's results as `reports/<campaign>/index.md` and a self-contained `index.html` (figures
+embedded), with PNG figures (matplotlib) and CSV tables (pandas) beside them.
+
+Sections: the study's Table 1 measured here; free-surface snapshots (SPH particles by water body, the VOF
+surface, the SWE profile, the experimental front); front position against time with the front-speed errors;
+accuracy against CPU time with the observed orders (Richardson) and the Pareto front; what each solver
+simulated; the CI checks; every run with its settings. Every figure and table names the scene file, the
+solver settings and the code version that made it. Only folders that `results.load_results` accepts are read;
+the others are listed with the reason.
+"""
+from __future__ import annotations
+
+import base64
+import dataclasses
+import html
+import json
+import re
+import time
+from pathlib import Path
+
+import matplotlib
+import matplotlib.collections
+import matplotlib.ticker
+import numpy as np
+import pandas as pd
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from comparisons.campaign import ROOT, Campaign, overrides_text  # noqa: E402
+from comparisons.check import checks  # noqa: E402
+from comparisons.contract import code_version  # noqa: E402
+from comparisons.effects import EFFECTS, UNSUPPORTED, scene_effects  # noqa: E402
+from comparisons.experiments import EXPERIMENTS, front_data  # noqa: E402
+from comparisons.metrics import observed_order, pareto  # noqa: E402
+from comparisons.results import Result, load_results  # noqa: E402
+from comparisons.scene import SOLVER_TABLES, SOLVERS, Scene  # noqa: E402
+
+# Jian et al. (2015) Table 1: physical time (s), CPU hours of WCSPH and of VOF, and the study's grid (m).
+STUDY_TABLE1 = {
+    "sec3_dry_bed": (7.40, 3.10, 11.30),
+    "sec3_wet_bed_h1_1.0": (9.00, 4.08, 14.15),
+    "sec3_wet_bed_h1_4.5": (7.60, 4.96, 17.12),
+}
+STUDY_GRID = 0.1
+NAMES = {"sph": "SPH", "openfoam": "VOF", "swe": "SWE"}
+COLOURS = {"sph": "tab:blue", "openfoam": "black", "swe": "tab:red"}
+DEFAULTS = {name: {f.name: f.default for f in dataclasses.fields(cls)} for name, cls in SOLVER_TABLES.items()}
+
+
+# --- provenance -----------------------------------------------------------------------------------------------
+def rel(path) -> str:
+    path = Path(path).resolve()
+    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
+
+
+def solver_label(solver: str, scene: Scene) -> str:
+    if solver == "swe":
+        return "SWE (Ritter)" if scene.h1 == 0 else "SWE (Stoker)"
+    return NAMES[solver]
+
+
+def settings_text(r: Result) -> str:
+    """A run's solver settings that differ from the defaults (every setting is in runs.csv)."""
+    params = r.record.parameters if r.record else dataclasses.asdict(getattr(r.run.scene, r.run.solver))
+    diff = [f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}" for k, v in params.items()
+            if DEFAULTS[r.run.solver].get(k) != v]
+    return f"{r.run.solver}: " + (", ".join(diff) or "defaults")
+
+
+def caption(results: list[Result], version: str, settings: bool = True) -> str:
+    """Scene files, tiers with their overrides, solver settings and code version of a group of runs."""
+    files = ", ".join(sorted({rel(r.run.scene.path) for r in results}))
+    tiers = "; ".join(sorted({f"tier {r.run.tier} ({overrides_text(r.run)})" for r in results}))
+    solvers = " | ".join(dict.fromkeys(settings_text(r) for r in results))
+    return f"Scene {files}; {tiers}; " + (f"settings {solvers}; " if settings else "") + f"code {version}."
+
+
+# --- the document ---------------------------------------------------------------------------------------------
+def _cell(v) -> str:
+    if isinstance(v, (bool, np.bool_)):
+        return "yes" if v else "no"
+    if isinstance(v, (float, np.floating)):
+        return "–" if not np.isfinite(v) else f"{v:.4g}"
+    return str(v)
+
+
+def _inline_html(text: str) -> str:
+    text = html.escape(text)
+    text = re.sub(r"`([^`]+)`", r"<code>\1</code>", text)
+    return re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", text)
+
+
+class Document:
+    """Headings, paragraphs, bullet lists, tables (also written as CSV) and figures (also written as PNG),
+    rendered both as Markdown and as one self-contained HTML file."""
+
+    def __init__(self, folder: Path, title: str):
+        self.folder, self.title, self.blocks = folder, title, []
+
+    def heading(self, text: str, level: int = 2):
+        self.blocks.append(("h", level, text))
+
+    def text(self, text: str):
+        self.blocks.append(("p", text))
+
+    def bullets(self, items: list[str]):
+        if items:
+            self.blocks.append(("ul", items))
+
+    def table(self, df: pd.DataFrame, name: str, caption: str, show: list[str] | None = None):
+        df.to_csv(self.folder / f"{name}.csv", index=False, float_format="%.6g")
+        self.blocks.append(("table", df[show] if show else df, name, caption))
+
+    def figure(self, fig, name: str, caption: str, footer: str):
+        fig.text(0.005, 0.0, footer, fontsize=6, color="0.3", ha="left", va="top", wrap=True)
+        fig.savefig(self.folder / f"{name}.png", dpi=110, bbox_inches="tight")
+        plt.close(fig)
+        self.blocks.append(("figure", name, caption))
+
+    def markdown(self) -> str:
+        out = [f"# {self.title}", ""]
+        for b in self.blocks:
+            if b[0] == "h":
+                out += ["#" * b[1] + " " + b[2], ""]
+            elif b[0] == "p":
+                out += [b[1], ""]
+            elif b[0] == "ul":
+                out += [f"- {i}" for i in b[1]] + [""]
+            elif b[0] == "table":
+                df = b[1]
+                out.append("| " + " | ".join(map(str, df.columns)) + " |")
+                out.append("|" + "---|" * len(df.columns))
+                out += ["| " + " | ".join(_cell(v).replace("|", "\\|") for v in row) + " |"
+                        for row in df.itertuples(index=False)]
+                out += ["", f"*{b[3]}* ([{b[2]}.csv]({b[2]}.csv))", ""]
+            else:
+                out += [f"![{b[1]}]({b[1]}.png)", "", f"*{b[2]}*", ""]
+        return "\n".join(out)
+
+    def html(self) -> str:
+        body = [f"<h1>{html.escape(self.title)}</h1>"]
+        for b in self.blocks:
+            if b[0] == "h":
+                body.append(f"<h{b[1]}>{html.escape(b[2])}</h{b[1]}>")
+            elif b[0] == "p":
+                body.append(f"<p>{_inline_html(b[1])}</p>")
+            elif b[0] == "ul":
+                body.append("<ul>" + "".join(f"<li>{_inline_html(i)}</li>" for i in b[1]) + "</ul>")
+            elif b[0] == "table":
+                df = b[1]
+                head = "".join(f"<th>{html.escape(str(c))}</th>" for c in df.columns)
+                rows = "".join("<tr>" + "".join(f"<td>{html.escape(_cell(v))}</td>" for v in row) + "</tr>"
+                               for row in df.itertuples(index=False))
+                body.append(f"<table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>"
+                            f"<p class='cap'>{_inline_html(b[3])} ({b[2]}.csv)</p>")
+            else:
+                data = base64.b64encode((self.folder / f"{b[1]}.png").read_bytes()).decode()
+                body.append(f"<figure><img alt='{b[1]}' src='data:image/png;base64,{data}'>"
+                            f"<figcaption>{_inline_html(b[2])}</figcaption></figure>")
+        style = ("body{font-family:sans-serif;max-width:1150px;margin:auto;padding:1em;color:#222}"
+                 "table{border-collapse:collapse;font-size:12px;margin:.5em 0}td,th{border:1px solid #bbb;"
+                 "padding:2px 6px;text-align:right}th{background:#eee}img{max-width:100%}"
+                 ".cap,figcaption{font-size:12px;color:#444}code{background:#f3f3f3}")
+        return (f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(self.title)}</title>"
+                f"<style>{style}</style></head><body>{''.join(body)}</body></html>\n")
+
+
+# --- figures --------------------------------------------------------------------------------------------------
+def _sph_frames(r: Result) -> dict[float, dict]:
+    """SPH particle frames of a run by output time: x, y, body (0 = reservoir, 1 = tail)."""
+    out = {}
+    for name in r.record.notes.get("frames", []):
+        with np.load(r.folder / name) as f:
+            out[round(float(f["t"]), 9)] = {k: f[k] for k in ("x", "y", "body")}
+    return out
+
+
+def _at(table: pd.DataFrame, t: float) -> pd.DataFrame:
+    return table[np.isclose(table.t, t, rtol=0, atol=1e-9)].sort_values(table.columns[1])
+
+
+def surface_figure(scene: Scene, runs: dict[str, Result]):
+    """Free surface at each output time: SPH particles by water body, the VOF surface, the SWE profile and
+    the experimental front position (a marker on the bed)."""
+    times = scene.times
+    fig, axes = plt.subplots(len(times), 1, figsize=(10, 1.9 * len(times) + 0.4), sharex=True, squeeze=False)
+    sph = runs.get("sph")
+    frames = _sph_frames(sph) if sph and sph.status == "ok" else {}
+    exp = front_data(scene.experiment, scene.gate_x) if scene.experiment else None
+    top = min(scene.height, 1.5 * scene.h0)
+    for ax, t in zip(axes[:, 0], times):
+        frame = frames.get(round(t, 9))
+        if frame is not None:
+            dr = sph.record.parameters["dr"] or scene.h0 / 20
+            bbox = ax.get_window_extent().transformed(fig.dpi_scale_trans.inverted())
+            # the particle spacing in points, geometric mean of the two axes' scales (they differ: 200 m x 14 m)
+            points = dr * np.sqrt(bbox.width * 72 / scene.length * bbox.height * 72 / top)
+            for body, colour, label in ((0, "tab:blue", "SPH reservoir water"), (1, "tab:orange", "SPH tail water")):
+                sel = frame["body"] == body
+                if sel.any():
+                    ax.scatter(frame["x"][sel], frame["y"][sel], s=max(points, 0.5) ** 2, c=colour, lw=0,
+                               label=label)
+        for solver, style, label in (("openfoam", "-", "VOF surface (water depth, the α = 0.5 line)"),
+                                     ("swe", "--", solver_label("swe", scene))):
+            r = runs.get(solver)
+            if r and r.status == "ok" and "profiles" in r.tables:
+                p = _at(r.tables["profiles"], t)
+                if not p.empty:
+                    ax.plot(p.x, p.eta, style, color=COLOURS[solver], lw=1.2, label=label)
+        if exp is not None and exp[0][0] <= t <= exp[0][-1]:
+            ax.plot(np.interp(t, *exp), 0.0, "^", color="tab:green", ms=8, clip_on=False,
+                    label=f"experimental front ({EXPERIMENTS[scene.experiment].citation.split(',')[0]})")
+        ax.set_ylim(0, top)
+        ax.set_xlim(0, scene.length)
+        ax.set_ylabel("y (m)")
+        ax.set_title(f"t = {t:g} s", fontsize=9, loc="left")
+    axes[-1, 0].set_xlabel("x (m)")
+    handles = {}
+    for ax in axes[:, 0]:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(lab, h)
+    legend = fig.legend(handles.values(), handles.keys(), loc="upper center", ncol=3, fontsize=8,
+                        bbox_to_anchor=(0.5, 1.0 + 0.25 / fig.get_figheight()))
+    for h in legend.legend_handles:  # particle markers of a readable size in the legend
+        if isinstance(h, matplotlib.collections.PathCollection):
+            h.set_sizes([20])
+    fig.suptitle(f"{scene.name}: free surface", y=1.0 + 0.6 / fig.get_figheight())
+    fig.tight_layout()
+    return fig
+
+
+def front_figure(scene: Scene, runs: dict[str, Result]):
+    """Front position against time for every solver, the SWE reference and the experiment, with the window."""
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for solver in SOLVERS:
+        r = runs.get(solver)
+        if r and r.status == "ok" and "fronts" in r.tables:
+            f = r.tables["fronts"]
+            ax.plot(f.t, f.x_front, "--" if solver == "swe" else "-", color=COLOURS[solver],
+                    label=solver_label(solver, scene))
+    if scene.experiment:
+        t, x = front_data(scene.experiment, scene.gate_x)
+        ax.plot(t, x, "^", color="tab:green", label=EXPERIMENTS[scene.experiment].citation)
+    if scene.window:
+        ax.axvspan(*scene.window, color="0.9", label="front-speed window")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("front position x (m)")
+    ax.set_title(f"{scene.name}: front (reference: {scene.front_reference})", fontsize=10)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def accuracy_figure(scene: Scene, rows: pd.DataFrame):
+    """Front-position error and profile L1 against CPU seconds, log-log, per solver, with the Pareto front."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for ax, metric, flag, label in ((axes[0], "front_position_error", "pareto_front", "front-position error"),
+                                    (axes[1], "profile_l1", "pareto_profile", "profile L1 error against SWE")):
+        d = rows[np.isfinite(rows[metric]) & (rows[metric] > 0) & (rows.cpu_s > 0)]
+        for solver, g in d.groupby("solver", sort=False):
+            g = g.sort_values("cpu_s")
+            order = g.richardson_p.iloc[0]
+            extra = f" (Richardson p = {order:.2f})" if np.isfinite(order) else ""
+            ax.plot(g.cpu_s, g[metric], "o-", color=COLOURS[solver], label=NAMES[solver] + extra)
+            for _, row in g.iterrows():
+                ax.annotate(row.tier, (row.cpu_s, row[metric]), fontsize=7, xytext=(3, 3),
+                            textcoords="offset points")
+        front = d[d[flag]].sort_values("cpu_s")
+        if len(front):
+            ax.step(front.cpu_s, front[metric], where="post", color="0.5", lw=3, alpha=0.4, label="Pareto front")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        if not d.empty:
+            _decade_limits(ax.set_xlim, d.cpu_s)
+            _decade_limits(ax.set_ylim, d[metric])
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.set_xlabel("CPU time (s)")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3, which="both")
+        if d.empty:
+            ax.text(0.5, 0.5, "no runs with this error", transform=ax.transAxes, ha="center")
+        else:
+            ax.legend(fontsize=8)
+    fig.suptitle(f"{scene.name}: accuracy against cost (front reference: {scene.front_reference})", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def _decade_limits(setter, values):
+    """Log-axis limits around the values spanning at least one decade, so that the axis has labelled ticks."""
+    lo, hi = float(np.min(values)) / 1.5, float(np.max(values)) * 1.5
+    if hi / lo < 10:
+        mid = np.sqrt(lo * hi)
+        lo, hi = mid / np.sqrt(10), mid * np.sqrt(10)
+    setter(lo, hi)
+
+
+# --- tables ---------------------------------------------------------------------------------------------------
+def _group(results: list[Result]) -> dict[tuple[str, str], dict[str, Result]]:
+    """(tier, scene name) -> solver -> result, in campaign order."""
+    out: dict = {}
+    for r in results:
+        out.setdefault((r.run.tier, r.run.scene.name), {})[r.run.solver] = r
+    return out
+
+
+def _ok(r: Result | None) -> bool:
+    return r is not None and r.status == "ok"
+
+
+def table1(results: list[Result]) -> pd.DataFrame:
+    """Table 1 of the study, measured: each section-3 case's physical time, CPU and wall seconds, steps and
+    particles/cells per solver, and the CPU hours the study's resolution would take here, extrapolated as
+    cost ~ (d_study/d)^-3 x (T_study/T) (degrees of freedom ~ d^-2, steps ~ d^-1), next to the study's hours."""
+    rows = []
+    for (tier, name), runs in _group(results).items():
+        if name not in STUDY_TABLE1:
+            continue
+        phys, sph_h, vof_h = STUDY_TABLE1[name]
+        scene = next(iter(runs.values())).run.scene
+        row = {"case": name, "tier": tier, "scene_file": rel(scene.path), "physical_time_s": scene.end_time,
+               "study_physical_time_s": phys}
+        notes = []
+        for solver, key in (("sph", "sph"), ("openfoam", "vof"), ("swe", "swe")):
+            r = runs.get(solver)
+            ok = _ok(r)
+            row[f"{key}_grid_m"] = r.run.resolution() if r else np.nan
+            row[f"{key}_dof"] = r.record.dof if ok else np.nan
+            row[f"{key}_steps"] = r.record.steps if ok else np.nan
+            row[f"{key}_cpu_s"] = r.record.cpu_s if ok else np.nan
+            row[f"{key}_wall_s"] = r.record.wall_s if ok else np.nan
+            if r and not ok:
+                notes.append(f"{NAMES[solver]} {r.status}")
+            if solver != "swe":
+                factor = (r.run.resolution() / STUDY_GRID) ** 3 * phys / scene.end_time if r else np.nan
+                row[f"{key}_cpu_h_at_study_grid"] = row[f"{key}_cpu_s"] * factor / 3600
+        row["study_sph_cpu_h"], row["study_vof_cpu_h"] = sph_h, vof_h
+        row["vof_over_sph_cpu"] = row["vof_cpu_s"] / row["sph_cpu_s"]
+        row["study_vof_over_sph"] = vof_h / sph_h
+        if row["sph_grid_m"] > STUDY_GRID * 1.001 or row["vof_grid_m"] > STUDY_GRID * 1.001:
+            notes.append(f"coarse tier: SPH dr = {row['sph_grid_m']:.3g} m, VOF cell = {row['vof_grid_m']:.3g} m "
+                         f"(the study: {STUDY_GRID} m)")
+        if abs(scene.end_time - phys) > 1e-9:
+            notes.append(f"shortened to {scene.end_time:g} s (the study: {phys:g} s)")
+        row["note"] = "; ".join(notes)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def error_rows(results: list[Result], version: str) -> pd.DataFrame:
+    """One row per run with errors: front speed, front position, profile L1, cost, the Pareto flags (per
+    scene, across solvers and tiers; the reference solver itself excluded) and the Richardson order of the
+    front speed from the solver's three finest tiers of the scene."""
+    rows = []
+    for r in results:
+        if r.errors is None:
+            continue
+        e, scene = r.errors, r.run.scene
+        is_front_ref = r.run.solver == "swe" and scene.front_reference == "swe"
+        bounds = scene.checks.get(r.run.solver, {})
+        rows.append({
+            "scene": scene.name, "tier": r.run.tier, "solver": r.run.solver, "reference": e.reference,
+            "window_s": "whole run" if not scene.window else f"{scene.window[0]:g}-{scene.window[1]:g}",
+            "speed_m_s": e.speed, "reference_speed_m_s": e.speed_ref,
+            "front_speed_rel_error": np.nan if is_front_ref else e.front_speed_rel_error,
+            "threshold": bounds.get("front_speed_rel_error", np.nan),
+            "front_position_error": np.nan if is_front_ref else e.front_position_error,
+            "profile_l1": np.nan if r.run.solver == "swe" else e.profile_l1,
+            "resolution_m": r.run.resolution(), "dof": r.record.dof, "steps": r.record.steps,
+            "cpu_s": r.record.cpu_s, "wall_s": r.record.wall_s,
+            "scene_file": rel(scene.path), "settings": settings_text(r), "code_version": version,
+        })
+    df = pd.DataFrame(rows)
+    if df.empty:
+        return df
+    df["pareto_front"] = False
+    df["pareto_profile"] = False
+    df["richardson_p"] = np.nan
+    df["richardson_speed_m_s"] = np.nan
+    for name, g in df.groupby("scene"):
+        df.loc[g.index, "pareto_front"] = pareto(g.cpu_s, g.front_position_error)
+        df.loc[g.index, "pareto_profile"] = pareto(g.cpu_s, g.profile_l1)
+        for solver, s in g.groupby("solver"):
+            s = s[np.isfinite(s.speed_m_s)].drop_duplicates("resolution_m").nsmallest(3, "resolution_m")
+            if len(s) == 3 and solver != "swe":
+                p, ext = observed_order(list(s.resolution_m), list(s.speed_m_s))
+                df.loc[g.index[g.solver == solver], ["richardson_p", "richardson_speed_m_s"]] = p, ext
+    return df
+
+
+def effects_table(campaign: Campaign, results: list[Result]) -> pd.DataFrame:
+    """For each scene, each effect it calls for and how each solver of the campaign represented it: in all
+    its runs, in those that are ok (the others failed or were refused), or not at all (not-applicable)."""
+    runs: dict[str, dict[str, list[Result]]] = {}
+    for r in results:
+        runs.setdefault(r.run.scene.name, {}).setdefault(r.run.solver, []).append(r)
+    rows = []
+    for name, by_solver in runs.items():
+        scene = next(iter(by_solver.values()))[0].run.scene
+        for effect in scene_effects(scene):
+            row = {"scene": name, "effect": effect, "meaning": EFFECTS[effect]}
+            for solver, mine in by_solver.items():
+                why = UNSUPPORTED[solver].get(effect)
+                bad = sum(not _ok(r) for r in mine)
+                row[NAMES[solver]] = (f"not-applicable: {why}" if why else "represented" if not bad else
+                                      f"represented in {len(mine) - bad} of {len(mine)} runs (the others failed "
+                                      "or were not read)")
+            rows.append(row)
+    return pd.DataFrame(rows, columns=["scene", "effect", "meaning", *(NAMES[s] for s in campaign.solvers)])
+
+
+def runs_table(results: list[Result], version: str) -> pd.DataFrame:
+    return pd.DataFrame([{
+        "tier": r.run.tier, "scene": r.run.scene.name, "solver": r.run.solver, "status": r.status,
+        "reason": r.record.reason if r.record else r.problem,
+        "wall_s": r.record.wall_s if r.record else np.nan, "cpu_s": r.record.cpu_s if r.record else np.nan,
+        "steps": r.record.steps if r.record else np.nan, "dof": r.record.dof if r.record else np.nan,
+        "folder": rel(r.folder), "scene_file": rel(r.run.scene.path), "settings": settings_text(r),
+        "parameters": json.dumps(r.record.parameters if r.record else
+                                 dataclasses.asdict(getattr(r.run.scene, r.run.solver))),
+        "code_version": r.record.code_version if r.record else version,
+    } for r in results])
+
+
+# --- the report -----------------------------------------------------------------------------------------------
+def write_report(campaign: Campaign, out: str | Path = "runs", reports: str | Path = "reports") -> Path:
+    """Write reports/<campaign>/index.md and index.html (with PNG figures and CSV tables); return index.html."""
+    version = code_version()
+    results = load_results(campaign, out, version)
+    folder = Path(reports) / campaign.name
+    folder.mkdir(parents=True, exist_ok=True)
+    for stale in [*folder.glob("*.png"), *folder.glob("*.csv"), *folder.glob("index.*")]:
+        stale.unlink()
+    doc = Document(folder, f"Campaign {campaign.name}")
+    by_status = pd.Series([r.status for r in results]).value_counts().to_dict()
+    all_checks = checks(results)
+    failed_checks = [c for c in all_checks if not c.passed]
+    doc.text(f"{campaign.about}. Campaign file `{rel(campaign.path)}`; runs under `{rel(Path(out))}/{campaign.name}/`; "
+             f"code version `{version}`; written {time.strftime('%Y-%m-%d %H:%M:%S')}. "
+             f"Regenerate with `dambreak validate {campaign.name}` and `dambreak report {campaign.name}`.")
+    doc.bullets([f"runs: {len(results)} (" + ", ".join(f"{v} {k}" for k, v in by_status.items()) + ")",
+                 f"checks: {len(all_checks)} declared, {len(failed_checks)} failed"])
+    refused = [r for r in results if r.record is None]
+    if refused:
+        doc.heading("Folders not read")
+        doc.text("These run folders were refused (missing, unfinished, corrupt, from another code version or "
+                 "from another version of the scene) and are left out of every figure and table:")
+        doc.bullets([f"`{r.run.label}`: {r.problem}" for r in refused])
+
+    doc.heading("Table 1 of the study, measured here")
+    t1 = table1(results)
+    if t1.empty:
+        doc.text("No section-3 case of the study (sec3_*.toml) is in this campaign.")
+    else:
+        doc.text("CPU time of each solver on the study's section-3 cases. The study's Table 1 gives CPU hours at "
+                 "its resolution (SPH dr = 0.1 m, VOF cells 0.1 m); a coarse tier is marked in the last column, "
+                 "and `*_cpu_h_at_study_grid` extrapolates its measured CPU to the study's grid as cost ~ d^-3 "
+                 "(particles or cells ~ d^-2, steps ~ d^-1) times the study's physical time over the run's.")
+        doc.table(t1, "table1", caption(_flat(results, t1.case), version) + " Study: Jian et al. (2015), Table 1.",
+                  show=["case", "tier", "physical_time_s", "sph_grid_m", "sph_dof", "sph_steps", "sph_cpu_s",
+                        "vof_grid_m", "vof_dof", "vof_steps", "vof_cpu_s", "swe_cpu_s", "sph_cpu_h_at_study_grid",
+                        "vof_cpu_h_at_study_grid", "study_sph_cpu_h", "study_vof_cpu_h", "vof_over_sph_cpu",
+                        "study_vof_over_sph", "note"])
+
+    groups = _group(results)
+    read = {k: runs for k, runs in groups.items() if any(_ok(r) for r in runs.values())}
+    unread = [f"{name}, {tier}: no figure, no run of it was read ok" for (tier, name) in groups if (tier, name)
+              not in read]
+    doc.heading("Free surface")
+    doc.text("SPH particles coloured by the water body they started in, the VOF surface (water depth Σα·dy of "
+             "each column, which is the α = 0.5 line where the surface is single-valued), the shallow-water "
+             "profile (drawn only while the solution holds: before a wave reaches an end wall) and, where the "
+             "scene has an experiment, the measured front position as a marker on the bed.")
+    for (tier, name), runs in read.items():
+        scene = next(iter(runs.values())).run.scene
+        cap = caption(list(runs.values()), version)
+        doc.figure(surface_figure(scene, runs), f"surface_{tier}_{name}", f"{name}, {tier}: free surface. {cap}", cap)
+    doc.bullets(unread)
+
+    doc.heading("Front position")
+    doc.text("Front: the most downstream x where the surface is above h1 + 0.02 h0 (dry bed) or h1 + 0.1 h0 "
+             "(wet bed), the same definition for every solver (comparisons.extract). Front speed: the "
+             "least-squares slope of x_front(t) over the scene's window, compared with the scene's reference.")
+    for (tier, name), runs in read.items():
+        scene = next(iter(runs.values())).run.scene
+        cap = caption(list(runs.values()), version)
+        doc.figure(front_figure(scene, runs), f"front_{tier}_{name}", f"{name}, {tier}: front position. {cap}", cap)
+    doc.bullets(unread)
+    errs = error_rows(results, version)
+    if errs.empty:
+        doc.text("No run has a front to compare.")
+    else:
+        doc.table(errs, "front_speed", "Front-speed errors |U − U_ref| / U_ref against each scene's reference; "
+                  "threshold: the scene's [checks] bound. " + caption(_flat(results, errs.scene), version),
+                  show=["scene", "tier", "solver", "reference", "window_s", "speed_m_s", "reference_speed_m_s",
+                        "front_speed_rel_error", "threshold"])
+
+        doc.heading("Accuracy against cost")
+        doc.text("For each scene, each solver's error against CPU seconds across the campaign's tiers: the "
+                 "front-position error (RMS of x_front − x_ref over the window, over the reference front's "
+                 "travel) and the profile L1 error (∫|η − η_SWE| dx / ∫η_SWE dx, mean over the output times "
+                 "where the SWE solution holds; right after release this is the non-hydrostatic difference from "
+                 "shallow-water theory, not only numerical error). The grey steps are the Pareto front across "
+                 "solvers: no other run is both cheaper and more accurate. Richardson p: the observed order of the "
+                 "front speed from the solver's three finest tiers (Celik et al. 2008), with the extrapolated "
+                 "speed; it needs three resolutions.")
+        for name, rows in errs.groupby("scene", sort=False):
+            scene = next(r.run.scene for r in results if r.run.scene.name == name)
+            subset = [r for r in results if r.run.scene.name == name]
+            cap = caption(subset, version)
+            doc.figure(accuracy_figure(scene, rows), f"accuracy_{name}", f"{name}: accuracy against cost. {cap}",
+                       cap)
+        doc.table(errs, "accuracy", "Errors and cost of every run; pareto_*: on the Pareto front of its scene. "
+                  + caption(_flat(results, errs.scene), version),
+                  show=["scene", "tier", "solver", "resolution_m", "dof", "steps", "cpu_s", "front_position_error",
+                        "profile_l1", "pareto_front", "pareto_profile", "richardson_p", "richardson_speed_m_s"])
+
+    doc.heading("What each solver simulated")
+    doc.text("The effects each scene calls for (comparisons.effects) and which solver represents which; a solver "
+             "that cannot represent an effect is recorded as not-applicable with the reason, never run.")
+    doc.table(effects_table(campaign, results), "effects", caption(results, version, settings=False))
+    others = [r for r in results if r.status != "ok"]
+    doc.bullets([f"`{r.run.label}` **{r.status}**: {r.record.reason if r.record else r.problem}" for r in others])
+
+    doc.heading("Checks")
+    doc.text(f"The bounds declared in each scene's [checks] tables, as `dambreak check {campaign.name}` "
+             "evaluates them (it exits non-zero when one fails).")
+    if all_checks:
+        doc.table(pd.DataFrame([{**dataclasses.asdict(c), "passed": c.passed} for c in all_checks]), "checks",
+                  caption(results, version, settings=False), show=["scene", "tier", "solver", "quantity", "value",
+                                                                      "threshold", "passed", "problem", "why"])
+    else:
+        doc.text("No scene of this campaign declares a check.")
+
+    doc.heading("Runs")
+    doc.table(runs_table(results, version), "runs", "Every run of the campaign; runs.csv also lists every "
+              "solver setting (parameters). " + caption(results, version),
+              show=["tier", "scene", "solver", "status", "wall_s", "cpu_s", "steps", "dof", "settings", "reason"])
+    (folder / "index.md").write_text(doc.markdown())
+    (folder / "index.html").write_text(doc.html())
+    return (folder / "index.html").resolve()
+
+
+def _flat(results: list[Result], names) -> list[Result]:
+    names = set(names)
+    return [r for r in results if r.run.scene.name in names]

@@ -1,0 +1,86 @@
+"""A campaign's results as the report and the checks read them: every run's record, verified, with its errors.
+
+A folder is read only through `contract.read_run` with the current code version, and only when its record was
+made from the campaign's scene and settings (the same scene digest); any other folder is refused and listed
+with the reason, never read as data.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from comparisons.campaign import Campaign, Run
+from comparisons.contract import OutputError, RunRecord, code_version, read_run
+from comparisons.metrics import front_position_error, front_speed_error, profile_l1, reference_front
+
+
+@dataclass
+class Errors:
+    """A run's errors against the scene's references (NaN where a reference or a table is missing)."""
+    reference: str                 # what the front is compared with
+    speed: float                   # fitted front speed over the window, m/s
+    speed_ref: float
+    front_speed_rel_error: float
+    front_position_error: float
+    profile_l1: float              # mean over the output times shared with the SWE profiles
+    profile_l1_by_time: dict = field(default_factory=dict)
+
+
+@dataclass
+class Result:
+    run: Run
+    folder: Path
+    record: RunRecord | None       # None when the folder was refused
+    tables: dict[str, pd.DataFrame]
+    problem: str = ""              # why the folder was refused
+    errors: Errors | None = None
+
+    @property
+    def status(self) -> str:
+        return self.record.status if self.record else "refused"
+
+
+def read_result(run: Run, out: Path, version: str) -> Result:
+    folder = run.folder(out)
+    try:
+        record, tables = read_run(folder, expect_version=version)
+    except OutputError as exc:
+        return Result(run, folder, None, {}, str(exc))
+    if record.scene_digest != run.scene.digest(run.solver):
+        return Result(run, folder, None, {}, f"{folder}: made from another version of the scene or its settings "
+                      f"(digest {record.scene_digest}, the campaign's is {run.scene.digest(run.solver)})")
+    return Result(run, folder, record, tables)
+
+
+def errors(result: Result, swe: Result | None) -> Errors | None:
+    """Front-speed, front-position and profile errors of an `ok` run with fronts (None otherwise)."""
+    scene = result.run.scene
+    if result.status != "ok" or "fronts" not in result.tables:
+        return None
+    swe_tables = swe.tables if swe is not None and swe.status == "ok" else None
+    ref = reference_front(scene, swe_tables)
+    label = f"experiment {scene.experiment}" if scene.front_reference == "experiment" else "SWE run"
+    f = result.tables["fronts"]
+    if ref is None:
+        u = speed_ref = rel = pos = float("nan")
+    else:
+        u, speed_ref, rel = front_speed_error(f.t, f.x_front, *ref, scene.window)
+        pos = front_position_error(f.t, f.x_front, *ref, scene.window, scene.gate_x)
+    by_time = {}
+    if swe_tables and "profiles" in swe_tables and "profiles" in result.tables:
+        by_time = profile_l1(result.tables["profiles"], swe_tables["profiles"])
+    l1 = float(np.mean(list(by_time.values()))) if by_time else float("nan")
+    return Errors(label, u, speed_ref, rel, pos, l1, by_time)
+
+
+def load_results(campaign: Campaign, out: str | Path = "runs", version: str | None = None) -> list[Result]:
+    """Every run of the campaign, read back and verified, with its errors against the scene's references."""
+    version = version or code_version()
+    results = [read_result(run, Path(out), version) for run in campaign.runs]
+    swe = {(r.run.tier, r.run.scene.name): r for r in results if r.run.solver == "swe"}
+    for r in results:
+        r.errors = errors(r, swe.get((r.run.tier, r.run.scene.name)))
+    return results

@@ -1,0 +1,253 @@
+"""Campaigns: the file format and its errors, scene overrides, the cache, failed and interrupted runs, the
+checks, and the smoke campaign end to end through a Dask LocalCluster."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from comparisons.campaign import CampaignError, Run, load_campaign, validate
+from comparisons.check import checks
+from comparisons.cli import main
+from comparisons.contract import RunRecord, read_run, write_run
+from comparisons.results import load_results
+from comparisons.runs import run_scene
+from comparisons.scene import SceneError, load_scene
+from swe import DamBreak
+
+ROOT = Path(__file__).parent.parent
+SCENES = ROOT / "scenes"
+
+TINY = """
+name = "tiny"
+source = "test: a small wet-bed dam break"
+[tank]
+length = 2.0
+height = 0.5
+gate_x = 0.5
+[water]
+h0 = 0.2
+h1 = 0.04
+[output]
+end_time = 0.3
+times = [0.3]
+quantities = ["profile", "front"]
+[reference]
+window = [0.1, 0.3]
+[sph]
+dr = 0.02
+[checks.sph]
+front_speed_rel_error = 0.05
+why = "test bound"
+"""
+
+
+def write_campaign(tmp_path, text, scene=TINY, name="camp"):
+    """A campaign file in tmp_path naming the scene file tiny.toml by its absolute path."""
+    (tmp_path / "tiny.toml").write_text(scene)
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text.replace("TINY", str(tmp_path / "tiny.toml")))
+    return path
+
+
+def test_shipped_campaigns_load():
+    smoke, demo, paper, conv = (load_campaign(n) for n in ("smoke", "demo", "paper", "convergence"))
+    assert [r.label for r in smoke.runs if r.solver == "sph"] == ["h0_20/exp_koshizuka_oka/sph",
+                                                                  "h0_20/sec3_wet_bed_h1_4.5/sph"]
+    wet = next(r.scene for r in smoke.runs if r.scene.name == "sec3_wet_bed_h1_4.5")
+    assert (wet.sph.dr, wet.openfoam.cell, wet.sph.dt, wet.end_time) == (0.5, 0.5, 0.0, 7.6)
+    assert {t: len(s) for t, s in demo.scenes.items()} == {"h0_10": 1, "h0_20": 2, "h0_40": 1}
+    assert {(s.sph.dr, s.sph.dt, s.openfoam.cell) for s, _ in paper.scenes["study"]} == {(0.1, 0.0002, 0.1)}
+    assert len(conv.runs) == 3 * (3 * 4 + 3 * 3)  # experiments at 4 tiers, section 3 at 3, every solver
+
+
+BAD = [  # (campaign text, key named, words)
+    ('scenes = ["TINY"]\nsolvers = ["swe", "fluent"]\n[tiers.a]\n', "solvers", "one of 'swe'"),
+    ('scenes = ["nowhere.toml"]\n[tiers.a]\n', "scenes", "no such scene file"),
+    ('scenes = ["TINY"]\n', "tiers", "at least one table"),
+    ('scenes = ["TINY"]\n[tiers.a]\nper_h0 = -2\n', "tiers.a.per_h0", "must be >= 0"),
+    ('scenes = ["TINY"]\n[tiers.a]\nper_h0 = "fine"\n', "tiers.a.per_h0", "must be a number"),
+    ('scenes = ["TINY"]\n[tiers.a]\nsph = { drr = 0.01 }\n', "sph.drr", "unknown key"),
+    ('scenes = ["TINY"]\n[tiers.a]\nsph = { dr = -0.01 }\n', "sph.dr", "must be >= 0"),
+    ('scenes = ["TINY"]\n[tiers.a]\nper_h0 = 20\nsph = { dr = 0.01 }\n', "tiers.a.per_h0", "not both"),
+    ('scenes = ["TINY"]\n[tiers.a]\nper_h0 = 8\n', "tiny.toml", "water.h1 = 0.04 is 1.6 spacings"),
+    ('scenes = ["TINY"]\n[tiers.a]\nscenes = ["other.toml"]\n', "tiers.a.scenes", "campaign's scenes"),
+    ('scenes = ["TINY"]\n[overrides."other.toml"]\nsph = {dr = 0.1}\n[tiers.a]\n', "overrides.other.toml",
+     "campaign's scenes"),
+    ('scenes = ["TINY"]\nsolvers = ["sph"]\n[tiers.a]\n', "solvers", "must include 'swe'"),
+    ('scenes = ["TINY"]\ncolour = "blue"\n[tiers.a]\n', "colour", "unknown key"),
+]
+
+
+@pytest.mark.parametrize("text,key,words", BAD, ids=[b[1] + ":" + b[2] for b in BAD])
+def test_bad_campaign_refused_naming_file_key_and_value(tmp_path, text, key, words):
+    path = write_campaign(tmp_path, text)
+    with pytest.raises(CampaignError) as err:
+        load_campaign(path)
+    line = next((li for li in str(err.value).splitlines() if key in li and words in li), None)
+    assert line is not None, str(err.value)
+    assert str(path) in line
+
+
+def test_cli_reports_a_bad_campaign_without_traceback(tmp_path):
+    path = write_campaign(tmp_path, 'scenes = ["TINY"]\n[tiers.a]\nsph = { dr = -1.0 }\n')
+    proc = subprocess.run([sys.executable, "-m", "comparisons.cli", "validate", str(path), "--out",
+                           str(tmp_path / "runs")], capture_output=True, text=True)
+    assert proc.returncode == 2 and "sph.dr" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "runs").exists()
+
+
+def test_overrides_pass_the_scene_checks_and_enter_the_digest():
+    path = SCENES / "sec3_wet_bed_h1_4.5.toml"
+    base = load_scene(path)
+    finer = load_scene(path, overrides={"sph": {"dr": 0.05}})
+    assert finer.sph.dr == 0.05 and finer.openfoam == base.openfoam
+    assert finer.digest("sph") != base.digest("sph") and finer.digest("swe") == base.digest("swe")
+    with pytest.raises(SceneError, match=r"\(with sph.dr = -1.0\): key 'sph.dr' = -1.0: must be >= 0"):
+        load_scene(path, overrides={"sph": {"dr": -1.0}})
+    with pytest.raises(SceneError, match="output.times.*must not pass output.end_time"):
+        load_scene(path, overrides={"output": {"end_time": 1.0}})
+
+
+def test_campaign_overrides_of_one_scene_apply_in_every_tier(tmp_path):
+    path = write_campaign(tmp_path, 'scenes = ["TINY"]\n[overrides."TINY"]\noutput = { end_time = 0.2, '
+                          'times = [0.2] }\nreference = { window = [0.1, 0.2] }\n[tiers.a]\nper_h0 = 20\n'
+                          '[tiers.b]\nper_h0 = 40\n')
+    campaign = load_campaign(path)
+    scenes = {t: s[0][0] for t, s in campaign.scenes.items()}
+    assert {t: (s.end_time, s.sph.dr, s.openfoam.cell) for t, s in scenes.items()} == {
+        "a": (0.2, pytest.approx(0.01), pytest.approx(0.01)), "b": (0.2, pytest.approx(0.005), pytest.approx(0.005))}
+
+
+def test_an_unchanged_run_is_reused_and_a_changed_setting_reruns(tmp_path):
+    text = 'scenes = ["TINY"]\nsolvers = ["swe"]\n[tiers.a]\nswe = { dx = DX }\n'
+    out = tmp_path / "runs"
+    first = validate(load_campaign(write_campaign(tmp_path, text.replace("DX", "0.01"))), out, progress=False)
+    folder = first[0].run.folder(out)
+    assert [o.cached for o in first] == [False] and first[0].record.status == "ok"
+    stamp = (folder / "run.json").stat().st_mtime_ns
+    again = validate(load_campaign(tmp_path / "camp.toml"), out, progress=False)
+    assert [o.cached for o in again] == [True] and (folder / "run.json").stat().st_mtime_ns == stamp
+    changed = validate(load_campaign(write_campaign(tmp_path, text.replace("DX", "0.02"))), out, progress=False)
+    assert [o.cached for o in changed] == [False]
+    record, tables = read_run(folder)
+    assert record.scene_digest != first[0].record.scene_digest
+    assert np.diff(tables["profiles"].x.unique()[:2])[0] == pytest.approx(0.02)  # the new setting took effect
+    # a corrupt cached result is not reused
+    (folder / "fronts.csv").write_text("t,x_front\n0,0\n")
+    assert [o.cached for o in validate(load_campaign(tmp_path / "camp.toml"), out, progress=False)] == [False]
+
+
+def test_a_failed_run_is_recorded_reported_and_fails_its_check(tmp_path):
+    """An SPH run whose density guard trips at its first step (density_bound 1e-4; hydrostatic compression
+    alone exceeds it) is `failed` in its record, in the report and in `check`, and is not cached."""
+    from comparisons.report import write_report
+    path = write_campaign(tmp_path, 'scenes = ["TINY"]\nsolvers = ["swe", "sph"]\n'
+                          '[tiers.a]\nsph = { density_bound = 0.0001 }\n')
+    out, reports = tmp_path / "runs", tmp_path / "reports"
+    outcomes = validate(load_campaign(path), out, jobs=1, progress=False)
+    status = {o.run.solver: o.record.status for o in outcomes}
+    assert status == {"swe": "ok", "sph": "failed"}
+    sph = next(o for o in outcomes if o.run.solver == "sph")
+    assert "density" in sph.record.reason and (sph.run.folder(out) / "log.txt").exists()
+    html = write_report(load_campaign(path), out, reports)
+    text = (html.parent / "index.md").read_text()
+    assert "`a/tiny/sph` **failed**" in text and "density" in text
+    runs = (html.parent / "runs.csv").read_text()
+    assert "failed" in runs
+    assert main(["check", str(path), "--runs", str(out)]) == 1
+    again = validate(load_campaign(path), out, jobs=1, progress=False)
+    assert {o.run.solver: o.cached for o in again} == {"swe": True, "sph": False}
+
+
+def test_an_interrupted_campaign_leaves_failed_records(tmp_path):
+    """Kill a campaign (main process and workers) while its runs are going: every run that had not finished
+    is `failed` with 'did not finish', and nothing of it is read as a result."""
+    path = write_campaign(tmp_path, 'scenes = ["TINY"]\nsolvers = ["swe", "sph"]\n[tiers.a]\n'
+                          'output = { end_time = 20.0, times = [20.0] }\nreference = { window = [0.1, 20.0] }\n')
+    out = tmp_path / "runs"
+    proc = subprocess.Popen([sys.executable, "-m", "comparisons.cli", "validate", str(path), "--jobs", "1", "--out",
+                             str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    sph = out / "camp" / "a" / "tiny" / "sph"
+    try:
+        deadline = time.time() + 60
+        while not (sph / "log.txt").exists() and time.time() < deadline:  # the worker has started the run
+            time.sleep(0.2)
+        assert (sph / "log.txt").exists()
+        time.sleep(1.0)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    record, tables = read_run(sph)
+    assert record.status == "failed" and "did not finish" in record.reason and tables == {}
+    results = load_results(load_campaign(path), out)
+    [c] = checks(results)
+    assert not c.passed and "did not finish" in c.problem
+
+
+def synthetic_sph(tmp_path, factor):
+    """The tiny scene's real SWE run and an SPH record whose front runs `factor` times as far from the gate."""
+    path = write_campaign(tmp_path, 'scenes = ["TINY"]\nsolvers = ["swe", "sph"]\n[tiers.a]\n')
+    campaign = load_campaign(path)
+    out = tmp_path / "runs"
+    swe_run, sph_run = campaign.runs
+    run_scene(swe_run.scene, "swe", out / "camp" / "a")
+    _, swe = read_run(swe_run.folder(out))
+    f = swe["fronts"]
+    scene = sph_run.scene
+    record = RunRecord(scene=scene.name, scene_file=str(scene.path), scene_digest=scene.digest("sph"),
+                       solver="sph", status="ok")
+    write_run(sph_run.folder(out), record, {"fronts": {"t": f.t.to_numpy(),
+                                                       "x_front": 0.5 + factor * (f.x_front.to_numpy() - 0.5)}})
+    return path, out
+
+
+@pytest.mark.parametrize("factor,passes", [(1.03, True), (0.97, True), (1.08, False), (0.9, False)])
+def test_check_fails_beyond_its_threshold_and_passes_within(tmp_path, factor, passes, capsys):
+    """Threshold 0.05 on the front speed: a front 3 % fast or slow passes, 8 % fast or 10 % slow fails, with
+    one line naming the scene, solver, quantity, value and threshold."""
+    path, out = synthetic_sph(tmp_path, factor)
+    assert main(["check", str(path), "--runs", str(out)]) == (0 if passes else 1)
+    [line] = capsys.readouterr().out.splitlines()
+    assert line.startswith("PASS" if passes else "FAIL")
+    assert f"scene=tiny tier=a solver=sph quantity=front_speed_rel_error value={abs(factor - 1):.4g} " \
+           "threshold=0.05" in line
+
+
+def test_smoke_campaign_end_to_end_through_a_local_cluster(smoke):
+    campaign, out, outcomes = smoke
+    assert len(outcomes) == 6 and all(not o.cached for o in outcomes)
+    status = {o.run.label: o.record.status for o in outcomes}
+    assert set(status.values()) == {"ok"}, status
+    results = {(r.run.scene.name, r.run.solver): r for r in load_results(campaign, out)}
+    wet = results["sec3_wet_bed_h1_4.5", "swe"]
+    assert wet.errors.speed == pytest.approx(DamBreak(10.0, 4.5, 100.0).shock_speed, rel=2e-3)
+    sph = results["sec3_wet_bed_h1_4.5", "sph"]
+    assert sph.record.dof == 100 * 10 / 0.25 + 100 * 4.5 / 0.25  # h0 and h1 held as whole layers at dr = 0.5
+    assert sph.record.notes["represented"]["h1"] == pytest.approx(4.5)
+    # every declared check of the smoke campaign passes (`make test` runs the same through `dambreak check`)
+    found = checks(list(results.values()))
+    assert len(found) >= 4 and all(c.passed for c in found), [c.line() for c in found if not c.passed]
+    assert main(["check", "smoke", "--runs", str(out)]) == 0
+    # and a second campaign run reuses all six
+    assert all(o.cached for o in validate(campaign, out, progress=False))
+
+
+def test_record_of_a_worker_that_could_not_run_says_why(tmp_path):
+    """A run whose task raises in the cluster (here: its folder cannot be written) is recorded as failed
+    with the exception, by the main process."""
+    path = write_campaign(tmp_path, 'scenes = ["TINY"]\nsolvers = ["swe"]\n[tiers.a]\n')
+    out = tmp_path / "runs"
+    campaign = load_campaign(path)
+    folder = campaign.runs[0].folder(out)
+    folder.mkdir(parents=True)
+    (folder / "log.txt").mkdir()  # the worker cannot open its log file
+    [o] = validate(campaign, out, progress=False)
+    assert o.record.status == "failed" and "failed in the cluster" in o.record.reason
+    assert json.loads((folder / "run.json").read_text())["status"] == "failed"
+    assert isinstance(o.run, Run)
