@@ -122,16 +122,21 @@ def min_pair_distance(x, y, order, nbr, count):
 def _first_bad(x, y, u, v, rho, rho0, bound, length, n_neighbours, bulk):
     """Index and kind of the first particle that breaks a guard: 1 not finite, 2 outside the tank,
     3 density beyond the bound (checked for particles with at least `bulk` neighbours: a splash particle with
-    a truncated kernel has no material density to check); (-1, 0) when all are good."""
+    a truncated kernel has no material density to check); (-1, 0) when all are good. Also returns the largest
+    bulk |rho/rho0 - 1|, in the same pass."""
+    dev = 0.0
     for i in range(x.shape[0]):
         if not (np.isfinite(x[i]) and np.isfinite(y[i]) and np.isfinite(u[i]) and np.isfinite(v[i])
                 and np.isfinite(rho[i])):
-            return i, 1
+            return i, 1, dev
         if x[i] < 0.0 or x[i] > length or y[i] < 0.0:
-            return i, 2
-        if n_neighbours[i] >= bulk and abs(rho[i] / rho0 - 1.0) > bound:
-            return i, 3
-    return -1, 0
+            return i, 2, dev
+        if n_neighbours[i] >= bulk:
+            d = abs(rho[i] / rho0 - 1.0)
+            if d > bound:
+                return i, 3, d
+            dev = max(dev, d)
+    return -1, 0, dev
 
 
 def hydrostatic_density(y, depth, b, g, rho0=RHO0):
@@ -285,8 +290,8 @@ class Solver:
 
     def _guard(self):
         s = self.p.settings
-        i, kind = _first_bad(self.x, self.y, self.u, self.v, self.rho, RHO0, s.density_bound,
-                             self.p.geometry.length, self._nnb, self.bulk_neighbours)
+        i, kind, dev = _first_bad(self.x, self.y, self.u, self.v, self.rho, RHO0, s.density_bound,
+                                  self.p.geometry.length, self._nnb, self.bulk_neighbours)
         where = f"at step {self.step}, t = {self.t:.6g} s"
         if kind == 1:
             raise RunFailed(f"particle {i} has a non-finite value {where}")
@@ -295,9 +300,7 @@ class Solver:
         if kind == 3:
             raise RunFailed(f"particle {i} density {self.rho[i]:.6g} kg/m3 is beyond rho0 (1 +/- "
                             f"{s.density_bound}) {where}")
-        bulk = self._nnb >= self.bulk_neighbours
-        if bulk.any():
-            self.max_dev = max(self.max_dev, float(np.abs(self.rho[bulk] / RHO0 - 1.0).max()))
+        self.max_dev = max(self.max_dev, dev)
 
     def energy(self) -> float:
         """Kinetic + gravitational + Tait elastic + wall spring energy, sum m (|v|^2/2 + g y + e(rho) + phi),
