@@ -6,7 +6,7 @@ equation of state gamma = 7, XSPH epsilon = 0.5, Shepard filter every 40 steps, 
 Each field's metadata gives its unit and meaning; the harness exposes these fields as the `[sph]` table
 of a scene file, so this dataclass is the one documented table of SPH defaults.
 """
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 
 def _f(default, unit, doc, **limits):
@@ -50,7 +50,3 @@ class SPHSettings:
     checkpoint_every_s: float = _f(300.0, "s (wall)", "checkpoint interval in wall-clock seconds; 0 = none", ge=0.0)
     vtk: bool = _f(True, "-", "write VTK frames with a .pvd index beside the .npz frames")
 
-
-def describe():
-    """Rows (name, default, unit, doc) of the settings table, for documentation and `dambreak scene-keys`."""
-    return [(f.name, f.default, f.metadata["unit"], f.metadata["doc"]) for f in fields(SPHSettings)]

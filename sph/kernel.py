@@ -2,7 +2,8 @@
 
 W(q) = sigma / h^2 * (1 - 1.5 q^2 + 0.75 q^3)   for 0 <= q < 1
      = sigma / h^2 * 0.25 (2 - q)^3              for 1 <= q < 2,     q = r / h,  sigma = 10 / (7 pi)
-and 0 beyond; dW/dr is its radial derivative. Each function has a NumPy twin (suffix _np) for the tests.
+and 0 beyond; dW/dr is its radial derivative. The Numba functions have NumPy twins (w_np, dw_dr_np) for the
+tests.
 """
 import math
 
@@ -22,19 +23,6 @@ def w(r, h):
     if q < 2.0:
         t = 2.0 - q
         return s * 0.25 * t * t * t
-    return 0.0
-
-
-@njit(inline="always", cache=True)
-def dw_dr(r, h):
-    """Radial derivative dW/dr (negative inside the support); grad_i W_ij = dW/dr * r_ij / r."""
-    q = r / h
-    s = SIGMA_2D / (h * h * h)
-    if q < 1.0:
-        return s * (-3.0 * q + 2.25 * q * q)
-    if q < 2.0:
-        t = 2.0 - q
-        return -s * 0.75 * t * t
     return 0.0
 
 
