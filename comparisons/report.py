@@ -425,6 +425,15 @@ def runs_table(results: list[Result], version: str) -> pd.DataFrame:
 
 
 # --- the report -----------------------------------------------------------------------------------------------
+def _figure_per_scene(doc, read, unread, version, make_figure, prefix: str, what: str) -> None:
+    """One figure per (tier, scene) group that has runs read ok, then the list of groups that had none."""
+    for (tier, name), runs in read.items():
+        scene = next(iter(runs.values())).run.scene
+        cap = caption(list(runs.values()), version)
+        doc.figure(make_figure(scene, runs), f"{prefix}_{tier}_{name}", f"{name}, {tier}: {what}. {cap}", cap)
+    doc.bullets(unread)
+
+
 def write_report(campaign: Campaign, out: str | Path = "runs", reports: str | Path = "reports") -> Path:
     """Write reports/<campaign>/index.md and index.html (with PNG figures and CSV tables); return index.html."""
     version = code_version()
@@ -473,21 +482,13 @@ def write_report(campaign: Campaign, out: str | Path = "runs", reports: str | Pa
              "each column, which is the α = 0.5 line where the surface is single-valued), the shallow-water "
              "profile (drawn only while the solution holds: before a wave reaches an end wall) and, where the "
              "scene has an experiment, the measured front position as a marker on the bed.")
-    for (tier, name), runs in read.items():
-        scene = next(iter(runs.values())).run.scene
-        cap = caption(list(runs.values()), version)
-        doc.figure(surface_figure(scene, runs), f"surface_{tier}_{name}", f"{name}, {tier}: free surface. {cap}", cap)
-    doc.bullets(unread)
+    _figure_per_scene(doc, read, unread, version, surface_figure, "surface", "free surface")
 
     doc.heading("Front position")
     doc.text("Front: the most downstream x where the surface is above h1 + 0.02 h0 (dry bed) or h1 + 0.1 h0 "
              "(wet bed), the same definition for every solver (comparisons.extract). Front speed: the "
              "least-squares slope of x_front(t) over the scene's window, compared with the scene's reference.")
-    for (tier, name), runs in read.items():
-        scene = next(iter(runs.values())).run.scene
-        cap = caption(list(runs.values()), version)
-        doc.figure(front_figure(scene, runs), f"front_{tier}_{name}", f"{name}, {tier}: front position. {cap}", cap)
-    doc.bullets(unread)
+    _figure_per_scene(doc, read, unread, version, front_figure, "front", "front position")
     errs = error_rows(results, version)
     if errs.empty:
         doc.text("No run has a front to compare.")
