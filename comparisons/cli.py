@@ -82,7 +82,13 @@ def cmd_demo(args) -> int:
 
 def cmd_stability(args) -> int:
     from comparisons.stability import CI_SCENES, STABILITY_SCENES, run_suite, write_table
-    names = CI_SCENES if not args.all else sorted(p.stem for p in STABILITY_SCENES.glob("*.toml"))
+    known = sorted(p.stem for p in STABILITY_SCENES.glob("*.toml"))
+    unknown = [n for n in args.scenes if n not in known]
+    if unknown:
+        print(f"dambreak stability: no hard scene {', '.join(unknown)}; choose from {', '.join(known)}",
+              file=sys.stderr)
+        return 2
+    names = args.scenes or (known if args.all else CI_SCENES)
     table = run_suite([STABILITY_SCENES / f"{n}.toml" for n in names], out=Path(args.out) / "stability")
     path = write_table(table, Path(args.reports) / "stability")
     print(path.read_text())
@@ -127,6 +133,7 @@ def main(argv=None) -> int:
     p.add_argument("--jobs", type=int, default=jobs, help=f"parallel runs (default {jobs})")
     p.set_defaults(func=cmd_demo)
     p = sub.add_parser("stability", help="run the stability suite (scenes/stability/) and write its table")
+    p.add_argument("scenes", nargs="*", help="hard scenes to (re)run by name (default: the CI-sized ones)")
     p.add_argument("--all", action="store_true", help="every hard scene (long), not only the CI-sized ones")
     p.add_argument("--out", default="runs", help="runs folder (default runs/)")
     p.add_argument("--reports", default="reports", help="reports folder (default reports/)")

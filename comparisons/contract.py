@@ -7,6 +7,8 @@ Under `<out>/<scene name>/<solver>/`:
 - `profiles.csv`   t, x, eta                 (free-surface height above the bed at the output times)
 - `interface.csv`  t, y, x_interface         (when the scene asks for the interface)
 - `velocity.csv`   t, x, u                   (depth-averaged, when the scene asks for velocity)
+- `field.csv`      t, x, y, phi, psi, u, v   (at the scene's field times, wet grid points only: water fraction,
+                                              reservoir share of the water (NaN without tracking), velocity)
 `run.json` is written last, so a folder without it (or whose checksums disagree) is never read as a result.
 """
 from __future__ import annotations
@@ -26,6 +28,7 @@ COLUMNS = {
     "profiles": ("t", "x", "eta"),
     "interface": ("t", "y", "x_interface"),
     "velocity": ("t", "x", "u"),
+    "field": ("t", "x", "y", "phi", "psi", "u", "v"),
 }
 
 
@@ -34,10 +37,11 @@ class OutputError(RuntimeError):
 
 
 def code_version() -> str:
-    """Package version plus the git commit of the checkout when there is one. A checkout with uncommitted
-    changes adds '.dirty-' and a hash of the uncommitted state of the code that runs depend on (PACKAGES: the
-    diff of tracked files and the untracked files), so that two different uncommitted states never pass for
-    the same version."""
+    """Package version plus a content hash of the code that runs depend on: every file under PACKAGES that git
+    tracks or would track (untracked but not ignored), as it is in the working tree. Checkouts whose solver
+    and harness code agree have the same version whatever else differs (committing docs or the report does not
+    invalidate runs); any change to that code, committed or not, gives another. Outside a git checkout: the
+    package version alone."""
     from importlib.metadata import PackageNotFoundError, version
     try:
         v = version("dambreak-harness")
@@ -46,26 +50,26 @@ def code_version() -> str:
     root = Path(__file__).resolve().parent.parent
 
     def git(*args) -> bytes:
-        return subprocess.run(["git", "-C", str(root), *args], capture_output=True, timeout=10).stdout
+        out = subprocess.run(["git", "-C", str(root), *args], capture_output=True, timeout=10)
+        if out.returncode:
+            raise OSError(out.stderr.decode(errors="replace"))
+        return out.stdout
 
     try:
-        commit = git("rev-parse", "--short", "HEAD").decode().strip()
-        dirty = git("status", "--porcelain", "--untracked-files=no").strip()
-        changes = hashlib.sha256(git("diff", "HEAD", "--", *PACKAGES))
-        for name in sorted(git("ls-files", "--others", "--exclude-standard", "-z", "--", *PACKAGES).split(b"\0")):
-            if name and (root / name.decode()).is_file():
-                changes.update(name + b"\0" + (root / name.decode()).read_bytes())
+        names = git("ls-files", "-z", "--cached", "--others", "--exclude-standard", "--", *PACKAGES).split(b"\0")
     except (OSError, subprocess.SubprocessError):
-        commit, dirty = "", b""
-    if not commit:
         return v
-    return f"{v}+{commit}" + (f".dirty-{changes.hexdigest()[:8]}" if dirty or changes.digest() != _EMPTY else "")
+    content = hashlib.sha256()
+    for name in sorted(set(names)):
+        if name and (root / name.decode()).is_file():
+            content.update(name + b"\0" + (root / name.decode()).read_bytes())
+    return f"{v}+code-{content.hexdigest()[:12]}"
 
 
-_EMPTY = hashlib.sha256().digest()
 # The code (and data) that a run's outputs depend on: the harness's campaign, report and check modules are not.
 PACKAGES = ("sph", "swe", "openfoam_cases", "comparisons",
-            *(f":(exclude)comparisons/{m}.py" for m in ("campaign", "results", "metrics", "check", "report", "cli")))
+            *(f":(exclude)comparisons/{m}.py" for m in ("campaign", "results", "metrics", "check", "report", "cli",
+                                                               "interfaces")))
 
 
 @dataclass

@@ -51,15 +51,18 @@ def front_speed(t: np.ndarray, x_front: np.ndarray, window: tuple[float, ...] = 
 # --- particles -> fields --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class FractionGrid:
-    """Kernel-interpolated fluid fraction phi and reservoir fraction psi on a regular grid (rows = y)."""
+    """Kernel-interpolated fields on a regular grid (rows = y): fluid fraction phi, reservoir share psi and
+    velocity (u, v); psi, u and v are NaN where phi < 0.5 (outside the water)."""
     x: np.ndarray
     y: np.ndarray
     phi: np.ndarray  # sum_j (m_j/rho_j) W(r - r_j), about 1 inside the water and 0 outside
-    psi: np.ndarray  # share of phi carried by reservoir particles (NaN where phi < 0.5)
+    psi: np.ndarray  # share of phi carried by reservoir particles
+    u: np.ndarray    # sum_j (m_j/rho_j) u_j W(r - r_j) / phi (Shepard-normalised)
+    v: np.ndarray
 
 
 @njit(cache=True)
-def _scatter_fractions(px, py, vol, reservoir, h, x0, y0, dx, nx, ny, phi, res):
+def _scatter_fractions(px, py, pu, pv, vol, reservoir, h, x0, y0, dx, nx, ny, phi, res, mu, mv):
     reach = 2.0 * h
     for k in range(px.shape[0]):
         i_lo = max(int(np.ceil((px[k] - reach - x0) / dx)), 0)
@@ -72,30 +75,37 @@ def _scatter_fractions(px, py, vol, reservoir, h, x0, y0, dx, nx, ny, phi, res):
                 gx = x0 + i * dx - px[k]
                 wk = vol[k] * w(np.sqrt(gx * gx + gy * gy), h)
                 phi[j, i] += wk
+                mu[j, i] += wk * pu[k]
+                mv[j, i] += wk * pv[k]
                 if reservoir[k]:
                     res[j, i] += wk
 
 
 def fraction_grid(x, y, rho, body, mass: float, h: float, length: float, top: float, spacing: float,
-                  rho_ref: float = 1000.0) -> FractionGrid:
-    """phi and psi on a grid of the given spacing over [0, length] x [0, top]. Particles are mirrored in the
-    bed and both end walls (within 2h), so that phi is about 1 at a wall instead of 1/2; an isolated droplet
-    has phi < 0.5 and is not part of the surface."""
+                  u=None, v=None) -> FractionGrid:
+    """phi, psi, u and v on a grid of the given spacing over [0, length] x [0, top]. Particles are mirrored
+    in the bed and both end walls (within 2h; the normal velocity flips), so that phi is about 1 at a wall
+    instead of 1/2; an isolated droplet has phi < 0.5 and is not part of the surface. Without u, v the
+    velocity is zero."""
     x, y = np.asarray(x, float), np.asarray(y, float)
+    u = np.zeros_like(x) if u is None else np.asarray(u, float)
+    v = np.zeros_like(x) if v is None else np.asarray(v, float)
     vol = mass / np.asarray(rho, float)
     res = np.asarray(body) == 0
     reach = 2.0 * h
-    mx, my, mv, mr = [x], [y], [vol], [res]
-    for sel, fx, fy in ((y < reach, x, -y), (x < reach, -x, y), (x > length - reach, 2 * length - x, y)):
-        mx.append(fx[sel]), my.append(fy[sel]), mv.append(vol[sel]), mr.append(res[sel])
-    px, py, pv, pr = (np.concatenate(a) for a in (mx, my, mv, mr))
+    mx, my, mu, mv, mvol, mr = [x], [y], [u], [v], [vol], [res]
+    for sel, fx, fy, fu, fv in ((y < reach, x, -y, u, -v), (x < reach, -x, y, -u, v),
+                                (x > length - reach, 2 * length - x, y, -u, v)):
+        for lst, a in ((mx, fx), (my, fy), (mu, fu), (mv, fv), (mvol, vol), (mr, res)):
+            lst.append(a[sel])
+    px, py, pu, pv, pvol, pr = (np.concatenate(a) for a in (mx, my, mu, mv, mvol, mr))
     nx, ny = int(round(length / spacing)) + 1, int(np.ceil(top / spacing)) + 1
-    phi = np.zeros((ny, nx))
-    resf = np.zeros((ny, nx))
-    _scatter_fractions(px, py, pv, pr, h, 0.0, 0.0, spacing, nx, ny, phi, resf)
+    phi, resf, mom_u, mom_v = (np.zeros((ny, nx)) for _ in range(4))
+    _scatter_fractions(px, py, pu, pv, pvol, pr, h, 0.0, 0.0, spacing, nx, ny, phi, resf, mom_u, mom_v)
+    wet = phi >= 0.5
     with np.errstate(invalid="ignore", divide="ignore"):
-        psi = np.where(phi >= 0.5, resf / phi, np.nan)
-    return FractionGrid(np.arange(nx) * spacing, np.arange(ny) * spacing, phi, psi)
+        psi, gu, gv = (np.where(wet, a / phi, np.nan) for a in (resf, mom_u, mom_v))
+    return FractionGrid(np.arange(nx) * spacing, np.arange(ny) * spacing, phi, psi, gu, gv)
 
 
 def eta_from_fraction(grid: FractionGrid) -> np.ndarray:
@@ -149,3 +159,15 @@ def depth_averaged_velocity(x, u, columns: np.ndarray) -> np.ndarray:
     n = np.bincount(idx[ok], minlength=columns.size)
     with np.errstate(invalid="ignore"):
         return np.where(n > 0, s / np.maximum(n, 1), np.nan)
+
+
+def field_table(t: float, x: np.ndarray, y: np.ndarray, phi, psi, u, v, max_columns: int = 2000) -> dict:
+    """The `field.csv` rows of one time from gridded fields (rows = y): wet points (phi >= 0.5) only, every
+    k-th column so that at most `max_columns` remain."""
+    step = max(1, int(np.ceil(x.size / max_columns)))
+    cols = slice(None, None, step)
+    phi, psi, u, v = (np.asarray(a, float)[:, cols] for a in (phi, psi, u, v))
+    yy, xx = np.meshgrid(y, x[cols], indexing="ij")
+    wet = phi >= 0.5
+    return {"t": np.full(int(wet.sum()), float(t)), "x": xx[wet], "y": yy[wet], "phi": phi[wet], "psi": psi[wet],
+            "u": u[wet], "v": v[wet]}

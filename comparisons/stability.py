@@ -52,16 +52,30 @@ def bounds_of(record) -> list[dict]:
 CI_SCENES = ("very_coarse", "terms_off", "tall_column", "gate_full_reservoir", "dry_bed_run_back")
 
 
+def _shown(value) -> str:
+    """A worst value as 4 significant digits when it is a number (also after a round trip through CSV)."""
+    try:
+        return f"{float(value):.4g}"
+    except (TypeError, ValueError):
+        return str(value)
+
+
 def write_table(table: pd.DataFrame, folder: Path) -> Path:
-    """The stability table as CSV and Markdown under `folder` (reports/stability/)."""
+    """The stability table as CSV and Markdown under `folder` (reports/stability/). Rows of scenes not in
+    `table` are kept from the table already there, so that rerunning one scene updates only its rows."""
     folder.mkdir(parents=True, exist_ok=True)
-    table.to_csv(folder / "stability.csv", index=False)
+    old = folder / "stability.csv"
+    if old.exists():
+        kept = pd.read_csv(old)
+        table = pd.concat([kept[~kept.scene.isin(set(table.scene))], table], ignore_index=True)
+        table = table.sort_values(["scene", "solver"], kind="stable", ignore_index=True)
+    table.to_csv(old, index=False)
     shown = table.assign(ok=table.ok.map({True: "pass", False: "FAIL"}))
     lines = ["# Stability suite", "", "Worst value of each bound over the run (scenes/stability/; SPH bounds are "
              "checked at every output step, VOF bounds from the log and fields).", "",
              "| scene | solver | bound | worst | limit | result |", "|---|---|---|---|---|---|"]
     for r in shown.itertuples():
-        worst = f"{r.worst:.4g}" if isinstance(r.worst, float) else str(r.worst)
+        worst = _shown(r.worst)
         lines.append(f"| {r.scene} | {r.solver} | {r.bound} | {worst} | {r.limit} | {r.ok} |")
     path = folder / "index.md"
     path.write_text("\n".join(lines) + "\n")

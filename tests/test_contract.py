@@ -63,3 +63,24 @@ def test_gate_scene_recorded_not_applicable_for_swe(tmp_path):
     record = run_scene(scene, "swe", tmp_path)
     assert record.status == "not-applicable" and "moving_gate" in record.reason
     assert sorted(p.name for p in (tmp_path / scene.name / "swe").iterdir()) == ["run.json"]
+
+
+def test_code_version_follows_the_solver_code_only():
+    """A new file in a solver package changes the code version (uncommitted, untracked); a file of the
+    report's own module list (excluded: it does not change any run) does not."""
+    from comparisons import contract
+    before = contract.code_version()
+    probe = Path(contract.__file__).resolve().parent.parent / "swe" / "_probe_version_test.py"
+    try:
+        probe.write_text("# probe\n")
+        assert contract.code_version() != before
+    finally:
+        probe.unlink()
+    assert contract.code_version() == before
+    report = Path(contract.__file__).with_name("report.py")
+    text = report.read_text()
+    try:
+        report.write_text(text + "\n# probe\n")
+        assert contract.code_version() == before
+    finally:
+        report.write_text(text)

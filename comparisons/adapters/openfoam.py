@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from comparisons.extract import front_from_profile, interface_in_rows
+from comparisons.extract import field_table, front_from_profile, interface_in_rows
 from comparisons.scene import G, Scene
 from openfoam_cases.case import CaseError, DamBreakCase
 from openfoam_cases.reader import Results, depth, mean_velocity, water_volume
@@ -85,4 +85,11 @@ def run(scene: Scene, folder, ranks: int | None = None, progress: bool | None = 
             yi.append(g.y[keep])
             xi.append(x_int[keep])
         tables["interface"] = {"t": np.concatenate(ti), "y": np.concatenate(yi), "x_interface": np.concatenate(xi)}
+    field = []
+    for t, f in zip(scene.times, frames):
+        if any(abs(t - tf) <= 1e-9 for tf in scene.field_times):  # cell centres; psi: the normalised label
+            psi = f.label if f.label is not None else np.full_like(f.alpha, np.nan)
+            field.append(field_table(t, g.x, g.y, f.alpha, psi, f.u, f.v))
+    if field:
+        tables["field"] = {c: np.concatenate([r[c] for r in field]) for c in field[0]}
     return tables, notes, counts

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from comparisons.extract import (depth_averaged_velocity, eta_from_fraction, fraction_grid, front_from_profile,
-                                 interface_from_fraction)
+from comparisons.extract import (depth_averaged_velocity, eta_from_fraction, field_table, fraction_grid,
+                                 front_from_profile, interface_from_fraction)
 from comparisons.scene import G, Scene
 from sph.geometry import Geometry
 from sph.simulate import RHO0, Problem, simulate
@@ -30,7 +30,7 @@ class Reducer:
     def grid(self, state):
         top = min(float(np.max(state["y"])) + 2 * self.h + self.dr, 2 * self.scene.height)
         return fraction_grid(state["x"], state["y"], state["rho"], state["body"], self.mass, self.h,
-                             self.scene.length, top, 0.5 * self.dr)
+                             self.scene.length, top, 0.5 * self.dr, state.get("u"), state.get("v"))
 
     def front(self, t, state) -> dict:
         g = self.grid(state)
@@ -54,10 +54,10 @@ def run(scene: Scene, folder: Path, resume: bool = False) -> tuple[dict, dict, d
     if result.samples:
         tables["fronts"] = {"t": np.array([t for t, _ in result.samples]),
                             "x_front": np.array([float(d["x_front"]) for _, d in result.samples])}
-    profiles, interface, velocity = [], [], []
+    profiles, interface, velocity, field = [], [], [], []
     for path in result.frames:
         with np.load(path) as f:
-            state = {k: f[k] for k in ("x", "y", "u", "rho", "body")}
+            state = {k: f[k] for k in ("x", "y", "u", "v", "rho", "body")}
             t = float(f["t"])
         g = red.grid(state)
         eta = eta_from_fraction(g)
@@ -68,8 +68,13 @@ def run(scene: Scene, folder: Path, resume: bool = False) -> tuple[dict, dict, d
         if scene.wants("velocity"):
             cols = np.arange(0.5 * dr, scene.length, dr)
             velocity.append((np.full(cols.size, t), cols, depth_averaged_velocity(state["x"], state["u"], cols)))
+        if any(abs(t - tf) <= 1e-9 for tf in scene.field_times):  # on a grid of spacing dr
+            psi = g.psi if scene.wants("interface") else np.full_like(g.psi, np.nan)
+            field.append(tuple(field_table(t, g.x[::2], g.y[::2], *(a[::2, ::2] for a in (g.phi, psi, g.u, g.v)))
+                               .values()))
     for name, rows, cols in (("profiles", profiles, ("t", "x", "eta")), ("interface", interface,
-                             ("t", "y", "x_interface")), ("velocity", velocity, ("t", "x", "u"))):
+                             ("t", "y", "x_interface")), ("velocity", velocity, ("t", "x", "u")),
+                             ("field", field, ("t", "x", "y", "phi", "psi", "u", "v"))):
         if rows and (name != "profiles" or scene.wants("profile")):
             tables[name] = {c: np.concatenate([r[i] for r in rows]) for i, c in enumerate(cols)}
     return tables, notes, {"steps": result.steps, "dof": result.particles}
