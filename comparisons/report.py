@@ -183,7 +183,7 @@ def _at(table: pd.DataFrame, t: float) -> pd.DataFrame:
 def surface_figure(scene: Scene, runs: dict[str, Result]):
     """Free surface at each output time: SPH particles by water body, the VOF surface, the SWE profile and
     the experimental front position (a marker on the bed)."""
-    times = scene.times
+    times = scene.figure_times
     fig, axes = plt.subplots(len(times), 1, figsize=(10, 1.9 * len(times) + 0.4), sharex=True, squeeze=False)
     sph = runs.get("sph")
     frames = _sph_frames(sph) if sph and sph.status == "ok" else {}

@@ -68,6 +68,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "front_samples": Key(int, 100, "-", "front positions recorded over the run", {"ge": 2}),
         "field_times": Key(("list", float), [], "s", "output times (each one of output.times) at which "
                            "field.csv holds the water fraction, reservoir share and velocity on a grid"),
+        "figure_times": Key(("list", float), [], "s", "output times drawn in the report's snapshot figures "
+                            "(each one of output.times); [] = all"),
     },
     "reference": {
         "experiment": Key(str, "", "-", "experimental data set for the front (see comparisons.experiments)"),
@@ -105,6 +107,7 @@ class Scene:
     quantities: tuple[str, ...]
     front_samples: int
     field_times: tuple[float, ...]
+    figure_times: tuple[float, ...]
     experiment: str
     front_reference: str
     window: tuple[float, ...]
@@ -312,9 +315,10 @@ def load_scene(path: str | os.PathLike, overrides: dict | None = None) -> Scene:
             col.bad("output.times", times, "must be > 0 (t = 0 is the release)")
         elif end is not None and times[-1] > end:
             col.bad("output.times", times, f"must not pass output.end_time ({end})")
-    field_times = output.get("field_times") or []
-    if times and field_times and not all(any(abs(f - t) <= 1e-9 for t in times) for f in field_times):
-        col.bad("output.field_times", field_times, f"each must be one of output.times ({times})")
+    field_times, figure_times = output.get("field_times") or [], output.get("figure_times") or []
+    for key, chosen in (("field_times", field_times), ("figure_times", figure_times)):
+        if times and chosen and not all(any(abs(f - t) <= 1e-9 for t in times) for f in chosen):
+            col.bad(f"output.{key}", chosen, f"each must be one of output.times ({times})")
     quantities = output.get("quantities") or []
     if "interface" in quantities and h1 == 0.0:
         col.bad("output.quantities", quantities, "'interface' needs tail water (water.h1 > 0)")
@@ -357,7 +361,8 @@ def load_scene(path: str | os.PathLike, overrides: dict | None = None) -> Scene:
         length=L, height=H, gate_x=xg, h0=h0, h1=h1,
         lift_speed=gate["lift_speed"] if gate else None,
         end_time=end, times=tuple(times), quantities=tuple(dict.fromkeys(quantities)),
-        front_samples=output["front_samples"], field_times=tuple(field_times), experiment=reference["experiment"],
+        front_samples=output["front_samples"], field_times=tuple(field_times),
+        figure_times=tuple(figure_times or times or ()), experiment=reference["experiment"],
         front_reference=reference["front"], window=tuple(window),
         checks=checks,
         sph=SPHSettings(**solver_settings["sph"]), openfoam=FoamSettings(**solver_settings["openfoam"]),

@@ -5,6 +5,8 @@ import shutil
 import pytest
 
 HAVE_FOAM = shutil.which("interFoam") is not None
+NO_FOAM = ("OpenFOAM's interFoam is not on PATH: install it with `sudo apt-get install openfoam` (Debian 12 "
+           "gives v1912) or `make openfoam`")
 
 
 @pytest.fixture(scope="session")

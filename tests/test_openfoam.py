@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 import os
-import shutil
 import signal
 import subprocess
 import threading
@@ -22,11 +21,8 @@ from comparisons.scene import load_scene
 from openfoam_cases import (CaseError, DamBreakCase, FoamNotFound, FoamSettings, Results, depth, foam_environment,
                             run_case, water_volume, write_case)
 from openfoam_cases.case import TRACERS
+from conftest import HAVE_FOAM, NO_FOAM
 from swe import DamBreak
-
-HAVE_FOAM = shutil.which("interFoam") is not None
-NO_FOAM = ("OpenFOAM's interFoam is not on PATH: install it with `sudo apt-get install openfoam` (Debian 12 "
-           "gives v1912) or `make openfoam`")
 
 
 def foam(test):
