@@ -69,7 +69,7 @@ def code_version() -> str:
 # The code (and data) that a run's outputs depend on: the harness's campaign, report and check modules are not.
 PACKAGES = ("sph", "swe", "openfoam_cases", "comparisons",
             *(f":(exclude)comparisons/{m}.py" for m in ("campaign", "results", "metrics", "check", "report", "cli",
-                                                               "interfaces")))
+                                                               "interfaces", "interface_report")))
 
 
 @dataclass
