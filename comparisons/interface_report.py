@@ -30,7 +30,7 @@ SOLVER_NAMES = {"sph": "SPH", "openfoam": "VOF"}
 STYLE = {"sph": "-", "openfoam": "--"}
 
 
-def _ok(r: Result, *tables: str) -> bool:
+def has_tables(r: Result, *tables: str) -> bool:
     return r.status == "ok" and all(t in r.tables for t in tables)
 
 
@@ -39,7 +39,7 @@ def near_field_rows(results: list[Result]) -> pd.DataFrame:
     rows = []
     for r in results:
         s = r.run.scene
-        if not s.name.startswith("sec4_") or not _ok(r, "interface", "field", "fronts"):
+        if not s.name.startswith("sec4_") or not has_tables(r, "interface", "field", "fronts"):
             continue
         f = r.tables["fronts"]
         for t in s.field_times:
@@ -56,7 +56,7 @@ def near_field_rows(results: list[Result]) -> pd.DataFrame:
 def near_field_figure(scene, runs: dict[str, Result], rows: pd.DataFrame, frames: dict[float, dict]):
     """Particles coloured by body at each field time (SPH), or the VOF reservoir share; numbers under each."""
     times = scene.field_times
-    solvers = [s for s in ("sph", "openfoam") if s in runs and _ok(runs[s], "field")]
+    solvers = [s for s in ("sph", "openfoam") if s in runs and has_tables(runs[s], "field")]
     fig, axes = plt.subplots(len(times), len(solvers), figsize=(10 * len(solvers), 1.9 * len(times) + 0.6),
                              squeeze=False)
     x_hi = min(scene.length, float(rows.front_x_m.max()) + 0.1) if not rows.empty else scene.length
@@ -94,7 +94,7 @@ def channel_rows(results: list[Result]) -> pd.DataFrame:
     rows = []
     for r in results:
         s = r.run.scene
-        if not s.name.startswith("sec5_") or not _ok(r, "interface"):
+        if not s.name.startswith("sec5_") or not has_tables(r, "interface"):
             continue
         swe = DamBreak(s.h0, s.h1, x0=s.gate_x)
         found = shapes(r.tables["interface"])
@@ -125,7 +125,7 @@ def channel_rows(results: list[Result]) -> pd.DataFrame:
 def _channel_runs(results: list[Result]) -> dict[str, list[Result]]:
     out: dict[str, list[Result]] = {}
     for r in sorted(results, key=lambda r: r.run.scene.h1):
-        if r.run.scene.name.startswith("sec5_") and r.run.solver in SOLVER_NAMES and _ok(r, "interface"):
+        if r.run.scene.name.startswith("sec5_") and r.run.solver in SOLVER_NAMES and has_tables(r, "interface"):
             out.setdefault(r.run.solver, []).append(r)
     return out
 
@@ -134,7 +134,7 @@ def interface_history_figure(scene, runs: dict[str, Result]):
     """The interface at every output time relative to SWE's contact x0 + u2 t, and its span over time with
     the equilibrium time (Figures 12 and 14)."""
     swe = DamBreak(scene.h0, scene.h1, x0=scene.gate_x)
-    solvers = [s for s in SOLVER_NAMES if s in runs and _ok(runs[s], "interface")]
+    solvers = [s for s in SOLVER_NAMES if s in runs and has_tables(runs[s], "interface")]
     fig, axes = plt.subplots(len(solvers), 2, figsize=(11, 3.2 * len(solvers)), squeeze=False)
     cmap = plt.get_cmap("viridis")
     for (ax, ax_s), solver in zip(axes, solvers):

@@ -518,6 +518,8 @@ def write_report(campaign: Campaign, out: str | Path = "runs", reports: str | Pa
                   show=["scene", "tier", "solver", "resolution_m", "dof", "steps", "cpu_s", "front_position_error",
                         "profile_l1", "pareto_front", "pareto_profile", "richardson_p", "richardson_speed_m_s"])
 
+    _interface_sections(doc, results, read, version)
+
     doc.heading("What each solver simulated")
     doc.text("The effects each scene calls for (comparisons.effects) and which solver represents which; a solver "
              "that cannot represent an effect is recorded as not-applicable with the reason, never run.")
@@ -535,6 +537,8 @@ def write_report(campaign: Campaign, out: str | Path = "runs", reports: str | Pa
     else:
         doc.text("No scene of this campaign declares a check.")
 
+    _stability_section(doc, Path(reports) / "stability" / "stability.csv")
+
     doc.heading("Runs")
     doc.table(runs_table(results, version), "runs", "Every run of the campaign; runs.csv also lists every "
               "solver setting (parameters). " + caption(results, version),
@@ -542,6 +546,82 @@ def write_report(campaign: Campaign, out: str | Path = "runs", reports: str | Pa
     (folder / "index.md").write_text(doc.markdown())
     (folder / "index.html").write_text(doc.html())
     return (folder / "index.html").resolve()
+
+
+def _stability_section(doc: Document, table: Path) -> None:
+    """The stability suite's table (`dambreak stability` writes it; it is not part of the campaign)."""
+    doc.heading("Stability suite")
+    if not table.exists():
+        doc.text("Not run yet: `dambreak stability` runs the CI-sized hard scenes of scenes/stability/, "
+                 "`dambreak stability --all` every one; each writes reports/stability/stability.csv.")
+        return
+    rows = pd.read_csv(table)
+    failed = int((~rows.ok.astype(bool)).sum())
+    doc.text(f"The worst value of each bound over each hard scene's run (scenes/stability/), from `{rel(table)}` "
+             f"as `dambreak stability` last wrote it ({time.strftime('%Y-%m-%d %H:%M', time.localtime(table.stat().st_mtime))}); "
+             f"{len(rows)} bounds, {failed} failed. SPH bounds are checked at every output step and a run that "
+             "breaks one fails naming it; VOF bounds come from the log and the fields.")
+    doc.table(rows, "stability", "Stability bounds (comparisons.stability).",
+              show=[c for c in ("scene", "solver", "bound", "worst", "limit", "ok") if c in rows.columns])
+
+
+def _interface_sections(doc: Document, results: list[Result], read: dict, version: str) -> None:
+    """Sections 4 and 5 of the study: near-field mixing and the long channel (comparisons.interface_report)."""
+    from comparisons import interface_report as ir
+    near, channel = ir.near_field_rows(results), ir.channel_rows(results)
+    if not near.empty:
+        doc.heading("Near-field mixing (the study's section 4)")
+        doc.text("At each snapshot: the interface line (least-squares inclination from the horizontal of the "
+                 "reservoir/tail boundary, 90° = vertical), the tail-water share of the water above h1 within h0 "
+                 "behind the front, and the thin layer of tail water carried onto the surface of the reservoir "
+                 "water upstream of the front (the longest run of columns whose top is tail water over reservoir "
+                 "water: its length and mean thickness). The study (Figures 5-7) describes a mushroom jet, a thin "
+                 "tail-water layer on the surface upstream of the plunging front, and by 0.6 s an interface that "
+                 "leans slightly upstream near the surface.")
+        for (tier, name), runs in read.items():
+            rows = near[(near.scene == name) & (near.tier == tier)]
+            if rows.empty:
+                continue
+            scene = next(iter(runs.values())).run.scene
+            frames = _sph_frames(runs["sph"]) if "sph" in runs and _ok(runs["sph"]) else {}
+            cap = caption(list(runs.values()), version)
+            doc.figure(ir.near_field_figure(scene, runs, rows, frames), f"near_field_{tier}_{name}",
+                       f"{name}, {tier}: reservoir and tail water at the study's snapshot times. {cap}", cap)
+        doc.table(near, "near_field", "Section-4 measurements. " + caption(_flat(results, near.scene), version))
+    if not channel.empty:
+        doc.heading("Long channel, later stage (the study's section 5)")
+        doc.text("The interface is traced from one resolution above the bed (bed point) to its highest crossing "
+                 "(surface point). Span = x_surface − x_bed, mixing-zone depth = y_surface − y_bed; slopes: the "
+                 "least-squares inclination below and above mid-depth at the last output time; equilibrium: the "
+                 "first output time from which the span stays within "
+                 f"{ir.EQUILIBRIUM_TOLERANCE:.0%} of its last value; interface speed: the mid-depth position's "
+                 "speed from then on; velocity deficit: 1 − U/u2 with U the mean depth-averaged velocity over the "
+                 "middle half of Stoker's uniform state at the end. The study's columns are its published numbers "
+                 "(reference/jian2015.md, case C); its equilibrium time is about 20 s for every h1.")
+        for (tier, name), runs in read.items():
+            if name.startswith("sec5_") and any(ir.has_tables(r, "interface") for r in runs.values()):
+                scene = next(iter(runs.values())).run.scene
+                cap = caption(list(runs.values()), version)
+                doc.figure(ir.interface_history_figure(scene, runs), f"interface_history_{tier}_{name}",
+                           f"{name}, {tier}: the interface over time (the study's Figures 12 and 14). {cap}", cap)
+        subset = _flat(results, channel.scene)
+        cap = caption(subset, version)
+        doc.figure(ir.final_interfaces_figure(subset), "interfaces_final", "Final interfaces of every h1 and their "
+                   f"normalised shapes (the study's Figures 15 and 17). {cap}", cap)
+        for fig, name, what in ((ir.velocity_depth_figure(subset), "velocity_over_depth", "Horizontal velocity "
+                                 "over the depth in the middle of the uniform state at the last field time, "
+                                 "against Stoker's u2 (the study's Figure 11)"),
+                                (ir.mixing_velocity_figure(subset), "mixing_zone_velocity", "Velocity around the "
+                                 "interface at the first field time, reservoir share shaded (the study's Figure "
+                                 "16)")):
+            if fig is not None:
+                doc.figure(fig, name, f"{what}. {cap}", cap)
+        doc.table(channel, "case_c", "The study's case C beside ours. " + cap,
+                  show=["scene", "tier", "solver", "u2_swe_m_s", "u_behind_bore_m_s", "velocity_deficit",
+                        "study_deficit", "interface_speed_m_s", "study_u_equilibrium_m_s", "slope_below_deg",
+                        "study_slope_below_deg", "slope_above_deg", "study_slope_above_deg", "equilibrium_time_s",
+                        "study_equilibrium_time_s", "span_m", "normalised_slope_below_0.8_deg",
+                        "normalised_slope_above_0.8_deg", "interface_minus_contact_m", "contact_travel_m"])
 
 
 def _flat(results: list[Result], names) -> list[Result]:
