@@ -557,8 +557,9 @@ def _stability_section(doc: Document, table: Path) -> None:
         return
     rows = pd.read_csv(table)
     failed = int((~rows.ok.astype(bool)).sum())
+    written = time.strftime("%Y-%m-%d %H:%M", time.localtime(table.stat().st_mtime))
     doc.text(f"The worst value of each bound over each hard scene's run (scenes/stability/), from `{rel(table)}` "
-             f"as `dambreak stability` last wrote it ({time.strftime('%Y-%m-%d %H:%M', time.localtime(table.stat().st_mtime))}); "
+             f"as `dambreak stability` last wrote it ({written}); "
              f"{len(rows)} bounds, {failed} failed. SPH bounds are checked at every output step and a run that "
              "breaks one fails naming it; VOF bounds come from the log and the fields.")
     doc.table(rows, "stability", "Stability bounds (comparisons.stability).",
