@@ -388,11 +388,11 @@ def validate(campaign: Campaign, out: str | os.PathLike = "runs", jobs: int = 1,
     """Run every run of the campaign that its cache cannot supply; return each run's outcome. (`out` is made
     absolute: openfoam_cases.runner passes the case folder to interFoam from inside that folder.)"""
     out = Path(out).resolve()
-    version = code_version()
+    versions = {solver: code_version(solver) for solver in SOLVERS}
     outcomes: dict[str, Outcome] = {}
     todo = []
     for run in campaign.runs:
-        record = cached(run, out, version)
+        record = cached(run, out, versions[run.solver])
         if record:
             outcomes[run.label] = Outcome(run, record, True)
         else:

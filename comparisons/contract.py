@@ -36,12 +36,13 @@ class OutputError(RuntimeError):
     """An output folder that must not be read as data (missing, corrupt, or from another code version)."""
 
 
-def code_version() -> str:
-    """Package version plus a content hash of the code that runs depend on: every file under PACKAGES that git
-    tracks or would track (untracked but not ignored), as it is in the working tree. Checkouts whose solver
-    and harness code agree have the same version whatever else differs (committing docs or the report does not
-    invalidate runs); any change to that code, committed or not, gives another. Outside a git checkout: the
-    package version alone."""
+def code_version(solver: str | None = None) -> str:
+    """Package version plus a content hash of the code that a solver's runs depend on (`code_paths`): every
+    file there that git tracks or would track (untracked but not ignored), as it is in the working tree.
+    Checkouts whose solver and harness code agree have the same version whatever else differs (committing docs
+    or the report, or changing another solver, does not invalidate a run); any change to that code, committed
+    or not, gives another. Without a solver: the hash of all of it. Outside a git checkout: the package
+    version alone."""
     from importlib.metadata import PackageNotFoundError, version
     try:
         v = version("dambreak-harness")
@@ -56,20 +57,30 @@ def code_version() -> str:
         return out.stdout
 
     try:
-        names = git("ls-files", "-z", "--cached", "--others", "--exclude-standard", "--", *PACKAGES).split(b"\0")
+        names = git("ls-files", "-z", "--cached", "--others", "--exclude-standard", "--",
+                    *code_paths(solver)).split(b"\0")
     except (OSError, subprocess.SubprocessError):
         return v
     content = hashlib.sha256()
     for name in sorted(set(names)):
         if name and (root / name.decode()).is_file():
             content.update(name + b"\0" + (root / name.decode()).read_bytes())
-    return f"{v}+code-{content.hexdigest()[:12]}"
+    return f"{v}+{solver or 'code'}-{content.hexdigest()[:12]}"
 
 
-# The code (and data) that a run's outputs depend on: the harness's campaign, report and check modules are not.
-PACKAGES = ("sph", "swe", "openfoam_cases", "comparisons",
-            *(f":(exclude)comparisons/{m}.py" for m in ("campaign", "results", "metrics", "check", "report", "cli",
-                                                               "interfaces", "interface_report")))
+# The code that a run's outputs depend on: its solver's package and the harness, less the harness modules that
+# only read runs (campaign, results, metrics, check, report, cli, interface measurements) and less the other
+# solvers' adapters.
+SOLVER_CODE = {"swe": "swe", "sph": "sph", "openfoam": "openfoam_cases"}
+READ_ONLY = ("campaign", "results", "metrics", "check", "report", "cli", "interfaces", "interface_report")
+
+
+def code_paths(solver: str | None = None) -> tuple[str, ...]:
+    """Git pathspecs of the code that `solver`'s runs depend on (every solver's when None)."""
+    packages = [SOLVER_CODE[solver]] if solver else list(SOLVER_CODE.values())
+    others = [s for s in SOLVER_CODE if solver and s != solver]
+    return (*packages, "comparisons", *(f":(exclude)comparisons/{m}.py" for m in READ_ONLY),
+            *(f":(exclude)comparisons/adapters/{s}.py" for s in others))
 
 
 @dataclass

@@ -437,7 +437,7 @@ def _figure_per_scene(doc, read, unread, version, make_figure, prefix: str, what
 def write_report(campaign: Campaign, out: str | Path = "runs", reports: str | Path = "reports") -> Path:
     """Write reports/<campaign>/index.md and index.html (with PNG figures and CSV tables); return index.html."""
     version = code_version()
-    results = load_results(campaign, out, version)
+    results = load_results(campaign, out)
     folder = Path(reports) / campaign.name
     folder.mkdir(parents=True, exist_ok=True)
     for stale in [*folder.glob("*.png"), *folder.glob("*.csv"), *folder.glob("index.*")]:

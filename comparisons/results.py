@@ -76,10 +76,11 @@ def errors(result: Result, swe: Result | None) -> Errors | None:
     return Errors(label, u, speed_ref, rel, pos, l1, by_time)
 
 
-def load_results(campaign: Campaign, out: str | Path = "runs", version: str | None = None) -> list[Result]:
-    """Every run of the campaign, read back and verified, with its errors against the scene's references."""
-    version = version or code_version()
-    results = [read_result(run, Path(out), version) for run in campaign.runs]
+def load_results(campaign: Campaign, out: str | Path = "runs") -> list[Result]:
+    """Every run of the campaign, read back and verified (the current code version of its solver), with its
+    errors against the scene's references."""
+    versions = {solver: code_version(solver) for solver in {run.solver for run in campaign.runs}}
+    results = [read_result(run, Path(out), versions[run.solver]) for run in campaign.runs]
     swe = {(r.run.tier, r.run.scene.name): r for r in results if r.run.solver == "swe"}
     for r in results:
         r.errors = errors(r, swe.get((r.run.tier, r.run.scene.name)))

@@ -44,7 +44,8 @@ class SPHSettings:
     dt_collapse: float = _f(1e-3, "-", "guard: the run fails when dt falls below this fraction of its first value", gt=0.0, lt=1.0)
     energy_tolerance: float = _f(0.01, "E_pot0", "guard: the run fails when the total energy rises by more than "
                                  "this share of the initial potential energy", gt=0.0)
-    clumping_bound: float = _f(0.01, "dr", "guard: the run fails when two particles come closer than this",
+    clumping_bound: float = _f(0.01, "dr", "guard: the run fails when two particles in the bulk (at least half a full "
+                               "set of neighbours) come closer than this",
                                ge=0.0, lt=1.0)
     threads: int = _f(0, "-", "Numba threads; 0 = all available", ge=0)
     checkpoint_every_s: float = _f(300.0, "s (wall)", "checkpoint interval in wall-clock seconds; 0 = none", ge=0.0)

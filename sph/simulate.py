@@ -105,11 +105,16 @@ def wall_potential(x, y, walls, r0, strength):
 
 
 @njit(cache=True)
-def min_pair_distance(x, y, order, nbr, count):
-    """Smallest distance between list neighbours, and the sorted index of one particle of that pair."""
+def min_pair_distance(x, y, order, nbr, count, n_neighbours, bulk):
+    """Smallest distance between list neighbours, over the particles with at least `bulk` neighbours within
+    2h, and the sorted index of one particle of that pair. Tensile clumping is a bulk failure; a particle in a
+    corner (its support cut by two walls) or in a film or splash has no full set of pair forces, and there
+    the Lennard-Jones walls, not the pressure, keep particles apart."""
     best, where = np.inf, 0
     for k in range(order.shape[0]):
         i = order[k]
+        if n_neighbours[i] < bulk:
+            continue
         for q in range(count[k]):
             j = order[nbr[k, q]]
             d = (x[i] - x[j]) ** 2 + (y[i] - y[j]) ** 2
@@ -313,7 +318,7 @@ class Solver:
     def check_invariants(self):
         """The bounds checked at every output and sample step: particle count, energy not rising by more than
         energy_tolerance of the initial potential energy (recorded, not enforced, while a lifted gate does work
-        on the water), no pair closer than clumping_bound * dr, and (while the gate is closed) no particle on the
+        on the water), no pair in the bulk closer than clumping_bound * dr, and (while the gate is closed) no particle on the
         wrong side of it. Worst values are kept in self.worst."""
         s = self.p.settings
         where = f"at step {self.step}, t = {self.t:.6g} s"
@@ -323,7 +328,8 @@ class Solver:
         rise = (self.energy() - self._energy0) / self._potential0
         if self._list_xy is None:
             self._build_list(self.x, self.y)
-        gap, k = min_pair_distance(self.x, self.y, self._order[:self.x.size], self._nbr, self._count)
+        gap, k = min_pair_distance(self.x, self.y, self._order[:self.x.size], self._nbr, self._count, self._nnb,
+                                   self.bulk_neighbours)
         gap /= self.dr
         w = self.worst
         w["energy_rise"] = max(w.get("energy_rise", -np.inf), rise)

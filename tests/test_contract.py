@@ -66,21 +66,22 @@ def test_gate_scene_recorded_not_applicable_for_swe(tmp_path):
 
 
 def test_code_version_follows_the_solver_code_only():
-    """A new file in a solver package changes the code version (uncommitted, untracked); a file of the
-    report's own module list (excluded: it does not change any run) does not."""
+    """A new file in the swe package changes swe's code version and the whole code's (uncommitted, untracked)
+    but not sph's; a change to the report (it reads runs, it does not make them) changes none."""
     from comparisons import contract
-    before = contract.code_version()
+    before = {s: contract.code_version(s) for s in (None, "swe", "sph")}
     probe = Path(contract.__file__).resolve().parent.parent / "swe" / "_probe_version_test.py"
     try:
         probe.write_text("# probe\n")
-        assert contract.code_version() != before
+        assert contract.code_version("swe") != before["swe"] and contract.code_version() != before[None]
+        assert contract.code_version("sph") == before["sph"]
     finally:
         probe.unlink()
-    assert contract.code_version() == before
+    assert contract.code_version("swe") == before["swe"]
     report = Path(contract.__file__).with_name("report.py")
     text = report.read_text()
     try:
         report.write_text(text + "\n# probe\n")
-        assert contract.code_version() == before
+        assert {s: contract.code_version(s) for s in (None, "swe", "sph")} == before
     finally:
         report.write_text(text)
