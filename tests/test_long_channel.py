@@ -24,7 +24,7 @@ from conftest import HAVE_FOAM, NO_FOAM
 
 SCENE = Path(__file__).parent.parent / "scenes" / "sec5_channel_h1_3.toml"
 OVERRIDES = {"tank": {"length": 500.0, "gate_x": 250.0},
-             "output": {"end_time": 12.0, "times": [4.0, 8.0, 12.0], "field_times": [12.0]},
+             "output": {"end_time": 12.0, "times": [4.0, 8.0, 12.0], "field_times": [12.0], "figure_times": [12.0]},
              "reference": {"window": [4.0, 12.0]}, "sph": {"dr": 1.0, "dt": 0.0}, "openfoam": {"cell": 1.0}}
 BORE_TOL, CONTACT_TOL, U2_TOL = 0.10, 0.10, 0.05
 
