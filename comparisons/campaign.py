@@ -399,7 +399,9 @@ def validate(campaign: Campaign, out: str | os.PathLike = "runs", jobs: int = 1,
             todo.append(run)
     if not todo:
         return [outcomes[r.label] for r in campaign.runs]
-    todo.sort(key=lambda r: -r.work())  # the longest first: the last runs to finish are short
+    # the analytical runs first (seconds; the references of every other run, so that an interrupted campaign
+    # can still be reported), then the longest first, so that the last runs to finish are short
+    todo.sort(key=lambda r: (r.solver != "swe", -r.work()))
     with dask_client(jobs, scheduler) as client:
         workers = sum(client.nthreads().values()) or jobs
         threads = 0 if scheduler else worker_threads(jobs)
