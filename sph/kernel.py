@@ -28,13 +28,14 @@ def w(r, h):
 
 @njit(inline="always", cache=True)
 def w_and_dw_dr(r, h):
-    """W and dW/dr together, sharing q and its powers (the pair loop needs both)."""
+    """W and dW/dr together for any r >= 0 (both zero from 2h on), without branches so that the pair loop
+    vectorizes: with a = max(2 - q, 0) and b = max(1 - q, 0), W = sigma/h^2 (a^3/4 - b^3), which is the
+    piecewise form above, and dW/dq = sigma/h^2 (3 b^2 - 3 a^2/4)."""
     q = r / h
+    a = max(2.0 - q, 0.0)
+    b = max(1.0 - q, 0.0)
     s = SIGMA_2D / (h * h)
-    if q < 1.0:
-        return s * (1.0 - 1.5 * q * q + 0.75 * q * q * q), s / h * (-3.0 * q + 2.25 * q * q)
-    t = 2.0 - q  # callers pass r < 2h only
-    return s * 0.25 * t * t * t, -s / h * 0.75 * t * t
+    return s * (0.25 * a * a * a - b * b * b), s / h * (3.0 * b * b - 0.75 * a * a)
 
 
 @njit(inline="always", cache=True)
@@ -42,9 +43,7 @@ def w_and_dw_dr_tc(r, h):
     """W and the Thomas & Couchman (1992) gradient: dW/dr held at its q = 2/3 extremum for q < 2/3, so that the
     repulsion between two particles does not vanish as they approach (no pairing)."""
     wv, dw = w_and_dw_dr(r, h)
-    if r < 2.0 / 3.0 * h:
-        return wv, -SIGMA_2D / (h * h * h)  # -3 q + 2.25 q^2 at q = 2/3
-    return wv, dw
+    return wv, -SIGMA_2D / (h * h * h) if r < 2.0 / 3.0 * h else dw  # -3 q + 2.25 q^2 at q = 2/3
 
 
 def w_np(r, h):

@@ -85,20 +85,16 @@ def pairs_brute_force(x, y, radius):
 
 @njit(parallel=True, cache=True)
 def build_neighbour_list(x, y, order, cell, start, ncx, radius, nbr, count):
-    """Verlet list in cell order: for sorted particle k, nbr[k, :count[k]] are the sorted indices of the
-    particles closer than `radius` (the support plus a skin), in the order of the cell ranges, so that sums
-    over it are the same for any thread count. Returns the largest count; when it exceeds nbr's width the
-    list is incomplete and the caller must widen nbr and rebuild."""
+    """Verlet list: nbr[i, :count[i]] are the particles closer to particle i than `radius` (the support plus a
+    skin), in the order of the cell ranges, so that sums over it are the same for any thread count. Returns the
+    largest count; when it exceeds nbr's width the list is incomplete and the caller must widen nbr and
+    rebuild."""
     n = order.shape[0]
     width = nbr.shape[1]
     r2max = radius * radius
-    xs = np.empty(n)
-    ys = np.empty(n)
     for k in prange(n):
-        xs[k] = x[order[k]]
-        ys[k] = y[order[k]]
-    for k in prange(n):
-        c = cell[order[k]]
+        i = order[k]
+        c = cell[i]
         cx = c % ncx
         cy = c // ncx
         cnt = 0
@@ -106,10 +102,11 @@ def build_neighbour_list(x, y, order, cell, start, ncx, radius, nbr, count):
             lo = start[row * ncx + cx - 1]
             hi = start[row * ncx + cx + 2]
             for kk in range(lo, hi):
-                dx = xs[k] - xs[kk]
-                dy = ys[k] - ys[kk]
-                near = dx * dx + dy * dy < r2max and kk != k
-                nbr[k, min(cnt, width - 1)] = kk  # branch-free compaction: kept only if near
+                j = order[kk]
+                dx = x[i] - x[j]
+                dy = y[i] - y[j]
+                near = dx * dx + dy * dy < r2max and j != i
+                nbr[i, min(cnt, width - 1)] = j  # branch-free compaction: kept only if near
                 cnt += near
-        count[k] = cnt
+        count[i] = cnt
     return count.max()

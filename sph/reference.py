@@ -36,7 +36,7 @@ def rates_reference(x, y, u, v, rho, walls, c, switches):
     if switches.tensile:
         pr = p / rho**2
         share = np.where(pr >= 0, c.tensile_eps * pr, -c.tensile_eps_negative * pr)
-        coef = coef + (share[:, None] + share[None, :]) * (wij / c.w_dr) ** c.tensile_n
+        coef = coef + (share[:, None] + share[None, :]) * (wij / c.w_dr) ** switches.tensile_n
     ax = -(m * coef * gx).sum(axis=1)
     ay = -(m * coef * gy).sum(axis=1) - c.g
     # Lennard-Jones walls: f = D ((r0/d)^12 - (r0/d)^4) / d^2 * d_vec, d_vec from the nearest wall point, d < r0

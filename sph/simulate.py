@@ -69,15 +69,44 @@ class RunFailed(RuntimeError):
 
 
 @njit(parallel=True, cache=True)
-def _advance(q0, rate, half_dt, out):
-    for i in prange(q0.shape[0]):
-        out[i] = q0[i] + half_dt * rate[i]
+def _predict(x, y, u, v, rho, xu, xv, ax, ay, drho, half_dt, xh, yh, uh, vh, rh, x0, y0):
+    """Predictor: q^(n+1/2) = q^n + dt/2 F(q^n) for the five fields in one pass; returns the largest distance
+    of the new positions from (x0, y0), as `max_displacement` does."""
+    d2 = 0.0
+    for i in prange(x.shape[0]):
+        xh[i] = x[i] + half_dt * xu[i]
+        yh[i] = y[i] + half_dt * xv[i]
+        uh[i] = u[i] + half_dt * ax[i]
+        vh[i] = v[i] + half_dt * ay[i]
+        rh[i] = rho[i] + half_dt * drho[i]
+        d2 = max(d2, (xh[i] - x0[i]) ** 2 + (yh[i] - y0[i]) ** 2)
+    return np.sqrt(d2)
 
 
 @njit(parallel=True, cache=True)
-def _extrapolate(q0, q_half, out):
-    for i in prange(q0.shape[0]):
-        out[i] = 2.0 * q_half[i] - q0[i]
+def _correct(x, y, u, v, rho, xu, xv, ax, ay, drho, half_dt, x0, y0):
+    """Corrector and extrapolation in place: q^(n+1) = 2 (q^n + dt/2 F(q^(n+1/2))) - q^n; returns the largest
+    distance of the new positions from (x0, y0)."""
+    d2 = 0.0
+    for i in prange(x.shape[0]):
+        x[i] = 2.0 * (x[i] + half_dt * xu[i]) - x[i]
+        y[i] = 2.0 * (y[i] + half_dt * xv[i]) - y[i]
+        u[i] = 2.0 * (u[i] + half_dt * ax[i]) - u[i]
+        v[i] = 2.0 * (v[i] + half_dt * ay[i]) - v[i]
+        rho[i] = 2.0 * (rho[i] + half_dt * drho[i]) - rho[i]
+        d2 = max(d2, (x[i] - x0[i]) ** 2 + (y[i] - y0[i]) ** 2)
+    return np.sqrt(d2)
+
+
+@njit(parallel=True, cache=True)
+def _largest_rates(ax, ay, mu):
+    """max_i |a_i|^2 and max_i mu_i, for the time step."""
+    a2 = 0.0
+    m = 0.0
+    for i in prange(ax.shape[0]):
+        a2 = max(a2, ax[i] * ax[i] + ay[i] * ay[i])
+        m = max(m, mu[i])
+    return a2, m
 
 
 @njit(parallel=True, cache=True)
@@ -105,21 +134,20 @@ def wall_potential(x, y, walls, r0, strength):
 
 
 @njit(cache=True)
-def min_pair_distance(x, y, order, nbr, count, n_neighbours, bulk):
+def min_pair_distance(x, y, nbr, count, n_neighbours, bulk):
     """Smallest distance between list neighbours, over the particles with at least `bulk` neighbours within
-    2h, and the sorted index of one particle of that pair. Tensile clumping is a bulk failure; a particle in a
-    corner (its support cut by two walls) or in a film or splash has no full set of pair forces, and there
-    the Lennard-Jones walls, not the pressure, keep particles apart."""
+    2h, and one particle of that pair. Tensile clumping is a bulk failure; a particle in a corner (its support
+    cut by two walls) or in a film or splash has no full set of pair forces, and there the Lennard-Jones walls,
+    not the pressure, keep particles apart."""
     best, where = np.inf, 0
-    for k in range(order.shape[0]):
-        i = order[k]
+    for i in range(x.shape[0]):
         if n_neighbours[i] < bulk:
             continue
-        for q in range(count[k]):
-            j = order[nbr[k, q]]
+        for q in range(count[i]):
+            j = nbr[i, q]
             d = (x[i] - x[j]) ** 2 + (y[i] - y[j]) ** 2
             if d < best:
-                best, where = d, k
+                best, where = d, i
     return np.sqrt(best), where
 
 
@@ -162,11 +190,11 @@ class Solver:
         b = self.c0**2 * RHO0 / GAMMA
         self.consts = Constants(h=self.h, mass=RHO0 * self.dr**2, rho0=RHO0, c0=self.c0, b=b, alpha=s.alpha,
                                 beta=s.beta, eta2=s.eta2_factor * self.h**2, tensile_eps=s.tensile_eps,
-                                tensile_eps_negative=s.tensile_eps_negative,
-                                tensile_n=s.tensile_n, w_dr=w(self.dr, self.h), xsph_eps=s.xsph_eps,
-                                lj_r0=0.5 * self.dr, lj_strength=s.lj_strength * problem.g * geo.h0, g=problem.g)
+                                tensile_eps_negative=s.tensile_eps_negative, w_dr=w(self.dr, self.h),
+                                xsph_eps=s.xsph_eps, lj_r0=0.5 * self.dr,
+                                lj_strength=s.lj_strength * problem.g * geo.h0, g=problem.g)
         self.switches = Switches(viscosity=s.alpha > 0 or s.beta > 0, tensile=s.tensile and s.tensile_eps > 0,
-                                 xsph=s.xsph_eps > 0, pairing_fix=s.pairing_fix)
+                                 xsph=s.xsph_eps > 0, pairing_fix=s.pairing_fix, tensile_n=s.tensile_n)
         self.rates_fn = make_rates(self.switches)
         with_gate = problem.lift_speed is not None or s.settle
         parts = build_particles(geo, self.dr)
@@ -188,10 +216,12 @@ class Solver:
         self._start = np.empty(g.ncells + 1, np.int64)
         self._order = np.empty(n, np.int64)
         self._buf = {k: np.empty(n) for k in ("ax", "ay", "drho", "xu", "xv", "mu")}
+        self._half = tuple(np.empty(n) for _ in range(5))  # x, y, u, v, rho at the half step
         self._nnb = np.zeros(n, np.int64)
-        self._nbr = np.empty((n, 48), np.int32)
+        self._nbr = np.empty((n, 40), np.int32)
         self._count = np.empty(n, np.int64)
         self._list_xy = None
+        self._moved = None  # largest displacement of (x, y) since the list was built; None: not known
         self._energy0 = None
         self._potential0 = np.nan
         self.worst: dict = {}
@@ -216,70 +246,88 @@ class Solver:
         self.gate_mode = mode
 
     # --- one force evaluation ------------------------------------------------------------------------------
-    def _build_list(self, x, y):
-        """Bin the particles and build the Verlet list of radius (2 + SKIN) h at these positions."""
+    def _bin(self, x, y):
+        """Sort the particles into the cells (self._cell, self._start, self._order)."""
         g = self.grid
         nb = bin_particles(x, y, g.x0, g.y0, 1.0 / g.size, g.ncx, g.ncy, self._cell, self._start, self._order)
         if nb < x.size:
             i = int(np.nonzero(self._cell < 0)[0][0])
             raise RunFailed(f"particle {i} left the tank at ({x[i]:.4g}, {y[i]:.4g}) m")
-        while build_neighbour_list(x, y, self._order, self._cell, self._start, g.ncx, self.list_radius,
-                                   self._nbr, self._count) > self._nbr.shape[1]:
-            self._nbr = np.empty((x.size, 2 * self._nbr.shape[1]), np.int32)
-        self._list_xy = (x, y)
 
-    def _rates(self, x, y, u, v, rho, walls):
-        """Rates at a state; the Verlet list is rebuilt unless every particle has moved less than half the
-        skin since it was built (then no pair within 2h can be missing from it)."""
-        if self._list_xy is None or max_displacement(x, y, *self._list_xy) >= 0.5 * SKIN * self.h:
+    def _build_list(self, x, y):
+        """Bin the particles and build the Verlet list of radius (2 + SKIN) h at these positions."""
+        g = self.grid
+        self._bin(x, y)
+        while (widest := build_neighbour_list(x, y, self._order, self._cell, self._start, g.ncx, self.list_radius,
+                                              self._nbr, self._count)) > self._nbr.shape[1]:
+            self._nbr = np.empty((x.size, widest + 8), np.int32)
+        self._list_xy = (x.copy(), y.copy())
+
+    def _list_is_stale(self, x, y, moved=None) -> bool:
+        """True unless every particle has moved less than half the skin since the list was built (then no pair
+        within 2h can be missing from it); `moved` is that largest displacement where the caller knows it."""
+        if self._list_xy is None:
+            return True
+        if moved is None:
+            moved = max_displacement(x, y, *self._list_xy)
+        return moved >= 0.5 * SKIN * self.h
+
+    def _sort(self):
+        """Reorder the particle arrays into cell order, so that the pair loop reads neighbours that lie close in
+        memory, and build the Verlet list on them."""
+        self._bin(self.x, self.y)
+        o = self._order.copy()
+        self.x, self.y, self.u, self.v, self.rho, self.body, self._nnb = (
+            a[o] for a in (self.x, self.y, self.u, self.v, self.rho, self.body, self._nnb))
+        self._build_list(self.x, self.y)
+        self._moved = 0.0
+
+    def _rates(self, x, y, u, v, rho, walls, moved=None):
+        """Rates at a state, in the solver's buffers (ax, ay, drho, xu, xv, mu); the Verlet list is rebuilt
+        when it is stale."""
+        if self._list_is_stale(x, y, moved):
             self._build_list(x, y)
         b = self._buf
-        self.rates_fn(x, y, u, v, rho, self._order[:x.size], self._nbr, self._count, walls, self.consts.as_tuple(),
-                      b["ax"], b["ay"], b["drho"], b["xu"], b["xv"], b["mu"], self._nnb)
+        self.rates_fn(x, y, u, v, rho, self._nbr, self._count, walls, self.consts.as_tuple(), b["ax"], b["ay"],
+                      b["drho"], b["xu"], b["xv"], b["mu"], self._nnb)
         self.interactions += int(self._nnb.sum())
-        return b["ax"].copy(), b["ay"].copy(), b["drho"].copy(), b["xu"].copy(), b["xv"].copy(), b["mu"]
+        return b["ax"], b["ay"], b["drho"], b["xu"], b["xv"], b["mu"]
 
     def _time_step(self, ax, ay, mu):
         s = self.p.settings
         if s.dt > 0:
             return s.dt
-        a = np.sqrt(ax * ax + ay * ay).max()
-        dt_f = math.sqrt(self.h / a) if a > 0 else math.inf
-        dt_cv = self.h / (self.c0 + mu.max())
+        a2, mu_max = _largest_rates(ax, ay, mu)
+        dt_f = math.sqrt(self.h / math.sqrt(a2)) if a2 > 0 else math.inf
+        dt_cv = self.h / (self.c0 + mu_max)
         return s.cfl * min(dt_f, dt_cv)
 
     def advance(self, t_stop: float) -> float:
-        """One predictor-corrector step, shortened so as not to pass t_stop. Returns the step taken."""
+        """One predictor-corrector step, shortened so as not to pass t_stop. Returns the step taken. A stale
+        Verlet list at the step start reorders the particles (`_sort`); one stale at the half step is rebuilt
+        in place."""
+        if self._list_is_stale(self.x, self.y, self._moved):
+            self._sort()
         x, y, u, v, rho = self.x, self.y, self.u, self.v, self.rho
-        bnd = self._boundary(self.t)
-        ax, ay, dr_, xu, xv, mu = self._rates(x, y, u, v, rho, bnd)
+        ax, ay, dr_, xu, xv, mu = self._rates(x, y, u, v, rho, self._boundary(self.t), self._moved)
         dt_raw = self._time_step(ax, ay, mu)
         self._check_time_step(dt_raw)
         lands = dt_raw >= t_stop - self.t
         dt = t_stop - self.t if lands else dt_raw
         hd = 0.5 * dt
-        n = x.size
-        xh, yh, uh, vh, rh = (np.empty(n) for _ in range(5))
-        for q0, r, out in ((x, xu, xh), (y, xv, yh), (u, ax, uh), (v, ay, vh), (rho, dr_, rh)):
-            _advance(q0, r, hd, out)
-        bnd_h = self._boundary(self.t + hd)
-        ax, ay, dr_, xu, xv, _ = self._rates(xh, yh, uh, vh, rh, bnd_h)
-        for q0, r, out in ((x, xu, xh), (y, xv, yh), (u, ax, uh), (v, ay, vh), (rho, dr_, rh)):
-            _advance(q0, r, hd, out)
-        for q0, out in ((x, xh), (y, yh), (u, uh), (v, vh), (rho, rh)):
-            _extrapolate(q0, out, out)
-        self.x, self.y, self.u, self.v, self.rho = xh, yh, uh, vh, rh
+        half = self._half
+        moved = _predict(x, y, u, v, rho, xu, xv, ax, ay, dr_, hd, *half, *self._list_xy)
+        ax, ay, dr_, xu, xv, _ = self._rates(*half, self._boundary(self.t + hd), moved)
+        self._moved = _correct(x, y, u, v, rho, xu, xv, ax, ay, dr_, hd, *self._list_xy)
         self.step += 1
         s = self.p.settings
         if s.shepard_every and self.step % s.shepard_every == 0:
-            g = self.grid
-            bin_particles(self.x, self.y, g.x0, g.y0, 1.0 / g.size, g.ncx, g.ncy, self._cell, self._start,
-                          self._order)
-            out = np.empty(n)
-            shepard_filter(self.x, self.y, self.rho, self._order, self._cell, self._start, g.ncx, self.h,
-                           self.consts.mass, out)
-            self._list_xy = None  # the binning changed: the Verlet list is rebuilt at the next evaluation
-            self.rho = out
+            if self._list_is_stale(x, y, self._moved):
+                self._sort()
+                x, y, rho = self.x, self.y, self.rho
+            out = self._buf["drho"]  # free until the next evaluation
+            shepard_filter(x, y, rho, self._nbr, self._count, self.h, self.consts.mass, out)
+            self.rho, self._buf["drho"] = out, rho
         self.t = t_stop if lands else self.t + dt  # land exactly on output and sample times
         self._guard()
         return dt
@@ -328,8 +376,7 @@ class Solver:
         rise = (self.energy() - self._energy0) / self._potential0
         if self._list_xy is None:
             self._build_list(self.x, self.y)
-        gap, k = min_pair_distance(self.x, self.y, self._order[:self.x.size], self._nbr, self._count, self._nnb,
-                                   self.bulk_neighbours)
+        gap, i = min_pair_distance(self.x, self.y, self._nbr, self._count, self._nnb, self.bulk_neighbours)
         gap /= self.dr
         w = self.worst
         w["energy_rise"] = max(w.get("energy_rise", -np.inf), rise)
@@ -342,7 +389,6 @@ class Solver:
             raise RunFailed(f"total energy rose by {rise:.3g} of the initial potential energy (bound "
                             f"{s.energy_tolerance}) {where}")
         if gap < s.clumping_bound:
-            i = self._order[k]
             raise RunFailed(f"particles clump: particle {i} at ({self.x[i]:.4g}, {self.y[i]:.4g}) m has a "
                             f"neighbour {gap:.3g} dr away (bound {s.clumping_bound} dr) {where}")
         if self.gate_mode == "closed":

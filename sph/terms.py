@@ -37,19 +37,19 @@ def pressure_factor(pr_i, pr_j):
 
 
 @njit(inline="always", cache=True)
-def artificial_viscosity(mu, c_ij, rho_ij, alpha, beta):
+def artificial_viscosity(mu, c_ij, inv_rho_ij, alpha, beta):
     """Monaghan (1994): Pi_ij = (-alpha c_ij mu_ij + beta mu_ij^2) / rho_ij for approaching particles
-    (v_ij . r_ij < 0, so mu_ij < 0), else 0, with mu_ij = h v_ij . r_ij / (r_ij^2 + eta^2) (`mu_ij`) and mean
-    sound speed c_ij and density rho_ij."""
-    if mu >= 0.0:
-        return 0.0
-    return (-alpha * c_ij * mu + beta * mu * mu) / rho_ij
+    (v_ij . r_ij < 0, so mu_ij < 0), else 0, with mu_ij = h v_ij . r_ij / (r_ij^2 + eta^2) (`mu_ij`), mean
+    sound speed c_ij and the reciprocal 1/rho_ij of the mean density."""
+    pi = (-alpha * c_ij * mu + beta * mu * mu) * inv_rho_ij
+    return pi if mu < 0.0 else 0.0
 
 
 @njit(inline="always", cache=True)
-def mu_ij(vr, r2, h, eta2):
-    """mu_ij = h v_ij . r_ij / (r_ij^2 + eta^2), shared by the viscosity and the viscous time-step limit."""
-    return h * vr / (r2 + eta2)
+def mu_ij(vr, inv_r2_eta2, h):
+    """mu_ij = h v_ij . r_ij / (r_ij^2 + eta^2), from 1/(r_ij^2 + eta^2); shared by the viscosity and the viscous
+    time-step limit."""
+    return h * vr * inv_r2_eta2
 
 
 @njit(inline="always", cache=True)
@@ -71,9 +71,9 @@ def tensile_correction(r_i, r_j, w_ij, w_dr, n):
 
 
 @njit(inline="always", cache=True)
-def xsph_velocity(m_j, rho_j, du, w_ij, eps):
+def xsph_velocity(m_over_rho_j, du, w_ij, eps):
     """XSPH (eq. 9): dr_i/dt = v_i - eps sum_j (m_j / rho_j) v_ij W_ij; this is one pair's share of the sum."""
-    return -eps * m_j / rho_j * du * w_ij
+    return -eps * m_over_rho_j * du * w_ij
 
 
 @njit(inline="always", cache=True)

@@ -65,9 +65,7 @@ def test_numba_rates_match_the_numpy_reference(tensile, alpha, xsph):
 
 def test_shepard_filter_matches_reference():
     s = _disturbed_solver()
-    g = s.grid
-    from sph.neighbours import bin_particles
-    bin_particles(s.x, s.y, g.x0, g.y0, 1 / g.size, g.ncx, g.ncy, s._cell, s._start, s._order)
+    s._build_list(s.x, s.y)
     out = np.empty(s.x.size)
-    shepard_filter(s.x, s.y, s.rho, s._order, s._cell, s._start, g.ncx, s.h, s.consts.mass, out)
+    shepard_filter(s.x, s.y, s.rho, s._nbr, s._count, s.h, s.consts.mass, out)
     np.testing.assert_allclose(out, shepard_reference(s.x, s.y, s.rho, s.h, s.consts.mass), rtol=1e-12)
