@@ -92,7 +92,7 @@ class RunRecord:
     status: str
     reason: str = ""
     solver_version: str = ""
-    code_version: str = field(default_factory=code_version)
+    code_version: str = ""  # empty: the current code version of `solver` (set on creation)
     parameters: dict = field(default_factory=dict)
     effects: list = field(default_factory=list)
     wall_s: float = 0.0
@@ -103,6 +103,8 @@ class RunRecord:
     files: dict = field(default_factory=dict)
 
     def __post_init__(self):
+        if not self.code_version:
+            self.code_version = code_version(self.solver if self.solver in SOLVER_CODE else None)
         if self.status not in STATUSES:
             raise ValueError(f"status must be one of {STATUSES}, got {self.status!r}")
 

@@ -8,7 +8,7 @@ import traceback
 from dataclasses import asdict
 from pathlib import Path
 
-from comparisons.contract import RunRecord, code_version, write_run
+from comparisons.contract import RunRecord, write_run
 from comparisons.effects import not_applicable_reason, scene_effects
 from comparisons.scene import SOLVERS, Scene
 
@@ -33,7 +33,7 @@ def run_scene(scene: Scene, solver: str, out: Path = Path("runs"), **options) ->
     settings = getattr(scene, solver)
     record = RunRecord(scene=scene.name, scene_file=str(scene.path), scene_digest=scene.digest(solver),
                        solver=solver, status="ok", parameters=asdict(settings), effects=scene_effects(scene),
-                       solver_version=_package_version(solver), code_version=code_version(solver))
+                       solver_version=_package_version(solver))
     reason = not_applicable_reason(scene, solver)
     if reason:
         record.status, record.reason = "not-applicable", reason
