@@ -124,6 +124,10 @@ class Scene:
     def wants(self, quantity: str) -> bool:
         return quantity in self.quantities
 
+    def is_field_time(self, t: float) -> bool:
+        """Whether field.csv holds output time t."""
+        return any(abs(t - tf) <= 1e-9 for tf in self.field_times)
+
     def digest(self, solver: str) -> str:
         """Content hash of everything a solver's result depends on: the scene less other solvers' tables."""
         others = set(SOLVER_TABLES) - {solver}

@@ -87,7 +87,7 @@ def run(scene: Scene, folder, ranks: int | None = None, progress: bool | None = 
         tables["interface"] = {"t": np.concatenate(ti), "y": np.concatenate(yi), "x_interface": np.concatenate(xi)}
     field = []
     for t, f in zip(scene.times, frames):
-        if any(abs(t - tf) <= 1e-9 for tf in scene.field_times):  # cell centres; psi: the normalised label
+        if scene.is_field_time(t):  # cell centres; psi: the normalised label
             psi = f.label if f.label is not None else np.full_like(f.alpha, np.nan)
             field.append(field_table(t, g.x, g.y, f.alpha, psi, f.u, f.v))
     if field:

@@ -68,13 +68,13 @@ def run(scene: Scene, folder: Path, resume: bool = False) -> tuple[dict, dict, d
         if scene.wants("velocity"):
             cols = np.arange(0.5 * dr, scene.length, dr)
             velocity.append((np.full(cols.size, t), cols, depth_averaged_velocity(state["x"], state["u"], cols)))
-        if any(abs(t - tf) <= 1e-9 for tf in scene.field_times):  # on a grid of spacing dr
+        if scene.is_field_time(t):  # on a grid of spacing dr
             psi = g.psi if scene.wants("interface") else np.full_like(g.psi, np.nan)
-            field.append(tuple(field_table(t, g.x[::2], g.y[::2], *(a[::2, ::2] for a in (g.phi, psi, g.u, g.v)))
-                               .values()))
+            field.append(field_table(t, g.x[::2], g.y[::2], *(a[::2, ::2] for a in (g.phi, psi, g.u, g.v))))
     for name, rows, cols in (("profiles", profiles, ("t", "x", "eta")), ("interface", interface,
-                             ("t", "y", "x_interface")), ("velocity", velocity, ("t", "x", "u")),
-                             ("field", field, ("t", "x", "y", "phi", "psi", "u", "v"))):
+                             ("t", "y", "x_interface")), ("velocity", velocity, ("t", "x", "u"))):
         if rows and (name != "profiles" or scene.wants("profile")):
             tables[name] = {c: np.concatenate([r[i] for r in rows]) for i, c in enumerate(cols)}
+    if field:
+        tables["field"] = {c: np.concatenate([r[c] for r in field]) for c in field[0]}
     return tables, notes, {"steps": result.steps, "dof": result.particles}
