@@ -3,8 +3,12 @@
 Each case runs in its own process (so that its thread count and peak memory are its own), first a few steps
 to compile, then 0.1 s of flow. Recorded per case and thread count: particles, steps, wall seconds,
 particle-steps per second, interactions per second (pairs within 2h, counted once per particle and force
-evaluation) and peak resident memory per particle. A second table times each switchable term on and off at
-the middle resolution, to show that a term that is off costs nothing.
+evaluation) and peak resident memory per particle. A memory case holds about a million particles for a few
+steps (the target is under 0.5 kB per particle there). A second table times each switchable term on and off at
+the middle resolution on one thread, per particle-step (a term changes the flow and so the step count), to show
+that a term that is off costs nothing. A third table runs the section-5 coarse tier and a section-3 wet bed with and
+without activity tracking (`sph.activity`) and gives the ratios; a fourth splits one run's wall time over the
+kernels of a step (where the time goes).
 """
 from __future__ import annotations
 
@@ -16,12 +20,18 @@ import sys
 from pathlib import Path
 
 CASES = {"dr0.03": 0.03, "dr0.015": 0.015, "dr0.0075": 0.0075}
+MEMORY_CASE = ("dr0.0014 (memory)", 0.0014, 5)  # name, dr, steps: 1.02 million fluid particles
+COLLAPSE = (4.0, 3.0, 1.0, 2.0, 0.0)  # Geometry(length, height, gate_x, h0, h1) of the classic collapse
+# name: (geometry, dr, flow time): the section-5 coarse tier (h1 = 3 m) and a section-3 wet bed at 0.25 m
+ACTIVITY_CASES = {"sec5 h1=3 dr=1 50s": ((2000.0, 14.0, 1000.0, 10.0, 3.0), 1.0, 50.0),
+                  "sec3 h1=4.5 dr=0.25 7.6s": ((200.0, 14.0, 100.0, 10.0, 4.5), 0.25, 7.6)}
 TERMS = {"all terms": {}, "tensile off": {"tensile": False}, "xsph off": {"xsph_eps": 0.0},
          "shepard off": {"shepard_every": 0}, "viscosity off": {"alpha": 0.0}}
 
 
-def one_case(dr: float, flow_time: float, overrides: dict) -> dict:
-    """Run in this process and return the measurements (called in a child process)."""
+def one_case(dr: float, flow_time: float, overrides: dict, max_steps: int = 0, geometry=COLLAPSE) -> dict:
+    """Run in this process and return the measurements (called in a child process); `max_steps` > 0 stops
+    after that many steps."""
     import resource
     import time
 
@@ -31,29 +41,77 @@ def one_case(dr: float, flow_time: float, overrides: dict) -> dict:
     from sph.geometry import Geometry
     from sph.simulate import Problem, Solver
 
-    geo = Geometry(length=4.0, height=3.0, gate_x=1.0, h0=2.0, h1=0.0)
+    geo = Geometry(*geometry)
     settings = SPHSettings(dr=dr, vtk=False, **overrides)
     warm = Solver(Problem(geo, SPHSettings(dr=0.1, vtk=False, **overrides), 1.0, (1.0,)))
     warm.set_gate("none")
-    for _ in range(3):
+    for _ in range(max(3, settings.shepard_every + 1)):  # every kernel of a step, the Shepard filter too
         warm.advance(1.0)
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     solver = Solver(Problem(geo, settings, flow_time, (flow_time,)))
     solver.set_gate("none")
+    solver.start_activity()
     t0 = time.perf_counter()
-    while solver.t < flow_time:
+    while solver.t < flow_time and not (max_steps and solver.step >= max_steps):
         solver.advance(flow_time)
     wall = time.perf_counter() - t0
     rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     n = solver.x.size
     return {"particles": n, "steps": solver.step, "wall_s": wall,
             "particle_steps_per_s": n * solver.step / wall, "interactions_per_s": solver.interactions / wall,
-            "peak_bytes_per_particle": max(rss1 - rss0, 0) / n, "max_speed": float(np.hypot(solver.u, solver.v).max())}
+            "peak_bytes_per_particle": max(rss1 - rss0, 0) / n, "max_speed": float(np.hypot(solver.u, solver.v).max()),
+            "active_share_of_steps": solver.active_steps / (n * solver.step)}
 
 
-def _child(dr, flow_time, threads, overrides) -> dict:
+def profile_step(dr: float, flow_time: float) -> list[dict]:
+    """Wall seconds of each kernel of the step over one collapse run (called in a child process): every kernel
+    that `sph.simulate` calls is wrapped in a timer; the rest is the Python of the step loop."""
+    import time
+
+    import sph.simulate as sim
+    from sph.config import SPHSettings
+    from sph.geometry import Geometry
+
+    spent: dict[str, float] = {}
+
+    def timed(name, fn):
+        def wrapper(*a):
+            t0 = time.perf_counter()
+            out = fn(*a)
+            spent[name] = spent.get(name, 0.0) + time.perf_counter() - t0
+            return out
+        return wrapper
+
+    parts = {"bin_particles": "cell binning", "build_neighbour_list": "neighbour list", "_predict": "predictor",
+             "_correct": "corrector", "_largest_rates": "time step", "shepard_filter": "Shepard filter",
+             "_first_bad": "guards"}
+    geo = Geometry(*COLLAPSE)
+    for warm in (True, False):
+        spent.clear()
+        saved = {k: getattr(sim, k) for k in parts}
+        for k, name in parts.items():
+            setattr(sim, k, timed(name, saved[k]))
+        try:
+            solver = sim.Solver(sim.Problem(geo, SPHSettings(dr=0.1 if warm else dr, vtk=False), flow_time,
+                                            (flow_time,)))
+            solver.rates_fn = timed("pair loop (rates)", solver.rates_fn)
+            solver.set_gate("none")
+            t0 = time.perf_counter()
+            while solver.t < flow_time and not (warm and solver.step > 41):
+                solver.advance(flow_time)
+            wall = time.perf_counter() - t0
+        finally:
+            for k, fn in saved.items():
+                setattr(sim, k, fn)
+    rows = [{"part": k, "wall_s": v, "share": v / wall} for k, v in sorted(spent.items(), key=lambda kv: -kv[1])]
+    rest = wall - sum(spent.values())
+    return rows + [{"part": "the rest (Python step loop, small arrays)", "wall_s": rest, "share": rest / wall}]
+
+
+def _child(dr, flow_time, threads, overrides, max_steps=0, geometry=COLLAPSE, call="one_case"):
     env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
-    code = (f"import json, sph.bench as b; print(json.dumps(b.one_case({dr!r}, {flow_time!r}, {overrides!r})))")
+    args = f"{dr!r}, {flow_time!r}" + ("" if call == "profile_step" else f", {overrides!r}, {max_steps!r}, {geometry!r}")
+    code = f"import json, sph.bench as b; print(json.dumps(b.{call}({args})))"
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -65,33 +123,76 @@ def main(argv=None) -> int:
     parser.add_argument("--cases", nargs="*", default=list(CASES))
     parser.add_argument("--threads", nargs="*", type=int, default=[1, 2])
     parser.add_argument("--repeat", type=int, default=3, help="runs of the term table (median kept)")
+    parser.add_argument("--tables", nargs="*", default=["speed", "terms", "activity", "profile"])
     args = parser.parse_args(argv)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if "speed" in args.tables:
+        _speed(args, out)
+    if "terms" in args.tables:
+        _terms(args, out.with_name(out.stem + "_terms.json"))
+    if "activity" in args.tables:
+        _activity(max(args.threads), out.with_name(out.stem + "_activity.json"))
+    if "profile" in args.tables:
+        _profile(args, out.with_name(out.stem + "_profile.json"))
+    return 0
+
+
+def _write(path: Path, rows: list):
+    path.write_text(json.dumps(rows, indent=2) + "\n")
+    print(f"wrote {path}", flush=True)
+
+
+def _speed(args, out: Path):
     records = []
-    for case in args.cases:
-        for threads in args.threads:
-            r = _child(CASES[case], args.flow_time, threads, {})
+    runs = [(case, CASES[case], 0) for case in args.cases] + [MEMORY_CASE]
+    for case, dr, max_steps in runs:
+        for threads in args.threads if not max_steps else [max(args.threads)]:
+            r = _child(dr, args.flow_time, threads, {}, max_steps)
             records.append({"case": case, "threads": threads, **r})
-            print(f"{case:9s} threads={threads} particles={r['particles']:6d} steps={r['steps']:5d} "
+            print(f"{case:17s} threads={threads} particles={r['particles']:6d} steps={r['steps']:5d} "
                   f"wall={r['wall_s']:7.2f} s  {r['particle_steps_per_s'] / 1e6:6.2f} M particle-steps/s  "
                   f"{r['interactions_per_s'] / 1e9:6.3f} G interactions/s  "
                   f"{r['peak_bytes_per_particle']:6.0f} B/particle", flush=True)
+    _write(out, records)
+
+
+def _terms(args, out: Path):
     terms = []
-    threads = max(args.threads)
     for name, overrides in TERMS.items():
-        walls = sorted(_child(CASES["dr0.015"], args.flow_time, threads, overrides)["wall_s"]
-                       for _ in range(args.repeat))
-        terms.append({"terms": name, "threads": threads, "median_wall_s": walls[len(walls) // 2]})
-    base = terms[0]["median_wall_s"]
+        runs = [_child(CASES["dr0.015"], args.flow_time, 1, overrides) for _ in range(args.repeat)]
+        cost = sorted(1e9 / r["particle_steps_per_s"] for r in runs)
+        terms.append({"terms": name, "threads": 1, "steps": runs[0]["steps"],
+                      "median_ns_per_particle_step": cost[len(cost) // 2]})
+    base = terms[0]["median_ns_per_particle_step"]
     for t in terms:
-        t["ratio_to_all_terms"] = t["median_wall_s"] / base
-        print(f"{t['terms']:14s} median {t['median_wall_s']:7.3f} s  ratio {t['ratio_to_all_terms']:.3f}")
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(records, indent=2) + "\n")
-    terms_out = out.with_name(out.stem + "_terms.json")
-    terms_out.write_text(json.dumps(terms, indent=2) + "\n")
-    print(f"wrote {out} and {terms_out}")
-    return 0
+        t["ratio_to_all_terms"] = t["median_ns_per_particle_step"] / base
+        print(f"{t['terms']:14s} {t['steps']:5d} steps, median {t['median_ns_per_particle_step']:6.1f} ns per "
+              f"particle-step, ratio {t['ratio_to_all_terms']:.3f}")
+    _write(out, terms)
+
+
+def _activity(threads: int, out: Path):
+    """Each case with and without activity tracking, in one run of the bench: wall and particle-step ratios."""
+    rows = []
+    for case, (geometry, dr, flow_time) in ACTIVITY_CASES.items():
+        pair = [_child(dr, flow_time, threads, {"activity": on}, 0, geometry) for on in (False, True)]
+        for on, r in zip((False, True), pair):
+            rows.append({"case": case, "activity": on, "threads": threads, **{k: r[k] for k in (
+                "particles", "steps", "wall_s", "particle_steps_per_s", "active_share_of_steps")}})
+        off, on = pair
+        rows[-1]["wall_ratio_to_untracked"] = on["wall_s"] / off["wall_s"]
+        print(f"{case:26s} particles={off['particles']:6d} untracked {off['wall_s']:7.1f} s, tracked "
+              f"{on['wall_s']:7.1f} s (ratio {on['wall_s'] / off['wall_s']:.3f}), active share of particle-steps "
+              f"{on['active_share_of_steps']:.3f}", flush=True)
+    _write(out, rows)
+
+
+def _profile(args, out: Path):
+    rows = _child(CASES["dr0.015"], args.flow_time, 1, {}, call="profile_step")
+    for r in rows:
+        print(f"{r['part']:42s} {r['wall_s']:7.3f} s  {100 * r['share']:5.1f} %")
+    _write(out, rows)
 
 
 if __name__ == "__main__":

@@ -47,6 +47,14 @@ class SPHSettings:
     clumping_bound: float = _f(0.01, "dr", "guard: the run fails when two particles in the bulk (at least half a full "
                                "set of neighbours) come closer than this",
                                ge=0.0, lt=1.0)
+    activity: bool = _f(False, "-", "simulate only what moves: a particle is integrated once a long wave from the gate "
+                        "can have reached it or it comes within a margin of moving water; still ones act as neighbours "
+                        "with their hydrostatic state (sph/activity.py)")
+    activity_speed: float = _f(0.1, "sqrt(g h0)", "activity: particles faster than this count as moving water (above "
+                               "the start-up noise of the hydrostatic lattice, up to 0.05 sqrt(g h0) in still water)",
+                               gt=0.0)
+    activity_margin: float = _f(1.0, "h0", "activity: the long-wave reach from the gate and the extent of the moving "
+                                "water are widened by this", ge=0.0)
     threads: int = _f(0, "-", "Numba threads; 0 = all available", ge=0)
     checkpoint_every_s: float = _f(300.0, "s (wall)", "checkpoint interval in wall-clock seconds; 0 = none", ge=0.0)
     vtk: bool = _f(True, "-", "write VTK frames with a .pvd index beside the .npz frames")

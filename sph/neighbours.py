@@ -84,9 +84,10 @@ def pairs_brute_force(x, y, radius):
 
 
 @njit(parallel=True, cache=True)
-def build_neighbour_list(x, y, order, cell, start, ncx, radius, nbr, count):
+def build_neighbour_list(x, y, active, order, cell, start, ncx, radius, nbr, count):
     """Verlet list: nbr[i, :count[i]] are the particles closer to particle i than `radius` (the support plus a
-    skin), in the order of the cell ranges, so that sums over it are the same for any thread count. Returns the
+    skin), in the order of the cell ranges, so that sums over it are the same for any thread count; a still
+    particle (active[i] == 0, `sph.activity`) gets no list of its own but is in the lists of others. Returns the
     largest count; when it exceeds nbr's width the list is incomplete and the caller must widen nbr and
     rebuild."""
     n = order.shape[0]
@@ -94,6 +95,9 @@ def build_neighbour_list(x, y, order, cell, start, ncx, radius, nbr, count):
     r2max = radius * radius
     for k in prange(n):
         i = order[k]
+        if active[i] == 0:
+            count[i] = 0
+            continue
         c = cell[i]
         cx = c % ncx
         cy = c // ncx

@@ -1,6 +1,7 @@
 """Frames and checkpoints on disk.
 
-Frames: `frames/frame_NNNN.npz` (x, y, u, v, rho, p, body) at each output time, and, when asked, the same
+Frames: `frames/frame_NNNN.npz` (x, y, u, v, rho, p, body, id: the particle's index in the initial lattice, and
+with activity tracking `active`) at each output time, and, when asked, the same
 particles as VTK (`frame_NNNN.vtu`, meshio) indexed by `frames.pvd` for ParaView. Checkpoints: one `.npz`
 with the whole state and its SHA-256, written atomically; a checkpoint whose checksum disagrees is
 refused, never resumed from.

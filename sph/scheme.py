@@ -27,6 +27,7 @@ class Switches:
     xsph: bool = True
     pairing_fix: bool = True  # Thomas & Couchman (1992) gradient
     tensile_n: int = 4
+    activity: bool = False  # skip the particles marked still (`sph.activity`)
 
 
 @dataclass(frozen=True)
@@ -78,18 +79,24 @@ def _per_particle(rho, rho0, b, m):
 def make_rates(switches: Switches):
     """Compile the rates loop for one set of switches (cached per process)."""
     VISCOSITY, TENSILE, XSPH, TENSILE_N = switches.viscosity, switches.tensile, switches.xsph, switches.tensile_n
+    ACTIVITY = switches.activity
     kernel_pair = w_and_dw_dr_tc if switches.pairing_fix else w_and_dw_dr
 
     @njit(parallel=True, fastmath=True, error_model="numpy", cache=False)
-    def rates(x, y, u, v, rho, nbr, count, walls, consts, ax, ay, drho, xu, xv, mu_max, n_neighbours):
+    def rates(x, y, u, v, rho, active, nbr, count, walls, consts, ax, ay, drho, xu, xv, mu_max, n_neighbours):
         """Fill, per fluid particle: acceleration (ax, ay), d rho/dt, XSPH velocity (xu, xv), the largest
         |mu_ij| (for the viscous time-step limit) and the number of neighbours within 2h. Pairs come from the
-        Verlet list (nbr, count) (`sph.neighbours.build_neighbour_list`)."""
+        Verlet list (nbr, count) (`sph.neighbours.build_neighbour_list`). With activity tracking, a still
+        particle (active[i] == 0) gets zero rates and no pair loop: it stays where it is."""
         (h, m, rho0, c0, b, alpha, beta, eta2, t_eps, t_eps_neg, w_dr, x_eps, r0, lj_d, g) = consts
         n = x.shape[0]
         support2 = 4.0 * h * h
         r02 = r0 * r0
         for i in prange(n):
+            if ACTIVITY and active[i] == 0:
+                ax[i] = ay[i] = drho[i] = xu[i] = xv[i] = mu_max[i] = 0.0
+                n_neighbours[i] = 0
+                continue
             xi, yi, ui, vi, ri = x[i], y[i], u[i], v[i], rho[i]
             pri, _ = _per_particle(ri, rho0, b, m)
             ci = sound_speed(ri, rho0, c0)
@@ -153,11 +160,14 @@ def make_rates(switches: Switches):
 
 
 @njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
-def shepard_filter(x, y, rho, nbr, count, h, m, out):
+def shepard_filter(x, y, rho, active, nbr, count, h, m, out):
     """Shepard (zeroth-order) density filter: rho_i = sum_j m_j W_ij / sum_j (m_j / rho_j) W_ij, j including i,
-    the other j from the Verlet list (nbr, count)."""
+    the other j from the Verlet list (nbr, count); a still particle (active[i] == 0) keeps its density."""
     w0 = w(0.0, h)
     for i in prange(x.shape[0]):
+        if active[i] == 0:
+            out[i] = rho[i]
+            continue
         num = m * w0
         den = m / rho[i] * w0
         for q in range(count[i]):

@@ -17,6 +17,7 @@ from typing import Callable
 import numpy as np
 from numba import njit, prange, set_num_threads, config as numba_config
 
+from sph.activity import ACTIVE, STILL, dependence_bounds, spread_activity
 from sph.config import SPHSettings
 from sph.geometry import Geometry, build_particles
 from sph.kernel import w
@@ -27,6 +28,7 @@ from sph.terms import GAMMA, wall_offset
 
 RHO0 = 1000.0
 SKIN = 0.2  # Verlet-list skin, in units of h: the list reaches 2.2 h
+ACTIVITY_EVERY = 5  # steps between activity updates at the latest (a list rebuild also updates it)
 G = 9.81
 CHECKPOINT = "checkpoint.npz"
 
@@ -62,6 +64,7 @@ class Result:
     interactions: int = 0  # pairs within 2h, summed over particles and force evaluations
     represented: dict = field(default_factory=dict)
     wall_s: float = 0.0
+    activity: dict = field(default_factory=dict)  # with activity tracking: the active share at the end, and of all steps
 
 
 class RunFailed(RuntimeError):
@@ -194,17 +197,22 @@ class Solver:
                                 xsph_eps=s.xsph_eps, lj_r0=0.5 * self.dr,
                                 lj_strength=s.lj_strength * problem.g * geo.h0, g=problem.g)
         self.switches = Switches(viscosity=s.alpha > 0 or s.beta > 0, tensile=s.tensile and s.tensile_eps > 0,
-                                 xsph=s.xsph_eps > 0, pairing_fix=s.pairing_fix, tensile_n=s.tensile_n)
+                                 xsph=s.xsph_eps > 0, pairing_fix=s.pairing_fix, tensile_n=s.tensile_n,
+                                 activity=s.activity)
         self.rates_fn = make_rates(self.switches)
         with_gate = problem.lift_speed is not None or s.settle
         parts = build_particles(geo, self.dr)
         self.represented = parts.represented
+        self.n_active = parts.x.size
         self.x, self.y, self.body = parts.x, parts.y, parts.body
         n = self.x.size
+        self.id = np.arange(n, dtype=np.int64)  # the particle's index in the initial lattice: arrays are reordered
         self.u = np.zeros(n)
         self.v = np.zeros(n)
         depth = np.where(self.body == 0, parts.represented["h0"], parts.represented["h1"])
         self.rho = hydrostatic_density(self.y, depth, b, problem.g)
+        self.active = np.full(n, ACTIVE, np.uint8)  # all active until `start_activity`
+        self.active_steps = 0  # sum over steps of the active particles (particle-steps computed)
         self.gate_mode = "closed" if with_gate else "none"
         # the grid reaches twice the tank height so splashes above the tank top stay binned
         self.list_radius = (2.0 + SKIN) * self.h
@@ -219,7 +227,7 @@ class Solver:
         self._half = tuple(np.empty(n) for _ in range(5))  # x, y, u, v, rho at the half step
         self._nnb = np.zeros(n, np.int64)
         self._nbr = np.empty((n, 40), np.int32)
-        self._count = np.empty(n, np.int64)
+        self._count = np.zeros(n, np.int64)
         self._list_xy = None
         self._moved = None  # largest displacement of (x, y) since the list was built; None: not known
         self._energy0 = None
@@ -258,7 +266,7 @@ class Solver:
         """Bin the particles and build the Verlet list of radius (2 + SKIN) h at these positions."""
         g = self.grid
         self._bin(x, y)
-        while (widest := build_neighbour_list(x, y, self._order, self._cell, self._start, g.ncx, self.list_radius,
+        while (widest := build_neighbour_list(x, y, self.active, self._order, self._cell, self._start, g.ncx, self.list_radius,
                                               self._nbr, self._count)) > self._nbr.shape[1]:
             self._nbr = np.empty((x.size, widest + 8), np.int32)
         self._list_xy = (x.copy(), y.copy())
@@ -277,8 +285,8 @@ class Solver:
         memory, and build the Verlet list on them."""
         self._bin(self.x, self.y)
         o = self._order.copy()
-        self.x, self.y, self.u, self.v, self.rho, self.body, self._nnb = (
-            a[o] for a in (self.x, self.y, self.u, self.v, self.rho, self.body, self._nnb))
+        self.x, self.y, self.u, self.v, self.rho, self.body, self.id, self._nnb, self.active = (
+            a[o] for a in (self.x, self.y, self.u, self.v, self.rho, self.body, self.id, self._nnb, self.active))
         self._build_list(self.x, self.y)
         self._moved = 0.0
 
@@ -288,10 +296,33 @@ class Solver:
         if self._list_is_stale(x, y, moved):
             self._build_list(x, y)
         b = self._buf
-        self.rates_fn(x, y, u, v, rho, self._nbr, self._count, walls, self.consts.as_tuple(), b["ax"], b["ay"],
+        self.rates_fn(x, y, u, v, rho, self.active, self._nbr, self._count, walls, self.consts.as_tuple(), b["ax"], b["ay"],
                       b["drho"], b["xu"], b["xv"], b["mu"], self._nnb)
         self.interactions += int(self._nnb.sum())
         return b["ax"], b["ay"], b["drho"], b["xu"], b["xv"], b["mu"]
+
+    # --- activity tracking ----------------------------------------------------------------------------------
+    @property
+    def tracking(self) -> bool:
+        return self.switches.activity
+
+    def start_activity(self):
+        """From the release on, only particles a disturbance can have reached are integrated (`sph.activity`)."""
+        if self.tracking:
+            self.active[:] = STILL
+            self.n_active = 0
+            self._list_xy = None  # rebuild the lists for the active particles only
+            self._update_activity()
+
+    def _update_activity(self) -> int:
+        """Activate by the domain of dependence and by the x-extent of the moving particles (`sph.activity`);
+        returns how many were activated."""
+        geo, s = self.p.geometry, self.p.settings
+        x_lo, x_hi = dependence_bounds(self.t, geo.gate_x, geo.h0, geo.h1, self.p.g, s.activity_margin * geo.h0)
+        speed2 = (s.activity_speed * math.sqrt(self.p.g * geo.h0)) ** 2
+        new, _, _ = spread_activity(self.x, self.u, self.v, self.active, x_lo, x_hi, speed2, s.activity_margin * geo.h0)
+        self.n_active += new
+        return new
 
     def _time_step(self, ax, ay, mu):
         s = self.p.settings
@@ -305,8 +336,13 @@ class Solver:
     def advance(self, t_stop: float) -> float:
         """One predictor-corrector step, shortened so as not to pass t_stop. Returns the step taken. A stale
         Verlet list at the step start reorders the particles (`_sort`); one stale at the half step is rebuilt
-        in place."""
-        if self._list_is_stale(self.x, self.y, self._moved):
+        in place. With activity tracking, the active set is updated at each reordering and every ACTIVITY_EVERY
+        steps, and a particle activated then gets its list at once."""
+        stale = self._list_is_stale(self.x, self.y, self._moved)
+        if (self.tracking and self.n_active < self.x.size and (stale or self.step % ACTIVITY_EVERY == 0)
+                and self._update_activity()):
+            stale = True
+        if stale:
             self._sort()
         x, y, u, v, rho = self.x, self.y, self.u, self.v, self.rho
         ax, ay, dr_, xu, xv, mu = self._rates(x, y, u, v, rho, self._boundary(self.t), self._moved)
@@ -320,13 +356,14 @@ class Solver:
         ax, ay, dr_, xu, xv, _ = self._rates(*half, self._boundary(self.t + hd), moved)
         self._moved = _correct(x, y, u, v, rho, xu, xv, ax, ay, dr_, hd, *self._list_xy)
         self.step += 1
+        self.active_steps += self.n_active
         s = self.p.settings
         if s.shepard_every and self.step % s.shepard_every == 0:
             if self._list_is_stale(x, y, self._moved):
                 self._sort()
                 x, y, rho = self.x, self.y, self.rho
             out = self._buf["drho"]  # free until the next evaluation
-            shepard_filter(x, y, rho, self._nbr, self._count, self.h, self.consts.mass, out)
+            shepard_filter(x, y, rho, self.active, self._nbr, self._count, self.h, self.consts.mass, out)
             self.rho, self._buf["drho"] = out, rho
         self.t = t_stop if lands else self.t + dt  # land exactly on output and sample times
         self._guard()
@@ -431,7 +468,7 @@ class Solver:
         return info
 
     def state_arrays(self) -> dict[str, np.ndarray]:
-        return {"x": self.x, "y": self.y, "u": self.u, "v": self.v, "rho": self.rho, "body": self.body}
+        return {"x": self.x, "y": self.y, "u": self.u, "v": self.v, "rho": self.rho, "body": self.body, "id": self.id}
 
     def pressure(self) -> np.ndarray:
         return self.consts.b * ((self.rho / RHO0) ** GAMMA - 1.0)
@@ -453,8 +490,10 @@ def simulate(problem: Problem, folder: Path, sampler: Callable[[float, dict], di
     settle_info: dict = {}
     if resume:
         solver, samples, frame_times, settle_info = _restore(solver, folder / CHECKPOINT)
-    elif s.settle:
-        settle_info = solver.settle()
+    else:
+        if s.settle:
+            settle_info = solver.settle()
+        solver.start_activity()
     solver.set_gate("lifting" if problem.lift_speed is not None else "none")
     reason, status = "", "ok"
     bar = None
@@ -478,13 +517,15 @@ def simulate(problem: Problem, folder: Path, sampler: Callable[[float, dict], di
                 dt = solver.advance(t_stop)
                 if bar is not None:
                     bar.update(dt)
-                    bar.set_postfix_str(f"step {solver.step}, dt {dt:.2e} s")
+                    active = f", active {solver.n_active / solver.x.size:.0%}" if solver.tracking else ""
+                    bar.set_postfix_str(f"step {solver.step}, dt {dt:.2e} s{active}")
             solver.check_invariants()
             state = solver.state_arrays()
             if t_stop in problem.sample_times and sampler:
                 samples.append((t_stop, sampler(t_stop, state)))
             if t_stop in problem.output_times:
-                write_frame(frames_dir, len(frame_times), t_stop, {**state, "p": solver.pressure()}, s.vtk)
+                extra = {"active": solver.active} if solver.tracking else {}
+                write_frame(frames_dir, len(frame_times), t_stop, {**state, "p": solver.pressure(), **extra}, s.vtk)
                 frame_times.append(t_stop)
                 if s.vtk:
                     write_pvd(frames_dir, frame_times)
@@ -504,7 +545,17 @@ def simulate(problem: Problem, folder: Path, sampler: Callable[[float, dict], di
                   frames=[str(frames_dir / f"frame_{i:04d}.npz") for i in range(len(frame_times))],
                   settle=settle_info, max_density_deviation=solver.max_dev, worst=dict(solver.worst),
                   interactions=solver.interactions,
-                  represented=solver.represented, wall_s=time.perf_counter() - wall0)
+                  represented=solver.represented, wall_s=time.perf_counter() - wall0,
+                  activity=_activity_summary(solver))
+
+
+def _activity_summary(solver: Solver) -> dict:
+    """The active share at the end and over all steps (particle-steps computed / particle-steps of all)."""
+    if not solver.tracking:
+        return {}
+    n = solver.x.size
+    return {"active_share_end": solver.n_active / n, "active_particle_steps": solver.active_steps,
+            "active_share_of_steps": solver.active_steps / (n * solver.step) if solver.step else 1.0}
 
 
 def _save(solver: Solver, path: Path, samples, frame_times, settle_info):
@@ -512,7 +563,8 @@ def _save(solver: Solver, path: Path, samples, frame_times, settle_info):
     if solver._list_xy is not None:  # where the Verlet list was built: resuming rebuilds the same list
         arrays["list_x"], arrays["list_y"] = solver._list_xy
     arrays.update(scalars=np.array([solver.t, solver.step, solver.dt_first, solver.dt_min, solver.interactions,
-                                    solver.max_dev], dtype=float),
+                                    solver.max_dev, solver.active_steps], dtype=float),
+                  active=solver.active,
                   frame_times=np.array(frame_times, dtype=float),
                   energy0=np.array([np.nan if solver._energy0 is None else solver._energy0, solver._potential0]),
                   worst=np.array([solver.worst.get(k, np.nan) for k in WORST_KEYS]),
@@ -530,15 +582,18 @@ SETTLE_KEYS = ("settle_time_s", "settle_steps", "residual_rms_speed", "residual_
 
 def _restore(solver: Solver, path: Path):
     data = load_checkpoint(path)
-    for k in ("x", "y", "u", "v", "rho", "body"):
+    for k in ("x", "y", "u", "v", "rho", "body", "id"):
         arr = data[f"state_{k}"]
         if arr.shape != getattr(solver, k).shape:
             from sph.output import CheckpointError
             raise CheckpointError(f"{path}: holds {arr.size} particles, the problem has {getattr(solver, k).size}")
         setattr(solver, k, arr.copy())
+    solver.active = data["active"].copy()
+    solver.n_active = int(np.count_nonzero(solver.active))
     if "list_x" in data:
         solver._build_list(data["list_x"], data["list_y"])
-    t, step, dt_first, dt_min, inter, max_dev = data["scalars"]
+    t, step, dt_first, dt_min, inter, max_dev, active_steps = data["scalars"]
+    solver.active_steps = int(active_steps)
     solver.t, solver.step, solver.dt_first, solver.dt_min = float(t), int(step), float(dt_first), float(dt_min)
     solver.interactions, solver.max_dev = int(inter), float(max_dev)
     settle = {k: float(v) for k, v in zip(SETTLE_KEYS, data["settle"]) if np.isfinite(v)}

@@ -67,5 +67,5 @@ def test_shepard_filter_matches_reference():
     s = _disturbed_solver()
     s._build_list(s.x, s.y)
     out = np.empty(s.x.size)
-    shepard_filter(s.x, s.y, s.rho, s._nbr, s._count, s.h, s.consts.mass, out)
+    shepard_filter(s.x, s.y, s.rho, s.active, s._nbr, s._count, s.h, s.consts.mass, out)
     np.testing.assert_allclose(out, shepard_reference(s.x, s.y, s.rho, s.h, s.consts.mass), rtol=1e-12)

@@ -48,6 +48,8 @@ def run(scene: Scene, folder: Path, resume: bool = False) -> tuple[dict, dict, d
              "settle": result.settle,
              "interactions": result.interactions, "represented": result.represented, "t_reached": result.t,
              "frames": [str(Path(f).relative_to(folder)) for f in result.frames]}
+    if result.activity:
+        notes["activity"] = result.activity
     if result.status != "ok":
         notes["failed"] = result.reason
     tables = {}

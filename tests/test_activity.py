@@ -1,0 +1,135 @@
+"""Activity tracking (`sph.activity`, scene key `sph.activity`): the same answer while integrating only what moves.
+
+The activation rules on a synthetic set, then the same scene through the harness with and without tracking, for a
+section-3 wet bed (h0 = 10 m, h1 = 4.5 m, 0.5 m particles) and a section-5 channel (h1 = 3 m, 1 m particles, 500 m).
+Compared at every output time: the front (wet-bed front: eta > h1 + 0.1 h0), the free surface and the interface
+between the two waters. The particles that tracking leaves still must be still in the untracked run as well: there
+the start-up noise of the hydrostatic lattice moves them there (measured: 0.38 dr on average, 2.3 dr at most, up to
+0.08 sqrt(g h0)), but slower than the activation speed and without flowing away.
+"""
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from comparisons.adapters.sph import problem
+from comparisons.contract import read_run
+from comparisons.runs import run_folder, run_scene
+from comparisons.scene import G, load_scene
+from swe.dambreak import DamBreak
+from sph.activity import ACTIVE, STILL, dependence_bounds, spread_activity
+from sph.geometry import build_particles
+
+SCENES = Path(__file__).parent.parent / "scenes"
+CASES = {
+    "sec3_wet_bed": (SCENES / "sec3_wet_bed_h1_4.5.toml",
+                     {"output": {"end_time": 6.6, "times": [2.4, 4.0, 6.6]}, "reference": {"window": [1.0, 6.6]},
+                      "sph": {"dr": 0.5, "dt": 0.0}}),
+    "sec5_channel": (SCENES / "sec5_channel_h1_3.toml",
+                     {"tank": {"length": 500.0, "gate_x": 250.0},
+                      "output": {"end_time": 12.0, "times": [4.0, 8.0, 12.0], "field_times": [], "figure_times": [12.0]},
+                      "reference": {"window": [4.0, 12.0]}, "sph": {"dr": 1.0, "dt": 0.0}}),
+}
+# Measured (sec3 / sec5): front median difference 0.98 / 0.30 dr, its rms distance to Stoker 1.30 -> 1.93 / 2.20 ->
+# 2.58 m; mean |d eta| up to 0.0115 / 0.0113 h0, while the mean distance of eta to Stoker falls by 15-25 % (the still
+# water carries no start-up noise into the flow); interface median difference up to 0.89 / 0.86 dr.
+FRONT_TOL = 2.0  # dr: median front difference, and the most the rms distance to Stoker may grow
+ETA_TOL = 0.02  # h0: mean |d eta| at every output time
+INTERFACE_TOL = 1.5  # dr: median difference of the interface x over the heights, at every output time
+STILL_MEAN, STILL_MAX = 0.5, 3.0  # dr: how far untracked particles stray where tracking left the water still
+
+
+def test_dependence_bounds_follow_the_long_waves():
+    lo, hi = dependence_bounds(2.0, 100.0, 10.0, 1.0, 9.81, 5.0)
+    assert lo == pytest.approx(100.0 - 2.0 * math.sqrt(9.81 * 10.0) - 5.0)
+    assert hi == pytest.approx(100.0 + 2.0 * math.sqrt(9.81 * 1.0) + 5.0)
+    assert dependence_bounds(3.0, 100.0, 10.0, 0.0, 9.81, 5.0)[1] == pytest.approx(105.0)  # dry bed: nothing moves
+
+
+def test_spread_activity_reaches_a_margin_beyond_the_moving_water():
+    x = np.arange(10.0)
+    u = np.array([0.0, 0.0, 0.0, 0.0, 2.0, 0.5, 0.0, 0.0, 0.0, 0.0])
+    v = np.zeros(10)
+    active = np.array([STILL] * 4 + [ACTIVE, ACTIVE] + [STILL] * 4, np.uint8)
+    # 4 moves at 2 > 1: reaches 2..6 (margin 2); 5 moves at 0.5 < 1: still water; the bounds reach 9
+    new, lo, hi = spread_activity(x, u, v, active, 8.5, 9.5, 1.0, 2.0)
+    assert (new, lo, hi) == (6, 2.0, 9.5)  # one interval: the moving water and the bounds together
+    assert active.tolist() == [STILL, STILL] + [ACTIVE] * 8
+    new, lo, hi = spread_activity(x, u * 0.0, v, active, 8.5, 9.5, 1.0, 2.0)
+    assert (new, lo, hi) == (0, 8.5, 9.5)  # once active, stays active
+
+
+@pytest.fixture(scope="module", params=list(CASES))
+def pair(request, tmp_path_factory):
+    """The case run without and with activity tracking: (scene, tables without, tables with, notes with)."""
+    path, overrides = CASES[request.param]
+    out = tmp_path_factory.mktemp(request.param)
+    runs = []
+    for tracking in (False, True):
+        scene = load_scene(path, overrides={**overrides, "sph": {**overrides["sph"], "activity": tracking}})
+        record = run_scene(scene, "sph", out / str(tracking))
+        assert record.status == "ok", record.reason
+        runs.append(read_run(run_folder(scene, "sph", out / str(tracking))))
+    (_, ref), (meta, tracked) = runs
+    return scene, ref, tracked, meta, run_folder(scene, "sph", out / "False"), run_folder(scene, "sph", out / "True")
+
+
+def test_tracking_leaves_the_front_the_surface_and_the_interface_unchanged(pair):
+    scene, ref, tracked, meta, *_ = pair
+    dr, swe = scene.sph.dr, DamBreak(scene.h0, scene.h1, x0=scene.gate_x)
+    fa, fb = ref["fronts"], tracked["fronts"]
+    assert np.array_equal(fa.t, fb.t)
+    late = fa.t.values >= scene.window[0]
+    stoker = np.array([swe.front(t) for t in fa.t.values[late]])
+    front_diff = np.median(np.abs(fa.x_front.values - fb.x_front.values))
+    rms = [np.sqrt(np.mean((f.x_front.values[late] - stoker) ** 2)) for f in (fa, fb)]
+    pa, pb = ref["profiles"], tracked["profiles"]
+    assert np.array_equal(pa.x, pb.x)
+    eta_diff, eta_err = [], []
+    for t in scene.times:
+        a, b = pa[pa.t == t], pb[pb.t == t]
+        eta_diff.append(np.mean(np.abs(a.eta.values - b.eta.values)) / scene.h0)
+        eta_err.append([np.mean(np.abs(p.eta.values - swe.depth(p.x.values, t))) for p in (a, b)])
+    ia, ib = ref["interface"], tracked["interface"]
+    x_diff = []
+    for t in scene.times:
+        a, b = ia[ia.t == t], ib[ib.t == t]
+        n = min(len(a), len(b))
+        assert n > 0 and np.array_equal(a.y.values[:n], b.y.values[:n])
+        d = np.abs(a.x_interface.values[:n] - b.x_interface.values[:n])
+        x_diff.append(np.nanmedian(d) / dr)
+    eta_err = np.array(eta_err)
+    print(f"{scene.name}: front median diff {front_diff / dr:.2f} dr, rms to Stoker {rms[0]:.2f} / {rms[1]:.2f} m; "
+          f"eta mean diff {np.round(eta_diff, 4)} h0, to Stoker {np.round(eta_err[:, 0], 3)} / "
+          f"{np.round(eta_err[:, 1], 3)} m; interface median diff {np.round(x_diff, 2)} dr; activity "
+          f"{meta.notes['activity']}")
+    assert front_diff <= FRONT_TOL * dr
+    assert rms[1] <= rms[0] + FRONT_TOL * dr
+    assert max(eta_diff) <= ETA_TOL
+    assert np.all(eta_err[:, 1] <= 1.05 * eta_err[:, 0])
+    assert max(x_diff) <= INTERFACE_TOL
+    share = meta.notes["activity"]["active_share_of_steps"]
+    assert 0.0 < share < 0.9  # tracking saved at least a tenth of the particle-steps
+
+
+def test_particles_left_still_are_still_without_tracking(pair):
+    """The particles the tracked run never activated, looked up by id in the untracked run at the end: the lattice
+    has rearranged there (start-up noise) but the water has not flowed."""
+    scene, _, _, _, ref_folder, tracked_folder = pair
+    dr = scene.sph.dr
+    with np.load(sorted((tracked_folder / "frames").glob("frame_*.npz"))[-1]) as f:
+        ids = f["id"][f["active"] == STILL]
+    assert ids.size > 0
+    start = build_particles(problem(scene).geometry, dr)
+    with np.load(sorted((ref_folder / "frames").glob("frame_*.npz"))[-1]) as f:
+        where = np.argsort(f["id"])[ids]
+        moved = np.hypot(f["x"][where] - start.x[ids], f["y"][where] - start.y[ids]) / dr
+        speed = np.hypot(f["u"][where], f["v"][where]) / math.sqrt(G * scene.h0)
+    print(f"{scene.name}: {ids.size} still particles; untracked: moved max {moved.max():.3f} dr, mean "
+          f"{moved.mean():.3f} dr, speed max {speed.max():.4f} mean {speed.mean():.4f} sqrt(g h0)")
+    assert moved.mean() <= STILL_MEAN and moved.max() <= STILL_MAX
+    assert speed.max() <= scene.sph.activity_speed  # the threshold lies above the noise
+    with np.load(sorted((tracked_folder / "frames").glob("frame_*.npz"))[-1]) as f:
+        where = np.argsort(f["id"])[ids]
+        assert np.array_equal(f["x"][where], start.x[ids]) and np.array_equal(f["y"][where], start.y[ids])
