@@ -13,6 +13,7 @@ A campaign file (`scenes/campaigns/<name>.toml`; the file's stem is the campaign
     [tiers.h0_20]            # a resolution tier; its name names the folder runs/<campaign>/<tier>/
     per_h0 = 20              # sph.dr = openfoam.cell = h0 / 20 in each scene (0 or absent: the scene's own)
     scenes = ["exp_koshizuka_oka.toml"]     # optional: the tier runs only these of the campaign's scenes
+    solvers = ["swe", "sph"]                # optional: and only these of its solvers
     sph = { dt = 0.0 }       # any other scene keys, merged into every scene of the tier
 
 A scene is loaded with its overrides merged in (scene file <- overrides.<file> <- tier tables <- per_h0), so
@@ -60,6 +61,8 @@ CAMPAIGN_KEYS = {
 TIER_KEYS = {
     "per_h0": Key(float, 0.0, "-", "sph.dr = openfoam.cell = h0 / per_h0; 0 = the scene's own", {"ge": 0.0}),
     "scenes": Key(("list", str), [], "-", "the campaign's scenes that this tier runs; [] = all"),
+    "solvers": Key(("list", str), [], "-", "the campaign's solvers that this tier runs; [] = all",
+                   {"choices": SOLVERS}),
 }
 DEPTH_TOL = 1e-6  # relative: a depth is a whole number of SPH spacings when h/dr is this close to an integer
 
@@ -118,7 +121,8 @@ class Campaign:
     @property
     def runs(self) -> list[Run]:
         return [Run(self.name, tier, scene, solver, overrides) for tier, scenes in self.scenes.items()
-                for scene, overrides in scenes for solver in self.solvers]
+                for scene, overrides in scenes for solver in self.solvers
+                if solver in (self.tiers[tier].get("solvers") or self.solvers)]
 
 
 def campaign_path(name_or_path: str | os.PathLike) -> Path:
@@ -197,6 +201,10 @@ def load_campaign(name_or_path: str | os.PathLike) -> Campaign:
             if k not in TIER_KEYS and not isinstance(v, dict):
                 col.bad(f"tiers.{name}.{k}", v, "must be per_h0, scenes, or a scene table such as "
                         f"tiers.{name}.sph = {{ dr = 0.01 }}")
+        for solver in checked.get("solvers", []):
+            if solver not in top.get("solvers", SOLVERS):
+                col.bad(f"tiers.{name}.solvers", solver, "must be one of the campaign's solvers: "
+                        + ", ".join(top.get("solvers", SOLVERS)))
         for file in checked.get("scenes", []):
             if file not in listed:
                 col.bad(f"tiers.{name}.scenes", file, "must be one of the campaign's scenes: " + ", ".join(listed))

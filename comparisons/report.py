@@ -417,6 +417,8 @@ def runs_table(results: list[Result], version: str) -> pd.DataFrame:
         "reason": r.record.reason if r.record else r.problem,
         "wall_s": r.record.wall_s if r.record else np.nan, "cpu_s": r.record.cpu_s if r.record else np.nan,
         "steps": r.record.steps if r.record else np.nan, "dof": r.record.dof if r.record else np.nan,
+        "active_share": (r.record.notes.get("activity", {}).get("active_share_of_steps", np.nan)
+                         if r.record else np.nan),
         "folder": rel(r.folder), "scene_file": rel(r.run.scene.path), "settings": settings_text(r),
         "parameters": json.dumps(r.record.parameters if r.record else
                                  dataclasses.asdict(getattr(r.run.scene, r.run.solver))),
@@ -538,11 +540,14 @@ def write_report(campaign: Campaign, out: str | Path = "runs", reports: str | Pa
         doc.text("No scene of this campaign declares a check.")
 
     _stability_section(doc, Path(reports) / "stability" / "stability.csv")
+    _speed_section(doc, Path(reports) / "bench")
 
     doc.heading("Runs")
     doc.table(runs_table(results, version), "runs", "Every run of the campaign; runs.csv also lists every "
-              "solver setting (parameters). " + caption(results, version),
-              show=["tier", "scene", "solver", "status", "wall_s", "cpu_s", "steps", "dof", "settings", "reason"])
+              "solver setting (parameters). active_share: the share of the particle-steps an SPH run with activity "
+              "tracking computed (sph.activity). " + caption(results, version),
+              show=["tier", "scene", "solver", "status", "wall_s", "cpu_s", "steps", "dof", "active_share", "settings",
+                    "reason"])
     (folder / "index.md").write_text(doc.markdown())
     (folder / "index.html").write_text(doc.html())
     return (folder / "index.html").resolve()
@@ -564,6 +569,43 @@ def _stability_section(doc: Document, table: Path) -> None:
              "breaks one fails naming it; VOF bounds come from the log and the fields.")
     doc.table(rows, "stability", "Stability bounds (comparisons.stability).",
               show=[c for c in ("scene", "solver", "bound", "worst", "limit", "ok") if c in rows.columns])
+
+
+def _speed_section(doc: Document, folder: Path) -> None:
+    """What the SPH solver's time goes into, from the tables `make bench` writes (`sph.bench`; not part of the
+    campaign): speed per case and thread count, activity tracking with and without, the profile of a step."""
+    doc.heading("SPH speed (make bench)")
+    tables = {name: folder / f"sph{suffix}.json" for name, suffix in (
+        ("speed", ""), ("activity", "_activity"), ("profile", "_profile"), ("terms", "_terms"))}
+    if not tables["speed"].exists():
+        doc.text("Not run yet: `make bench` writes reports/bench/sph*.json.")
+        return
+    read = {k: pd.read_json(p) for k, p in tables.items() if p.exists()}
+    written = time.strftime("%Y-%m-%d %H:%M", time.localtime(tables["speed"].stat().st_mtime))
+    doc.text(f"From `{rel(folder)}` as `make bench` last wrote it ({written}). The classic collapse (a 1 m x 2 m "
+             "column in a 4 m x 3 m tank, 0.1 s) at three spacings and a million-particle memory case; the target is "
+             "0.2e9 interactions per second on 2 cores and under 500 bytes per particle.")
+    doc.table(read["speed"], "bench_speed", "SPH speed per case and thread count (sph.bench).",
+              show=["case", "threads", "particles", "steps", "wall_s", "particle_steps_per_s", "interactions_per_s",
+                    "peak_bytes_per_particle"])
+    if "activity" in read:
+        doc.text("Activity tracking (`sph.activity`): the same problem with and without, in one run of the bench. "
+                 "The share is of the particle-steps an untracked run computes; tests/test_activity.py shows that the "
+                 "front, the free surface and the interface stay within its bounds.")
+        doc.table(read["activity"], "bench_activity", "Activity tracking, with and without (sph.bench).",
+                  show=[c for c in ("case", "activity", "threads", "particles", "steps", "wall_s",
+                                    "active_share_of_steps", "wall_ratio_to_untracked") if c in read["activity"]])
+    if "profile" in read:
+        doc.text("Where the time goes: one collapse run at dr = 0.015 m on one thread, its wall time split over the "
+                 "kernels of a step. The pair loop (both force evaluations of the predictor-corrector) dominates, so "
+                 "the next gains are in it: fewer pairs (a smaller support at h = 1.0 dr, or computing each pair once "
+                 "for both particles, which needs a thread-safe scatter to stay bit-identical), a GPU for the "
+                 "300,000-particle channel, or a longer step (the study's fixed 0.4 ms is 1.5 x the adaptive one).")
+        doc.table(read["profile"], "bench_profile", "Profile of a step (sph.bench).", show=["part", "wall_s", "share"])
+    if "terms" in read:
+        doc.table(read["terms"], "bench_terms", "Each switchable term off, the kernels timed on one state, per "
+                  "particle-step, one thread (sph.bench): a term that is off costs nothing.",
+                  show=[c for c in ("terms", "ns_per_particle_step", "ratio_to_all_terms") if c in read["terms"]])
 
 
 def _interface_sections(doc: Document, results: list[Result], read: dict, version: str) -> None:

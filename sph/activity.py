@@ -8,13 +8,16 @@ bound, widened by a margin m, reaches it:
 - domain of dependence: gate_x - sqrt(g h0) t <= x <= gate_x + sqrt(g h1) t, the reach of the long-wave speeds of
   the reservoir and of the tail water since the release (shallow-water characteristics, Stoker 1957: the reservoir
   is still ahead of the rarefaction head x = gate_x - sqrt(g h0) t);
-- kinematic: the x-extent of the active particles that move faster than a threshold speed. This follows the bore,
-  which outruns sqrt(g h1). The margin keeps the still water away from the pressure field that runs ahead of the
-  moving water (about a depth): a still particle next to a moving one would act as a wall. The threshold must lie
-  above the start-up noise of the hydrostatic lattice, or each newly activated band activates the next.
+- kinematic: the x-extent of the columns whose depth-averaged |u| exceeds a threshold speed (the mean of u over
+  the particles of a column of the cell width). This follows the bore, which outruns sqrt(g h1). A column mean,
+  not a particle's speed: the start-up noise of the hydrostatic lattice moves single particles at up to
+  0.18 sqrt(g h0) (dr = h0/40; more at finer spacings), incoherently, so it averages out over a column, while a
+  long wave or a bore moves the whole column. The margin keeps the still water away from the pressure field that
+  runs ahead of the moving water (about a depth): a still particle next to moving water acts as a wall.
 """
 import math
 
+import numpy as np
 from numba import njit
 
 STILL, ACTIVE = 0, 1
@@ -26,15 +29,23 @@ def dependence_bounds(t: float, gate_x: float, h0: float, h1: float, g: float, m
 
 
 @njit(cache=True)
-def spread_activity(x, u, v, active, x_lo, x_hi, speed2, margin):
-    """Activate the still particles within [x_lo, x_hi] or within `margin` of the x-extent of the active particles
-    with u^2 + v^2 > speed2. Returns how many were activated and the interval [lo, hi] used."""
-    lo, hi = x_lo, x_hi
+def spread_activity(x, u, active, x_lo, x_hi, speed, margin, width):
+    """Activate the still particles within [x_lo, x_hi] or within `margin` of the x-extent of the columns (of
+    width `width`, from x = 0) whose mean |u| exceeds `speed`. Returns how many were activated and the interval
+    [lo, hi] used."""
     n = x.shape[0]
+    ncols = int(x.max() / width) + 1
+    total = np.zeros(ncols)
+    count = np.zeros(ncols)
     for i in range(n):
-        if active[i] == ACTIVE and u[i] * u[i] + v[i] * v[i] > speed2:
-            lo = min(lo, x[i] - margin)
-            hi = max(hi, x[i] + margin)
+        c = int(x[i] / width)
+        total[c] += u[i]
+        count[c] += 1.0
+    lo, hi = x_lo, x_hi
+    for c in range(ncols):
+        if count[c] > 0.0 and abs(total[c]) > speed * count[c]:
+            lo = min(lo, c * width - margin)
+            hi = max(hi, (c + 1) * width + margin)
     new = 0
     for i in range(n):
         if active[i] == STILL and lo <= x[i] <= hi:

@@ -1,14 +1,16 @@
-"""SPH speed benchmark (`make bench`): the classic 2D collapse, a 1 m x 2 m column in a 4 m x 3 m tank.
+"""SPH speed benchmark (`make bench`), four tables in reports/bench/.
 
-Each case runs in its own process (so that its thread count and peak memory are its own), first a few steps
-to compile, then 0.1 s of flow. Recorded per case and thread count: particles, steps, wall seconds,
-particle-steps per second, interactions per second (pairs within 2h, counted once per particle and force
-evaluation) and peak resident memory per particle. A memory case holds about a million particles for a few
-steps (the target is under 0.5 kB per particle there). A second table times each switchable term on and off at
-the middle resolution on one thread, per particle-step (a term changes the flow and so the step count), to show
-that a term that is off costs nothing. A third table runs the section-5 coarse tier and a section-3 wet bed with and
-without activity tracking (`sph.activity`) and gives the ratios; a fourth splits one run's wall time over the
-kernels of a step (where the time goes).
+- sph.json: the classic 2D collapse, a 1 m x 2 m column in a 4 m x 3 m tank, at three spacings and 1 and 2
+  threads, 0.1 s of flow after a few steps to compile: particles, steps, wall seconds, particle-steps per second,
+  interactions per second (pairs within 2h, counted once per particle and force evaluation) and peak resident
+  memory per particle; plus a memory case of about a million particles for a few steps (target: < 0.5 kB each).
+- sph_terms.json: each switchable term on and off at the middle spacing on one thread, the kernels timed on one
+  state, per particle-step (a whole run would mix in the term's effect on the flow and the step count): a term
+  that is off costs nothing.
+- sph_activity.json: the section-5 coarse tier and a section-3 wet bed with and without activity tracking
+  (`sph.activity`), in one run of the bench, as ratios.
+- sph_profile.json: one collapse run's wall time split over the kernels of a step (where the time goes).
+Each case runs in its own process, so that its thread count and peak memory are its own.
 """
 from __future__ import annotations
 
@@ -63,6 +65,46 @@ def one_case(dr: float, flow_time: float, overrides: dict, max_steps: int = 0, g
             "active_share_of_steps": solver.active_steps / (n * solver.step)}
 
 
+def step_cost(dr: float, _flow_time, overrides: dict, repeat: int, _geometry=None) -> dict:
+    """Cost of the switchable kernels on one state, the best of `repeat` batches (called in a child process):
+    after 50 steps of the collapse, the pair loop is timed in batches of 20 evaluations, the Shepard filter in
+    batches of 20 calls; a step is two evaluations plus 1/shepard_every of a filter. Timing kernels on one
+    state, rather than whole runs, keeps a term's flow effect (steps, rebuilds) out of its cost."""
+    import time
+
+    import numpy as np
+
+    from sph.config import SPHSettings
+    from sph.geometry import Geometry
+    from sph.scheme import shepard_filter
+    from sph.simulate import Problem, Solver
+
+    settings = SPHSettings(dr=dr, vtk=False, **overrides)
+    solver = Solver(Problem(Geometry(*COLLAPSE), settings, 1.0, (1.0,)))
+    solver.set_gate("none")
+    for _ in range(50):
+        solver.advance(1.0)
+    s_ = solver
+    walls = s_._boundary(s_.t)
+    out = np.empty_like(s_.rho)
+
+    def best(fn):
+        times = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            for _ in range(20):
+                fn()
+            times.append((time.perf_counter() - t0) / 20)
+        return min(times)
+
+    rates = best(lambda: s_._rates(s_.x, s_.y, s_.u, s_.v, s_.rho, walls, 0.0))
+    shepard = best(lambda: shepard_filter(s_.x, s_.y, s_.rho, s_.active, s_._nbr, s_._count, s_.h,
+                                          s_.consts.mass, out)) if settings.shepard_every else 0.0
+    step = 2 * rates + (shepard / settings.shepard_every if settings.shepard_every else 0.0)
+    n = s_.x.size
+    return {"particles": n, "rates_ns_per_particle": 1e9 * rates / n, "ns_per_particle_step": 1e9 * step / n}
+
+
 def profile_step(dr: float, flow_time: float) -> list[dict]:
     """Wall seconds of each kernel of the step over one collapse run (called in a child process): every kernel
     that `sph.simulate` calls is wrapped in a timer; the rest is the Python of the step loop."""
@@ -110,7 +152,9 @@ def profile_step(dr: float, flow_time: float) -> list[dict]:
 
 def _child(dr, flow_time, threads, overrides, max_steps=0, geometry=COLLAPSE, call="one_case"):
     env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
-    args = f"{dr!r}, {flow_time!r}" + ("" if call == "profile_step" else f", {overrides!r}, {max_steps!r}, {geometry!r}")
+    args = f"{dr!r}, {flow_time!r}"
+    if call != "profile_step":
+        args += f", {overrides!r}, {max_steps!r}, {geometry!r}"
     code = f"import json, sph.bench as b; print(json.dumps(b.{call}({args})))"
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -122,7 +166,7 @@ def main(argv=None) -> int:
     parser.add_argument("--flow-time", type=float, default=0.1)
     parser.add_argument("--cases", nargs="*", default=list(CASES))
     parser.add_argument("--threads", nargs="*", type=int, default=[1, 2])
-    parser.add_argument("--repeat", type=int, default=3, help="runs of the term table (median kept)")
+    parser.add_argument("--repeat", type=int, default=5, help="timed batches per term (the best is kept)")
     parser.add_argument("--tables", nargs="*", default=["speed", "terms", "activity", "profile"])
     args = parser.parse_args(argv)
     out = Path(args.out)
@@ -160,15 +204,13 @@ def _speed(args, out: Path):
 def _terms(args, out: Path):
     terms = []
     for name, overrides in TERMS.items():
-        runs = [_child(CASES["dr0.015"], args.flow_time, 1, overrides) for _ in range(args.repeat)]
-        cost = sorted(1e9 / r["particle_steps_per_s"] for r in runs)
-        terms.append({"terms": name, "threads": 1, "steps": runs[0]["steps"],
-                      "median_ns_per_particle_step": cost[len(cost) // 2]})
-    base = terms[0]["median_ns_per_particle_step"]
+        r = _child(CASES["dr0.015"], 0.0, 1, overrides, max(args.repeat, 5), call="step_cost")
+        terms.append({"terms": name, "threads": 1, **r})
+    base = terms[0]["ns_per_particle_step"]
     for t in terms:
-        t["ratio_to_all_terms"] = t["median_ns_per_particle_step"] / base
-        print(f"{t['terms']:14s} {t['steps']:5d} steps, median {t['median_ns_per_particle_step']:6.1f} ns per "
-              f"particle-step, ratio {t['ratio_to_all_terms']:.3f}")
+        t["ratio_to_all_terms"] = t["ns_per_particle_step"] / base
+        print(f"{t['terms']:14s} {t['ns_per_particle_step']:6.1f} ns per particle-step (pair loop "
+              f"{t['rates_ns_per_particle']:6.1f} ns per particle and evaluation), ratio {t['ratio_to_all_terms']:.3f}")
     _write(out, terms)
 
 

@@ -50,9 +50,9 @@ class SPHSettings:
     activity: bool = _f(False, "-", "simulate only what moves: a particle is integrated once a long wave from the gate "
                         "can have reached it or it comes within a margin of moving water; still ones act as neighbours "
                         "with their hydrostatic state (sph/activity.py)")
-    activity_speed: float = _f(0.1, "sqrt(g h0)", "activity: particles faster than this count as moving water (above "
-                               "the start-up noise of the hydrostatic lattice, up to 0.05 sqrt(g h0) in still water)",
-                               gt=0.0)
+    activity_speed: float = _f(0.05, "sqrt(g h0)", "activity: columns whose depth-averaged u exceeds this in "
+                               "magnitude count as moving water (the lattice's start-up noise averages out over a "
+                               "column)", gt=0.0)
     activity_margin: float = _f(1.0, "h0", "activity: the long-wave reach from the gate and the extent of the moving "
                                 "water are widened by this", ge=0.0)
     threads: int = _f(0, "-", "Numba threads; 0 = all available", ge=0)

@@ -64,7 +64,7 @@ class Result:
     interactions: int = 0  # pairs within 2h, summed over particles and force evaluations
     represented: dict = field(default_factory=dict)
     wall_s: float = 0.0
-    activity: dict = field(default_factory=dict)  # with activity tracking: the active share at the end, and of all steps
+    activity: dict = field(default_factory=dict)  # with activity tracking: the active share at the end and of all steps
 
 
 class RunFailed(RuntimeError):
@@ -296,8 +296,8 @@ class Solver:
         if self._list_is_stale(x, y, moved):
             self._build_list(x, y)
         b = self._buf
-        self.rates_fn(x, y, u, v, rho, self.active, self._nbr, self._count, walls, self.consts.as_tuple(), b["ax"], b["ay"],
-                      b["drho"], b["xu"], b["xv"], b["mu"], self._nnb)
+        self.rates_fn(x, y, u, v, rho, self.active, self._nbr, self._count, walls, self.consts.as_tuple(), b["ax"],
+                      b["ay"], b["drho"], b["xu"], b["xv"], b["mu"], self._nnb)
         self.interactions += int(self._nnb.sum())
         return b["ax"], b["ay"], b["drho"], b["xu"], b["xv"], b["mu"]
 
@@ -315,12 +315,13 @@ class Solver:
             self._update_activity()
 
     def _update_activity(self) -> int:
-        """Activate by the domain of dependence and by the x-extent of the moving particles (`sph.activity`);
+        """Activate by the domain of dependence and by the x-extent of the moving columns (`sph.activity`);
         returns how many were activated."""
         geo, s = self.p.geometry, self.p.settings
         x_lo, x_hi = dependence_bounds(self.t, geo.gate_x, geo.h0, geo.h1, self.p.g, s.activity_margin * geo.h0)
-        speed2 = (s.activity_speed * math.sqrt(self.p.g * geo.h0)) ** 2
-        new, _, _ = spread_activity(self.x, self.u, self.v, self.active, x_lo, x_hi, speed2, s.activity_margin * geo.h0)
+        speed = s.activity_speed * math.sqrt(self.p.g * geo.h0)
+        new, _, _ = spread_activity(self.x, self.u, self.active, x_lo, x_hi, speed, s.activity_margin * geo.h0,
+                                    self.grid.size)
         self.n_active += new
         return new
 

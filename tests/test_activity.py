@@ -4,8 +4,8 @@ The activation rules on a synthetic set, then the same scene through the harness
 section-3 wet bed (h0 = 10 m, h1 = 4.5 m, 0.5 m particles) and a section-5 channel (h1 = 3 m, 1 m particles, 500 m).
 Compared at every output time: the front (wet-bed front: eta > h1 + 0.1 h0), the free surface and the interface
 between the two waters. The particles that tracking leaves still must be still in the untracked run as well: there
-the start-up noise of the hydrostatic lattice moves them there (measured: 0.38 dr on average, 2.3 dr at most, up to
-0.08 sqrt(g h0)), but slower than the activation speed and without flowing away.
+the start-up noise of the hydrostatic lattice moves them there (measured: 0.36 dr on average, 2.3 dr at most, up to
+0.08 sqrt(g h0)), but their column means of u stay below the activation speed and they do not flow away.
 """
 import math
 from pathlib import Path
@@ -28,12 +28,13 @@ CASES = {
                       "sph": {"dr": 0.5, "dt": 0.0}}),
     "sec5_channel": (SCENES / "sec5_channel_h1_3.toml",
                      {"tank": {"length": 500.0, "gate_x": 250.0},
-                      "output": {"end_time": 12.0, "times": [4.0, 8.0, 12.0], "field_times": [], "figure_times": [12.0]},
+                      "output": {"end_time": 12.0, "times": [4.0, 8.0, 12.0], "field_times": [],
+                                 "figure_times": [12.0]},
                       "reference": {"window": [4.0, 12.0]}, "sph": {"dr": 1.0, "dt": 0.0}}),
 }
-# Measured (sec3 / sec5): front median difference 0.98 / 0.30 dr, its rms distance to Stoker 1.30 -> 1.93 / 2.20 ->
-# 2.58 m; mean |d eta| up to 0.0115 / 0.0113 h0, while the mean distance of eta to Stoker falls by 15-25 % (the still
-# water carries no start-up noise into the flow); interface median difference up to 0.89 / 0.86 dr.
+# Measured (sec3 / sec5): front median difference 1.08 / 0.34 dr, its rms distance to Stoker 1.30 -> 1.95 / 2.20 ->
+# 3.07 m; mean |d eta| up to 0.0117 / 0.0129 h0, while the mean distance of eta to Stoker falls by 14-27 % (the still
+# water carries no start-up noise into the flow); interface median difference up to 0.79 / 0.74 dr.
 FRONT_TOL = 2.0  # dr: median front difference, and the most the rms distance to Stoker may grow
 ETA_TOL = 0.02  # h0: mean |d eta| at every output time
 INTERFACE_TOL = 1.5  # dr: median difference of the interface x over the heights, at every output time
@@ -47,17 +48,21 @@ def test_dependence_bounds_follow_the_long_waves():
     assert dependence_bounds(3.0, 100.0, 10.0, 0.0, 9.81, 5.0)[1] == pytest.approx(105.0)  # dry bed: nothing moves
 
 
-def test_spread_activity_reaches_a_margin_beyond_the_moving_water():
-    x = np.arange(10.0)
-    u = np.array([0.0, 0.0, 0.0, 0.0, 2.0, 0.5, 0.0, 0.0, 0.0, 0.0])
-    v = np.zeros(10)
-    active = np.array([STILL] * 4 + [ACTIVE, ACTIVE] + [STILL] * 4, np.uint8)
-    # 4 moves at 2 > 1: reaches 2..6 (margin 2); 5 moves at 0.5 < 1: still water; the bounds reach 9
-    new, lo, hi = spread_activity(x, u, v, active, 8.5, 9.5, 1.0, 2.0)
-    assert (new, lo, hi) == (6, 2.0, 9.5)  # one interval: the moving water and the bounds together
-    assert active.tolist() == [STILL, STILL] + [ACTIVE] * 8
-    new, lo, hi = spread_activity(x, u * 0.0, v, active, 8.5, 9.5, 1.0, 2.0)
-    assert (new, lo, hi) == (0, 8.5, 9.5)  # once active, stays active
+def test_spread_activity_reaches_a_margin_beyond_the_moving_columns():
+    # columns of width 1: [0, 1) ... [9, 10), two particles each (x = c + 0.25, c + 0.75)
+    x = np.repeat(np.arange(10.0), 2) + np.tile([0.25, 0.75], 10)
+    u = np.zeros(20)
+    u[8:10] = [2.0, 0.1]  # column 4: mean 1.05 > 1, moving water
+    u[10:12] = [3.0, -3.0]  # column 5: noise, mean 0
+    u[12] = 1.5  # column 6: mean 0.75 < 1
+    active = np.full(20, STILL, np.uint8)
+    active[8:14] = ACTIVE
+    # the moving column 4 spans [4, 5): with the margin 1.5, [2.5, 6.5]; the bounds [8.6, 9.4] reach x = 9.25
+    new, lo, hi = spread_activity(x, u, active, 8.6, 9.4, 1.0, 1.5, 1.0)
+    assert (lo, hi) == (2.5, 9.4) and new == 8  # one interval: x = 2.75 ... 9.25, less the six active ones
+    assert active.tolist() == [STILL] * 5 + [ACTIVE] * 14 + [STILL]
+    new, lo, hi = spread_activity(x, u * 0.0, active, 8.6, 9.4, 1.0, 1.5, 1.0)
+    assert (new, lo, hi) == (0, 8.6, 9.4)  # once active, stays active
 
 
 @pytest.fixture(scope="module", params=list(CASES))
@@ -126,10 +131,14 @@ def test_particles_left_still_are_still_without_tracking(pair):
         where = np.argsort(f["id"])[ids]
         moved = np.hypot(f["x"][where] - start.x[ids], f["y"][where] - start.y[ids]) / dr
         speed = np.hypot(f["u"][where], f["v"][where]) / math.sqrt(G * scene.h0)
+        column = (f["x"][where] // (2.2 * scene.sph.h_factor * dr)).astype(int)  # the solver's cell width
+        u_mean = np.abs(np.bincount(column, f["u"][where]) / np.maximum(np.bincount(column), 1))
+    u_mean /= math.sqrt(G * scene.h0)
     print(f"{scene.name}: {ids.size} still particles; untracked: moved max {moved.max():.3f} dr, mean "
-          f"{moved.mean():.3f} dr, speed max {speed.max():.4f} mean {speed.mean():.4f} sqrt(g h0)")
+          f"{moved.mean():.3f} dr, speed max {speed.max():.4f} mean {speed.mean():.4f}, column-mean |u| max "
+          f"{u_mean.max():.4f} sqrt(g h0)")
     assert moved.mean() <= STILL_MEAN and moved.max() <= STILL_MAX
-    assert speed.max() <= scene.sph.activity_speed  # the threshold lies above the noise
+    assert u_mean.max() <= scene.sph.activity_speed  # the threshold lies above the noise of a column
     with np.load(sorted((tracked_folder / "frames").glob("frame_*.npz"))[-1]) as f:
         where = np.argsort(f["id"])[ids]
         assert np.array_equal(f["x"][where], start.x[ids]) and np.array_equal(f["y"][where], start.y[ids])

@@ -81,6 +81,8 @@ BAD = [  # (campaign text, key named, words)
      "campaign's scenes"),
     ('scenes = ["TINY"]\nsolvers = ["sph"]\n[tiers.a]\n', "solvers", "must include 'swe'"),
     ('scenes = ["TINY"]\ncolour = "blue"\n[tiers.a]\n', "colour", "unknown key"),
+    ('scenes = ["TINY"]\nsolvers = ["swe", "sph"]\n[tiers.a]\nsolvers = ["openfoam"]\n', "tiers.a.solvers",
+     "campaign's solvers"),
 ]
 
 
@@ -100,6 +102,13 @@ def test_cli_reports_a_bad_campaign_without_traceback(tmp_path):
                            str(tmp_path / "runs")], capture_output=True, text=True)
     assert proc.returncode == 2 and "sph.dr" in proc.stderr and "Traceback" not in proc.stderr
     assert not (tmp_path / "runs").exists()
+
+
+def test_a_tier_runs_only_its_solvers(tmp_path):
+    path = write_campaign(tmp_path, 'scenes = ["TINY"]\n[tiers.a]\nper_h0 = 20\n[tiers.b]\nper_h0 = 40\n'
+                          'solvers = ["swe", "sph"]\n')
+    assert [(r.tier, r.solver) for r in load_campaign(path).runs] == [
+        ("a", "swe"), ("a", "sph"), ("a", "openfoam"), ("b", "swe"), ("b", "sph")]
 
 
 def test_overrides_pass_the_scene_checks_and_enter_the_digest():
