@@ -599,8 +599,9 @@ def _speed_section(doc: Document, folder: Path) -> None:
         doc.text("Where the time goes: one collapse run at dr = 0.015 m on one thread, its wall time split over the "
                  "kernels of a step. The pair loop (both force evaluations of the predictor-corrector) dominates, so "
                  "the next gains are in it: fewer pairs (a smaller support at h = 1.0 dr, or computing each pair once "
-                 "for both particles, which needs a thread-safe scatter to stay bit-identical), a GPU for the "
-                 "300,000-particle channel, or a longer step (the study's fixed 0.4 ms is 1.5 x the adaptive one).")
+                 "for both particles, which needs a thread-safe scatter to stay bit-identical) or a GPU for the "
+                 "300,000-particle channel. A longer step is no way out: the study's fixed steps are 1.5 x the "
+                 "adaptive one for our c0 (c0 dt / h = 0.3), and at the study's spacing in section 3 that failed.")
         doc.table(read["profile"], "bench_profile", "Profile of a step (sph.bench).", show=["part", "wall_s", "share"])
     if "terms" in read:
         doc.table(read["terms"], "bench_terms", "Each switchable term off, the kernels timed on one state, per "
