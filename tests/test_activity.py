@@ -142,3 +142,24 @@ def test_particles_left_still_are_still_without_tracking(pair):
     with np.load(sorted((tracked_folder / "frames").glob("frame_*.npz"))[-1]) as f:
         where = np.argsort(f["id"])[ids]
         assert np.array_equal(f["x"][where], start.x[ids]) and np.array_equal(f["y"][where], start.y[ids])
+
+
+def test_a_tracked_run_resumes_to_the_same_bits(tmp_path):
+    """Stopped at t1 (its checkpoint holds the active set) and resumed to t2, a tracked run ends bit-identical to
+    one run straight to t2."""
+    from sph.config import SPHSettings
+    from sph.geometry import Geometry
+    from sph.simulate import Problem, simulate
+
+    geo, settings = Geometry(200.0, 14.0, 100.0, 10.0, 4.5), SPHSettings(dr=0.5, vtk=False, activity=True)
+    whole = Problem(geo, settings, 2.0, (1.0, 2.0))
+    straight = simulate(whole, tmp_path / "straight")
+    first = simulate(Problem(geo, settings, 1.0, (1.0,)), tmp_path / "cut")
+    resumed = simulate(whole, tmp_path / "cut", resume=True)
+    assert straight.status == first.status == resumed.status == "ok"
+    assert 0.0 < first.activity["active_share_end"] < straight.activity["active_share_end"] < 1.0
+    assert straight.activity == resumed.activity and straight.steps == resumed.steps
+    with np.load(tmp_path / "straight" / "frames" / "frame_0001.npz") as a, \
+            np.load(tmp_path / "cut" / "frames" / "frame_0001.npz") as b:
+        for k in ("x", "y", "u", "v", "rho", "id", "active"):
+            assert np.array_equal(a[k], b[k]), k
