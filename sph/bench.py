@@ -65,7 +65,7 @@ def one_case(dr: float, flow_time: float, overrides: dict, max_steps: int = 0, g
             "active_share_of_steps": solver.active_steps / (n * solver.step)}
 
 
-def step_cost(dr: float, _flow_time, overrides: dict, repeat: int, _geometry=None) -> dict:
+def step_cost(dr: float, overrides: dict, repeat: int) -> dict:
     """Cost of the switchable kernels on one state, the best of `repeat` batches (called in a child process):
     after 50 steps of the collapse, the pair loop is timed in batches of 20 evaluations, the Shepard filter in
     batches of 20 calls; a step is two evaluations plus 1/shepard_every of a filter. Timing kernels on one
@@ -150,12 +150,10 @@ def profile_step(dr: float, flow_time: float) -> list[dict]:
     return rows + [{"part": "the rest (Python step loop, small arrays)", "wall_s": rest, "share": rest / wall}]
 
 
-def _child(dr, flow_time, threads, overrides, max_steps=0, geometry=COLLAPSE, call="one_case"):
+def _child(threads: int, call: str, *args):
+    """`sph.bench.<call>(*args)` in a process of its own with `threads` Numba threads; its JSON result."""
     env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
-    args = f"{dr!r}, {flow_time!r}"
-    if call != "profile_step":
-        args += f", {overrides!r}, {max_steps!r}, {geometry!r}"
-    code = f"import json, sph.bench as b; print(json.dumps(b.{call}({args})))"
+    code = f"import json, sph.bench as b; print(json.dumps(b.{call}(*{args!r})))"
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -192,7 +190,7 @@ def _speed(args, out: Path):
     runs = [(case, CASES[case], 0) for case in args.cases] + [MEMORY_CASE]
     for case, dr, max_steps in runs:
         for threads in args.threads if not max_steps else [max(args.threads)]:
-            r = _child(dr, args.flow_time, threads, {}, max_steps)
+            r = _child(threads, "one_case", dr, args.flow_time, {}, max_steps)
             records.append({"case": case, "threads": threads, **r})
             print(f"{case:17s} threads={threads} particles={r['particles']:6d} steps={r['steps']:5d} "
                   f"wall={r['wall_s']:7.2f} s  {r['particle_steps_per_s'] / 1e6:6.2f} M particle-steps/s  "
@@ -204,7 +202,7 @@ def _speed(args, out: Path):
 def _terms(args, out: Path):
     terms = []
     for name, overrides in TERMS.items():
-        r = _child(CASES["dr0.015"], 0.0, 1, overrides, max(args.repeat, 5), call="step_cost")
+        r = _child(1, "step_cost", CASES["dr0.015"], overrides, max(args.repeat, 5))
         terms.append({"terms": name, "threads": 1, **r})
     base = terms[0]["ns_per_particle_step"]
     for t in terms:
@@ -218,7 +216,7 @@ def _activity(threads: int, out: Path):
     """Each case with and without activity tracking, in one run of the bench: wall and particle-step ratios."""
     rows = []
     for case, (geometry, dr, flow_time) in ACTIVITY_CASES.items():
-        pair = [_child(dr, flow_time, threads, {"activity": on}, 0, geometry) for on in (False, True)]
+        pair = [_child(threads, "one_case", dr, flow_time, {"activity": on}, 0, geometry) for on in (False, True)]
         for on, r in zip((False, True), pair):
             rows.append({"case": case, "activity": on, "threads": threads, **{k: r[k] for k in (
                 "particles", "steps", "wall_s", "particle_steps_per_s", "active_share_of_steps")}})
@@ -231,7 +229,7 @@ def _activity(threads: int, out: Path):
 
 
 def _profile(args, out: Path):
-    rows = _child(CASES["dr0.015"], args.flow_time, 1, {}, call="profile_step")
+    rows = _child(1, "profile_step", CASES["dr0.015"], args.flow_time)
     for r in rows:
         print(f"{r['part']:42s} {r['wall_s']:7.3f} s  {100 * r['share']:5.1f} %")
     _write(out, rows)

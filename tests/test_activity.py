@@ -67,7 +67,8 @@ def test_spread_activity_reaches_a_margin_beyond_the_moving_columns():
 
 @pytest.fixture(scope="module", params=list(CASES))
 def pair(request, tmp_path_factory):
-    """The case run without and with activity tracking: (scene, tables without, tables with, notes with)."""
+    """The case run without and with activity tracking: (scene, tables without, tables with, record with, folder
+    without, folder with)."""
     path, overrides = CASES[request.param]
     out = tmp_path_factory.mktemp(request.param)
     runs = []
