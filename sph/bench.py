@@ -4,9 +4,9 @@
   threads, 0.1 s of flow after a few steps to compile: particles, steps, wall seconds, particle-steps per second,
   interactions per second (pairs within 2h, counted once per particle and force evaluation) and peak resident
   memory per particle; plus a memory case of about a million particles for a few steps (target: < 0.5 kB each).
-- sph_terms.json: each switchable term on and off at the middle spacing on one thread, the kernels timed on one
-  state, per particle-step (a whole run would mix in the term's effect on the flow and the step count): a term
-  that is off costs nothing.
+- sph_terms.json: each switchable term off at the middle spacing on one thread, the kernels timed on one state,
+  all variants interleaved in one process, per particle-step (a whole run would mix in the term's effect on the
+  flow and the step count): a term that is off costs nothing, and the ratio shows its share.
 - sph_activity.json: the section-5 coarse tier and a section-3 wet bed with and without activity tracking
   (`sph.activity`), in one run of the bench, as ratios.
 - sph_profile.json: one collapse run's wall time split over the kernels of a step (where the time goes).
@@ -65,11 +65,14 @@ def one_case(dr: float, flow_time: float, overrides: dict, max_steps: int = 0, g
             "active_share_of_steps": solver.active_steps / (n * solver.step)}
 
 
-def step_cost(dr: float, overrides: dict, repeat: int) -> dict:
-    """Cost of the switchable kernels on one state, the best of `repeat` batches (called in a child process):
-    after 50 steps of the collapse, the pair loop is timed in batches of 20 evaluations, the Shepard filter in
-    batches of 20 calls; a step is two evaluations plus 1/shepard_every of a filter. Timing kernels on one
-    state, rather than whole runs, keeps a term's flow effect (steps, rebuilds) out of its cost."""
+def term_costs(dr: float, rounds: int) -> list[dict]:
+    """Cost of the switchable kernels with each term of TERMS off, on one state (called in a child process).
+
+    After 50 steps of the collapse with all terms, each variant's pair loop (compiled from its settings, as a scene
+    would get it) is timed on that state, and its Shepard filter if it has one: `rounds` rounds, each timing every
+    variant in turn over 10 calls, and the median round is kept. Timing all variants in one process, interleaved,
+    makes the ratios robust to the load of a shared machine; timing kernels on one state keeps a term's flow effect
+    (steps, list rebuilds) out of its cost. A step is two pair-loop evaluations plus 1/shepard_every of a filter."""
     import time
 
     import numpy as np
@@ -79,30 +82,49 @@ def step_cost(dr: float, overrides: dict, repeat: int) -> dict:
     from sph.scheme import shepard_filter
     from sph.simulate import Problem, Solver
 
-    settings = SPHSettings(dr=dr, vtk=False, **overrides)
-    solver = Solver(Problem(Geometry(*COLLAPSE), settings, 1.0, (1.0,)))
-    solver.set_gate("none")
+    def solver(overrides):
+        return Solver(Problem(Geometry(*COLLAPSE), SPHSettings(dr=dr, vtk=False, **overrides), 1.0, (1.0,)))
+
+    ref = solver({})
+    ref.set_gate("none")
     for _ in range(50):
-        solver.advance(1.0)
-    s_ = solver
-    walls = s_._boundary(s_.t)
-    out = np.empty_like(s_.rho)
+        ref.advance(1.0)
+    walls, b, out = ref._boundary(ref.t), ref._buf, np.empty_like(ref.rho)
+    state = (ref.x, ref.y, ref.u, ref.v, ref.rho, ref.active, ref._nbr, ref._count, walls)
+    buffers = (b["ax"], b["ay"], b["drho"], b["xu"], b["xv"], b["mu"], ref._nnb)
 
-    def best(fn):
-        times = []
-        for _ in range(repeat):
-            t0 = time.perf_counter()
-            for _ in range(20):
-                fn()
-            times.append((time.perf_counter() - t0) / 20)
-        return min(times)
+    def shepard():
+        shepard_filter(ref.x, ref.y, ref.rho, ref.active, ref._nbr, ref._count, ref.h, ref.consts.mass, out)
 
-    rates = best(lambda: s_._rates(s_.x, s_.y, s_.u, s_.v, s_.rho, walls, 0.0))
-    shepard = best(lambda: shepard_filter(s_.x, s_.y, s_.rho, s_.active, s_._nbr, s_._count, s_.h,
-                                          s_.consts.mass, out)) if settings.shepard_every else 0.0
-    step = 2 * rates + (shepard / settings.shepard_every if settings.shepard_every else 0.0)
-    n = s_.x.size
-    return {"particles": n, "rates_ns_per_particle": 1e9 * rates / n, "ns_per_particle_step": 1e9 * step / n}
+    variants = {}
+    for name, overrides in TERMS.items():
+        v = solver(overrides)
+        consts = v.consts.as_tuple()
+        variants[name] = (lambda fn=v.rates_fn, c=consts: fn(*state, c, *buffers), v.p.settings.shepard_every)
+    timings = {name: ([], []) for name in variants}
+
+    def timed(fn):
+        t0 = time.perf_counter()
+        for _ in range(10):
+            fn()
+        return (time.perf_counter() - t0) / 10
+
+    for rates, _ in variants.values():
+        rates()  # compile
+    shepard()
+    for _ in range(rounds):
+        for name, (rates, every) in variants.items():
+            timings[name][0].append(timed(rates))
+            timings[name][1].append(timed(shepard) if every else 0.0)
+    n = ref.x.size
+    rows = []
+    for name, (rates_s, shepard_s) in timings.items():
+        every = variants[name][1]
+        rates_t, shepard_t = float(np.median(rates_s)), float(np.median(shepard_s))
+        step = 2 * rates_t + (shepard_t / every if every else 0.0)
+        rows.append({"terms": name, "particles": n, "rates_ns_per_particle": 1e9 * rates_t / n,
+                     "ns_per_particle_step": 1e9 * step / n})
+    return rows
 
 
 def profile_step(dr: float, flow_time: float) -> list[dict]:
@@ -164,7 +186,7 @@ def main(argv=None) -> int:
     parser.add_argument("--flow-time", type=float, default=0.1)
     parser.add_argument("--cases", nargs="*", default=list(CASES))
     parser.add_argument("--threads", nargs="*", type=int, default=[1, 2])
-    parser.add_argument("--repeat", type=int, default=5, help="timed batches per term (the best is kept)")
+    parser.add_argument("--repeat", type=int, default=5, help="term table: 8 x this many timed rounds (the median is kept)")
     parser.add_argument("--tables", nargs="*", default=["speed", "terms", "activity", "profile"])
     args = parser.parse_args(argv)
     out = Path(args.out)
@@ -200,10 +222,7 @@ def _speed(args, out: Path):
 
 
 def _terms(args, out: Path):
-    terms = []
-    for name, overrides in TERMS.items():
-        r = _child(1, "step_cost", CASES["dr0.015"], overrides, max(args.repeat, 5))
-        terms.append({"terms": name, "threads": 1, **r})
+    terms = [{"threads": 1, **r} for r in _child(1, "term_costs", CASES["dr0.015"], max(8 * args.repeat, 40))]
     base = terms[0]["ns_per_particle_step"]
     for t in terms:
         t["ratio_to_all_terms"] = t["ns_per_particle_step"] / base
