@@ -30,6 +30,9 @@ class SPHSettings:
                                      "2000 uses 0.2; measured here it adds 2 % energy and 18 % density spread on a "
                                      "wet bed, so the study's 0.01 is kept)", ge=0.0)
     tensile_n: int = _f(4, "-", "tensile term exponent n in (W_ij/W(dr))^n", ge=1)
+    density_diffusion: float = _f(0.0, "-", "delta of the delta-SPH density diffusion term (Molteni & Colagrossi "
+                                  "2009, hydrostatic part removed as in Fourtakas et al. 2019); 0 = off, as in the "
+                                  "study; 0.1 is the usual value", ge=0.0, le=1.0)
     xsph_eps: float = _f(0.5, "-", "XSPH epsilon (0 = plain position update)", ge=0.0, le=1.0)
     pairing_fix: bool = _f(True, "-", "Thomas & Couchman (1992) kernel gradient (dW/dr held at q = 2/3 below it): "
                            "our one departure from the study; off, pairs settle 0.004 dr apart in a wall corner")

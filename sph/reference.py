@@ -1,6 +1,6 @@
 """The scheme's rates written with NumPy over all pairs: a slow, plain reference for the Numba loops.
 
-Same equations as `sph.terms` and `sph.scheme` (Jian et al. 2015, eqs. 4 and 8-11, Monaghan 1994 walls),
+Same equations as `sph.terms` and `sph.scheme` (Jian et al. 2015, eqs. 4 and 8-11, Monaghan 1994 walls, delta-SPH),
 evaluated with dense (n x n) arrays, so it is only for small particle sets in the tests.
 """
 import numpy as np
@@ -26,6 +26,9 @@ def rates_reference(x, y, u, v, rho, walls, c, switches):
     du = u[:, None] - u[None, :]
     dv = v[:, None] - v[None, :]
     drho = (m * (du * gx + dv * gy)).sum(axis=1)
+    if switches.density_diffusion:  # delta-SPH, hydrostatic part removed (Fourtakas et al. 2019, linearised)
+        rho_ji = rho[None, :] - rho[:, None] - c.rho0 * c.g * dy / c.c0**2
+        drho += (-2 * c.delta * h * c.c0 * rho_ji * dwr * r2 / (r2 + c.eta2) * m / rho[None, :]).sum(axis=1)
     coef = p[:, None] / rho[:, None] ** 2 + p[None, :] / rho[None, :] ** 2
     vr = du * dx + dv * dy
     if switches.viscosity:

@@ -14,7 +14,7 @@ from numba import njit, prange, types
 from numba.core.extending import intrinsic
 
 from sph.kernel import w, w_and_dw_dr, w_and_dw_dr_tc
-from sph.terms import (artificial_viscosity, continuity, lennard_jones, mu_ij, pressure_factor, sound_speed,
+from sph.terms import (artificial_viscosity, continuity, density_diffusion, lennard_jones, mu_ij, pressure_factor, sound_speed,
                        tait_pressure, tensile_correction, tensile_share, wall_offset, xsph_velocity)
 
 
@@ -27,6 +27,7 @@ class Switches:
     xsph: bool = True
     pairing_fix: bool = True  # Thomas & Couchman (1992) gradient
     tensile_n: int = 4
+    density_diffusion: bool = False  # delta-SPH (`sph.density_diffusion` > 0)
     activity: bool = False  # skip the particles marked still (`sph.activity`)
 
 
@@ -48,10 +49,11 @@ class Constants:
     lj_r0: float
     lj_strength: float
     g: float
+    delta: float = 0.0  # delta-SPH coefficient
 
     def as_tuple(self):
         return (self.h, self.mass, self.rho0, self.c0, self.b, self.alpha, self.beta, self.eta2, self.tensile_eps,
-                self.tensile_eps_negative, self.w_dr, self.xsph_eps, self.lj_r0, self.lj_strength, self.g)
+                self.tensile_eps_negative, self.w_dr, self.xsph_eps, self.lj_r0, self.lj_strength, self.g, self.delta)
 
 
 @intrinsic
@@ -79,7 +81,7 @@ def _per_particle(rho, rho0, b, m):
 def make_rates(switches: Switches):
     """Compile the rates loop for one set of switches (cached per process)."""
     VISCOSITY, TENSILE, XSPH, TENSILE_N = switches.viscosity, switches.tensile, switches.xsph, switches.tensile_n
-    ACTIVITY = switches.activity
+    ACTIVITY, DIFFUSION = switches.activity, switches.density_diffusion
     kernel_pair = w_and_dw_dr_tc if switches.pairing_fix else w_and_dw_dr
 
     @njit(parallel=True, fastmath=True, error_model="numpy", cache=False)
@@ -88,7 +90,9 @@ def make_rates(switches: Switches):
         |mu_ij| (for the viscous time-step limit) and the number of neighbours within 2h. Pairs come from the
         Verlet list (nbr, count) (`sph.neighbours.build_neighbour_list`). With activity tracking, a still
         particle (active[i] == 0) gets zero rates and no pair loop: it stays where it is."""
-        (h, m, rho0, c0, b, alpha, beta, eta2, t_eps, t_eps_neg, w_dr, x_eps, r0, lj_d, g) = consts
+        (h, m, rho0, c0, b, alpha, beta, eta2, t_eps, t_eps_neg, w_dr, x_eps, r0, lj_d, g, delta) = consts
+        delta_c = 2.0 * delta * h * c0
+        hydro = rho0 * g / (c0 * c0)
         n = x.shape[0]
         support2 = 4.0 * h * h
         r02 = r0 * r0
@@ -135,6 +139,8 @@ def make_rates(switches: Switches):
                     coef += artificial_viscosity(mu, c_ij, inv * r * e, alpha, beta)
                 if TENSILE:
                     coef += tensile_correction(tri, tensile_share(prj, t_eps, t_eps_neg), wij, w_dr, TENSILE_N)
+                if DIFFUSION:
+                    dr_ += density_diffusion(delta_c, rj - ri, hydro * dy, dwr, r2 * inv * r * rho_ij, mrj)
                 if XSPH:
                     sx += xsph_velocity(mrj, du, wij, x_eps)
                     sy += xsph_velocity(mrj, dv, wij, x_eps)

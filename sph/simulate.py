@@ -195,10 +195,11 @@ class Solver:
                                 beta=s.beta, eta2=s.eta2_factor * self.h**2, tensile_eps=s.tensile_eps,
                                 tensile_eps_negative=s.tensile_eps_negative, w_dr=w(self.dr, self.h),
                                 xsph_eps=s.xsph_eps, lj_r0=0.5 * self.dr,
-                                lj_strength=s.lj_strength * problem.g * geo.h0, g=problem.g)
+                                lj_strength=s.lj_strength * problem.g * geo.h0, g=problem.g,
+                                delta=s.density_diffusion)
         self.switches = Switches(viscosity=s.alpha > 0 or s.beta > 0, tensile=s.tensile and s.tensile_eps > 0,
                                  xsph=s.xsph_eps > 0, pairing_fix=s.pairing_fix, tensile_n=s.tensile_n,
-                                 activity=s.activity)
+                                 density_diffusion=s.density_diffusion > 0, activity=s.activity)
         self.rates_fn = make_rates(self.switches)
         with_gate = problem.lift_speed is not None or s.settle
         parts = build_particles(geo, self.dr)
@@ -226,7 +227,7 @@ class Solver:
         self._buf = {k: np.empty(n) for k in ("ax", "ay", "drho", "xu", "xv", "mu")}
         self._half = tuple(np.empty(n) for _ in range(5))  # x, y, u, v, rho at the half step
         self._nnb = np.zeros(n, np.int64)
-        self._nbr = np.empty((n, 40), np.int32)
+        self._nbr = np.empty((n, 40), np.uint32)  # unsigned: no negative-index wraparound in the pair loop
         self._count = np.zeros(n, np.int64)
         self._list_xy = None
         self._moved = None  # largest displacement of (x, y) since the list was built; None: not known
@@ -268,7 +269,7 @@ class Solver:
         self._bin(x, y)
         while (widest := build_neighbour_list(x, y, self.active, self._order, self._cell, self._start, g.ncx, self.list_radius,
                                               self._nbr, self._count)) > self._nbr.shape[1]:
-            self._nbr = np.empty((x.size, widest + 8), np.int32)
+            self._nbr = np.empty((x.size, widest + 8), np.uint32)
         self._list_xy = (x.copy(), y.copy())
 
     def _list_is_stale(self, x, y, moved=None) -> bool:

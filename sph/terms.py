@@ -71,6 +71,16 @@ def tensile_correction(r_i, r_j, w_ij, w_dr, n):
 
 
 @njit(inline="always", cache=True)
+def density_diffusion(delta_c, rho_ji, hydro_ji, dwr, r2_over_e, m_over_rho_j):
+    """delta-SPH density diffusion (Molteni & Colagrossi 2009), one pair's share of
+    d rho_i/dt += 2 delta h c0 sum_j (rho_ji - rho^H_ji) (r_ij . grad_i W_ij) / (r_ij^2 + eta^2) (m_j/rho_j) * (-1),
+    with delta_c = 2 delta h c0, rho_ji = rho_j - rho_i, dwr = (dW/dr)/r, and the hydrostatic difference
+    rho^H_ji = rho0 g (y_i - y_j) / c0^2 taken out (Fourtakas et al. 2019, linearised), so that still water at
+    rest stays at rest: the term smooths only the density noise."""
+    return -delta_c * (rho_ji - hydro_ji) * dwr * r2_over_e * m_over_rho_j
+
+
+@njit(inline="always", cache=True)
 def xsph_velocity(m_over_rho_j, du, w_ij, eps):
     """XSPH (eq. 9): dr_i/dt = v_i - eps sum_j (m_j / rho_j) v_ij W_ij; this is one pair's share of the sum."""
     return -eps * m_over_rho_j * du * w_ij

@@ -52,13 +52,15 @@ def _disturbed_solver(switches=None, **settings):
     return solver
 
 
-@pytest.mark.parametrize("tensile,alpha,xsph", [(True, 0.02, 0.5), (False, 0.0, 0.0), (True, 0.3, 0.0)])
-def test_numba_rates_match_the_numpy_reference(tensile, alpha, xsph):
-    s = _disturbed_solver(tensile=tensile, alpha=alpha, xsph_eps=xsph, pairing_fix=tensile)
+@pytest.mark.parametrize("tensile,alpha,xsph,delta", [(True, 0.02, 0.5, 0.0), (False, 0.0, 0.0, 0.0),
+                                                       (True, 0.3, 0.0, 0.0), (True, 0.02, 0.5, 0.1)])
+def test_numba_rates_match_the_numpy_reference(tensile, alpha, xsph, delta):
+    s = _disturbed_solver(tensile=tensile, alpha=alpha, xsph_eps=xsph, pairing_fix=tensile, density_diffusion=delta)
     s.set_gate("none")
     got = s._rates(s.x, s.y, s.u, s.v, s.rho, s._boundary(0.0))[:5]
     want = rates_reference(s.x, s.y, s.u, s.v, s.rho, s._boundary(0.0), s.consts, s.switches)
-    assert s.switches == Switches(viscosity=alpha > 0, tensile=tensile, xsph=xsph > 0, pairing_fix=tensile)
+    assert s.switches == Switches(viscosity=alpha > 0, tensile=tensile, xsph=xsph > 0, pairing_fix=tensile,
+                                  density_diffusion=delta > 0)
     for g, r in zip(got, want):
         np.testing.assert_allclose(g, r, rtol=1e-9, atol=1e-9 * np.abs(r).max())
 

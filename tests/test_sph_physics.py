@@ -176,13 +176,16 @@ def test_wet_bed_against_stoker(tmp_path):
     assert v.u.mean() == pytest.approx(sol.u2, rel=0.15)
 
 
-def test_still_water_stays_still():
+@pytest.mark.parametrize("delta", [0.0, 0.1])
+def test_still_water_stays_still(delta):
     """Closed tank, 3.5 sloshing periods (T = 2L / sqrt(gH)). Bed pressure from the hydrostatic fit of the
     interior (away from the Lennard-Jones layer) within 2 % of rho g H on average over the last period; speeds
-    below 10 % of sqrt(gH); the free surface flat within dr/2; no particle through a wall."""
+    below 10 % of sqrt(gH); the free surface flat within dr/2; no particle through a wall. With the delta-SPH
+    density diffusion too: its hydrostatic correction keeps the density stratified."""
     H, L, dr = 0.2, 0.4, 0.2 / 16
     geo = Geometry(length=L, height=0.3, gate_x=L, h0=H, h1=0.0)
-    s = Solver(Problem(geo, SPHSettings(dr=dr, vtk=False), end_time=2.0, output_times=(2.0,)))
+    s = Solver(Problem(geo, SPHSettings(dr=dr, vtk=False, density_diffusion=delta), end_time=2.0,
+                       output_times=(2.0,)))
     s.set_gate("none")
     period = 2 * L / math.sqrt(G * H)
     t_end = 3.5 * period

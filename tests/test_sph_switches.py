@@ -3,7 +3,8 @@
 Same collapse (Koshizuka & Oka column, 16 particles across, 0.15 s) with each term on and off:
 - Shepard filter off: the density field is noisier (larger spread of rho_i about its kernel average);
 - artificial viscosity off (alpha = 0): less kinetic energy is dissipated;
-- tensile term off: more particle pairs come closer than dr/2 (clumping).
+- tensile term off: more particle pairs come closer than dr/2 (clumping);
+- delta-SPH density diffusion on (it is off by default): the density field is smoother.
 """
 import numpy as np
 import pytest
@@ -62,3 +63,9 @@ def test_tensile_term_prevents_clumping(base):
     off = _run(tensile=False)
     assert off["switches"].tensile is False
     assert off["close_pairs"] > base["close_pairs"], (off, base)
+
+
+def test_density_diffusion_smooths_density(base):
+    on = _run(density_diffusion=0.1)
+    assert on["switches"].density_diffusion and not base["switches"].density_diffusion
+    assert on["rho_noise"] < 0.7 * base["rho_noise"], (on, base)
