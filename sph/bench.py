@@ -90,7 +90,7 @@ def term_costs(dr: float, rounds: int) -> list[dict]:
     for _ in range(50):
         ref.advance(1.0)
     walls, b, out = ref._boundary(ref.t), ref._buf, np.empty_like(ref.rho)
-    state = (ref.x, ref.y, ref.u, ref.v, ref.rho, ref.active, ref._nbr, ref._count, walls)
+    state = (ref.x, ref.y, ref.u, ref.v, ref.rho, ref.n_active, ref._nbr, ref._count, walls)
     buffers = (b["ax"], b["ay"], b["drho"], b["xu"], b["xv"], b["mu"], ref._nnb)
 
     def shepard():

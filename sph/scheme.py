@@ -28,7 +28,6 @@ class Switches:
     pairing_fix: bool = True  # Thomas & Couchman (1992) gradient
     tensile_n: int = 4
     density_diffusion: bool = False  # delta-SPH (`sph.density_diffusion` > 0)
-    activity: bool = False  # skip the particles marked still (`sph.activity`)
 
 
 @dataclass(frozen=True)
@@ -81,26 +80,22 @@ def _per_particle(rho, rho0, b, m):
 def make_rates(switches: Switches):
     """Compile the rates loop for one set of switches (cached per process)."""
     VISCOSITY, TENSILE, XSPH, TENSILE_N = switches.viscosity, switches.tensile, switches.xsph, switches.tensile_n
-    ACTIVITY, DIFFUSION = switches.activity, switches.density_diffusion
+    DIFFUSION = switches.density_diffusion
     kernel_pair = w_and_dw_dr_tc if switches.pairing_fix else w_and_dw_dr
 
     @njit(parallel=True, fastmath=True, error_model="numpy", cache=False)
-    def rates(x, y, u, v, rho, active, nbr, count, walls, consts, ax, ay, drho, xu, xv, mu_max, n_neighbours):
-        """Fill, per fluid particle: acceleration (ax, ay), d rho/dt, XSPH velocity (xu, xv), the largest
-        |mu_ij| (for the viscous time-step limit) and the number of neighbours within 2h. Pairs come from the
-        Verlet list (nbr, count) (`sph.neighbours.build_neighbour_list`). With activity tracking, a still
-        particle (active[i] == 0) gets zero rates and no pair loop: it stays where it is."""
+    def rates(x, y, u, v, rho, n_own, nbr, count, walls, consts, ax, ay, drho, xu, xv, mu_max, n_neighbours):
+        """Fill, for the first n_own fluid particles: acceleration (ax, ay), d rho/dt, XSPH velocity (xu, xv),
+        the largest |mu_ij| (for the viscous time-step limit) and the number of neighbours within 2h. Pairs come
+        from the Verlet list (nbr, count) (`sph.neighbours.build_neighbour_list`). With activity tracking the
+        solver keeps the active particles first, so the still ones after them get no pair loop and act only as
+        neighbours."""
         (h, m, rho0, c0, b, alpha, beta, eta2, t_eps, t_eps_neg, w_dr, x_eps, r0, lj_d, g, delta) = consts
         delta_c = 2.0 * delta * h * c0
         hydro = rho0 * g / (c0 * c0)
-        n = x.shape[0]
         support2 = 4.0 * h * h
         r02 = r0 * r0
-        for i in prange(n):
-            if ACTIVITY and active[i] == 0:
-                ax[i] = ay[i] = drho[i] = xu[i] = xv[i] = mu_max[i] = 0.0
-                n_neighbours[i] = 0
-                continue
+        for i in prange(n_own):
             xi, yi, ui, vi, ri = x[i], y[i], u[i], v[i], rho[i]
             pri, _ = _per_particle(ri, rho0, b, m)
             ci = sound_speed(ri, rho0, c0)

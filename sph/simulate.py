@@ -22,7 +22,7 @@ from sph.config import SPHSettings
 from sph.geometry import Geometry, build_particles
 from sph.kernel import w
 from sph.neighbours import CellGrid, bin_particles, build_neighbour_list
-from sph.output import load_checkpoint, save_checkpoint, write_frame, write_pvd
+from sph.output import CheckpointError, load_checkpoint, save_checkpoint, write_frame, write_pvd
 from sph.scheme import Constants, Switches, make_rates, shepard_filter
 from sph.terms import GAMMA, wall_offset
 
@@ -199,12 +199,12 @@ class Solver:
                                 delta=s.density_diffusion)
         self.switches = Switches(viscosity=s.alpha > 0 or s.beta > 0, tensile=s.tensile and s.tensile_eps > 0,
                                  xsph=s.xsph_eps > 0, pairing_fix=s.pairing_fix, tensile_n=s.tensile_n,
-                                 density_diffusion=s.density_diffusion > 0, activity=s.activity)
+                                 density_diffusion=s.density_diffusion > 0)
         self.rates_fn = make_rates(self.switches)
         with_gate = problem.lift_speed is not None or s.settle
         parts = build_particles(geo, self.dr)
         self.represented = parts.represented
-        self.n_active = parts.x.size
+        self.n_active = parts.x.size  # the first n_active particles are integrated (all, without tracking)
         self.x, self.y, self.body = parts.x, parts.y, parts.body
         n = self.x.size
         self.id = np.arange(n, dtype=np.int64)  # the particle's index in the initial lattice: arrays are reordered
@@ -283,13 +283,28 @@ class Solver:
 
     def _sort(self):
         """Reorder the particle arrays into cell order, so that the pair loop reads neighbours that lie close in
-        memory, and build the Verlet list on them."""
+        memory, and build the Verlet list on them. With activity tracking the active particles come first (each
+        part in cell order): every per-particle loop of a step then runs over the first n_active only."""
         self._bin(self.x, self.y)
         o = self._order.copy()
+        if self.tracking:
+            o = np.concatenate([o[self.active[o] == ACTIVE], o[self.active[o] != ACTIVE]])
         self.x, self.y, self.u, self.v, self.rho, self.body, self.id, self._nnb, self.active = (
             a[o] for a in (self.x, self.y, self.u, self.v, self.rho, self.body, self.id, self._nnb, self.active))
+        if self.tracking:
+            self._still_in_half()
         self._build_list(self.x, self.y)
         self._moved = 0.0
+
+    def _still_in_half(self):
+        """The half-step state of the still particles is their state (the predictor skips them), and they have no
+        neighbour count of their own."""
+        self._half = tuple(a.copy() for a in (self.x, self.y, self.u, self.v, self.rho))
+        self._nnb[self.n_active:] = 0
+
+    def _own(self, *arrays):
+        """Views of the integrated particles (the first n_active) of each array."""
+        return [a[:self.n_active] for a in arrays]
 
     def _rates(self, x, y, u, v, rho, walls, moved=None):
         """Rates at a state, in the solver's buffers (ax, ay, drho, xu, xv, mu); the Verlet list is rebuilt
@@ -297,7 +312,7 @@ class Solver:
         if self._list_is_stale(x, y, moved):
             self._build_list(x, y)
         b = self._buf
-        self.rates_fn(x, y, u, v, rho, self.active, self._nbr, self._count, walls, self.consts.as_tuple(), b["ax"],
+        self.rates_fn(x, y, u, v, rho, self.n_active, self._nbr, self._count, walls, self.consts.as_tuple(), b["ax"],
                       b["ay"], b["drho"], b["xu"], b["xv"], b["mu"], self._nnb)
         self.interactions += int(self._nnb.sum())
         return b["ax"], b["ay"], b["drho"], b["xu"], b["xv"], b["mu"]
@@ -305,15 +320,15 @@ class Solver:
     # --- activity tracking ----------------------------------------------------------------------------------
     @property
     def tracking(self) -> bool:
-        return self.switches.activity
+        return self.p.settings.activity
 
     def start_activity(self):
         """From the release on, only particles a disturbance can have reached are integrated (`sph.activity`)."""
         if self.tracking:
             self.active[:] = STILL
             self.n_active = 0
-            self._list_xy = None  # rebuild the lists for the active particles only
             self._update_activity()
+            self._sort()  # active first, and lists for them only
 
     def _update_activity(self) -> int:
         """Activate by the domain of dependence and by the x-extent of the moving columns (`sph.activity`);
@@ -330,7 +345,7 @@ class Solver:
         s = self.p.settings
         if s.dt > 0:
             return s.dt
-        a2, mu_max = _largest_rates(ax, ay, mu)
+        a2, mu_max = _largest_rates(*self._own(ax, ay, mu))
         dt_f = math.sqrt(self.h / math.sqrt(a2)) if a2 > 0 else math.inf
         dt_cv = self.h / (self.c0 + mu_max)
         return s.cfl * min(dt_f, dt_cv)
@@ -354,9 +369,10 @@ class Solver:
         dt = t_stop - self.t if lands else dt_raw
         hd = 0.5 * dt
         half = self._half
-        moved = _predict(x, y, u, v, rho, xu, xv, ax, ay, dr_, hd, *half, *self._list_xy)
+        own = self._own
+        moved = _predict(*own(x, y, u, v, rho, xu, xv, ax, ay, dr_), hd, *own(*half), *own(*self._list_xy))
         ax, ay, dr_, xu, xv, _ = self._rates(*half, self._boundary(self.t + hd), moved)
-        self._moved = _correct(x, y, u, v, rho, xu, xv, ax, ay, dr_, hd, *self._list_xy)
+        self._moved = _correct(*own(x, y, u, v, rho, xu, xv, ax, ay, dr_), hd, *own(*self._list_xy))
         self.step += 1
         self.active_steps += self.n_active
         s = self.p.settings
@@ -382,8 +398,9 @@ class Solver:
 
     def _guard(self):
         s = self.p.settings
-        i, kind, dev = _first_bad(self.x, self.y, self.u, self.v, self.rho, RHO0, s.density_bound,
-                                  self.p.geometry.length, self._nnb, self.bulk_neighbours)
+        x, y, u, v, rho, nnb = self._own(self.x, self.y, self.u, self.v, self.rho, self._nnb)
+        i, kind, dev = _first_bad(x, y, u, v, rho, RHO0, s.density_bound, self.p.geometry.length, nnb,
+                                  self.bulk_neighbours)
         where = f"at step {self.step}, t = {self.t:.6g} s"
         if kind == 1:
             raise RunFailed(f"particle {i} has a non-finite value {where}")
@@ -587,13 +604,17 @@ def _restore(solver: Solver, path: Path):
     for k in ("x", "y", "u", "v", "rho", "body", "id"):
         arr = data[f"state_{k}"]
         if arr.shape != getattr(solver, k).shape:
-            from sph.output import CheckpointError
             raise CheckpointError(f"{path}: holds {arr.size} particles, the problem has {getattr(solver, k).size}")
         setattr(solver, k, arr.copy())
     solver.active = data["active"].copy()
     solver.n_active = int(np.count_nonzero(solver.active))
     if "list_x" in data:
         solver._build_list(data["list_x"], data["list_y"])
+    if solver.tracking:
+        if not solver.active[:solver.n_active].all():
+            raise CheckpointError(f"{path}: its active particles are not stored first (an older layout); "
+                                  "start the run again without --resume")
+        solver._still_in_half()
     t, step, dt_first, dt_min, inter, max_dev, active_steps = data["scalars"]
     solver.active_steps = int(active_steps)
     solver.t, solver.step, solver.dt_first, solver.dt_min = float(t), int(step), float(dt_first), float(dt_min)
