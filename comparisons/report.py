@@ -601,11 +601,13 @@ def _speed_section(doc: Document, folder: Path) -> None:
                  "the next gains are in it: fewer pairs (a smaller support at h = 1.0 dr, or computing each pair once "
                  "for both particles, which needs a thread-safe scatter to stay bit-identical) or a GPU for the "
                  "300,000-particle channel. A longer step is no way out: the study's fixed steps are 1.5 x the "
-                 "adaptive one for our c0 (c0 dt / h = 0.3), and at the study's spacing in section 3 that failed.")
+                 "adaptive one for our c0 (c0 dt / h = 0.3), and at the study's spacing in section 3 that failed. "
+                 "Nor is single precision: a float32 pair loop measured 1.09 x the float64 one (docs/architecture.md).")
         doc.table(read["profile"], "bench_profile", "Profile of a step (sph.bench).", show=["part", "wall_s", "share"])
     if "terms" in read:
         doc.table(read["terms"], "bench_terms", "Each switchable term off, the kernels timed on one state, per "
-                  "particle-step, one thread (sph.bench): a term that is off costs nothing.",
+                  "particle-step, one thread, all variants interleaved in one process (sph.bench): a term that is off "
+                  "costs nothing, and its ratio is its share of the step.",
                   show=[c for c in ("terms", "ns_per_particle_step", "ratio_to_all_terms") if c in read["terms"]])
 
 

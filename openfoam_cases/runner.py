@@ -10,6 +10,7 @@ silent for `stall_s` seconds, or when the run passes `timeout_s`.
 """
 from __future__ import annotations
 
+import ctypes
 import math
 import os
 import re
@@ -149,6 +150,14 @@ def _log_reason(log: Path, rc: int, tool: str, sim_time: float | None) -> str:
     return f"{tool} exited with status {rc}{at}; see {log}"
 
 
+def _die_with_parent() -> None:
+    """In the tool's process, before it starts: ask Linux for SIGTERM when the process that started it dies
+    (prctl PR_SET_PDEATHSIG), so that a killed run or campaign leaves no solver running (mpirun passes SIGTERM on
+    to its ranks). A tool runs in a session of its own, which keeps a terminal's Ctrl-C away from it: that is
+    handled by `_stop`."""
+    ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # 1 = PR_SET_PDEATHSIG
+
+
 def _stop(proc: subprocess.Popen) -> None:
     """End the process group started for one tool (mpirun and its ranks included)."""
     for sig in (signal.SIGTERM, signal.SIGKILL):
@@ -170,7 +179,7 @@ def _execute(args: list[str], folder: Path, log: Path, env: dict, *, stall_s: fl
     with open(log, "ab") as out:
         start = out.tell()
         proc = subprocess.Popen(args, cwd=folder, env=env, stdout=out, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, start_new_session=True)
+                                stdin=subprocess.DEVNULL, start_new_session=True, preexec_fn=_die_with_parent)
     pending, offset, last_output = "", start, time.monotonic()
     try:
         with open(log, "r", errors="replace") as follow:

@@ -69,10 +69,11 @@ def term_costs(dr: float, rounds: int) -> list[dict]:
     """Cost of the switchable kernels with each term of TERMS off, on one state (called in a child process).
 
     After 50 steps of the collapse with all terms, each variant's pair loop (compiled from its settings, as a scene
-    would get it) is timed on that state, and its Shepard filter if it has one: `rounds` rounds, each timing every
-    variant in turn over 10 calls, and the median round is kept. Timing all variants in one process, interleaved,
-    makes the ratios robust to the load of a shared machine; timing kernels on one state keeps a term's flow effect
-    (steps, list rebuilds) out of its cost. A step is two pair-loop evaluations plus 1/shepard_every of a filter."""
+    would get it; variants with the same switches share one loop and its timing) and the Shepard filter are timed
+    on that state: `rounds` rounds, each timing every loop in turn over 10 calls, and the median round is kept.
+    Timing all variants in one process, interleaved, makes the ratios robust to the load of a shared machine;
+    timing kernels on one state keeps a term's flow effect (steps, list rebuilds) out of its cost. A step is two
+    pair-loop evaluations plus 1/shepard_every of a filter."""
     import time
 
     import numpy as np
@@ -96,12 +97,13 @@ def term_costs(dr: float, rounds: int) -> list[dict]:
     def shepard():
         shepard_filter(ref.x, ref.y, ref.rho, ref.active, ref._nbr, ref._count, ref.h, ref.consts.mass, out)
 
-    variants = {}
+    variants, loops = {}, {}  # name -> (its pair loop's switches, shepard_every); switches -> timed call
     for name, overrides in TERMS.items():
         v = solver(overrides)
         consts = v.consts.as_tuple()
-        variants[name] = (lambda fn=v.rates_fn, c=consts: fn(*state, c, *buffers), v.p.settings.shepard_every)
-    timings = {name: ([], []) for name in variants}
+        loops.setdefault(v.switches, lambda fn=v.rates_fn, c=consts: fn(*state, c, *buffers))
+        variants[name] = (v.switches, v.p.settings.shepard_every)
+    rates_s, shepard_s = {k: [] for k in loops}, []
 
     def timed(fn):
         t0 = time.perf_counter()
@@ -109,18 +111,18 @@ def term_costs(dr: float, rounds: int) -> list[dict]:
             fn()
         return (time.perf_counter() - t0) / 10
 
-    for rates, _ in variants.values():
+    for rates in loops.values():
         rates()  # compile
     shepard()
     for _ in range(rounds):
-        for name, (rates, every) in variants.items():
-            timings[name][0].append(timed(rates))
-            timings[name][1].append(timed(shepard) if every else 0.0)
+        for switches, rates in loops.items():
+            rates_s[switches].append(timed(rates))
+        shepard_s.append(timed(shepard))
     n = ref.x.size
+    shepard_t = float(np.median(shepard_s))
     rows = []
-    for name, (rates_s, shepard_s) in timings.items():
-        every = variants[name][1]
-        rates_t, shepard_t = float(np.median(rates_s)), float(np.median(shepard_s))
+    for name, (switches, every) in variants.items():
+        rates_t = float(np.median(rates_s[switches]))
         step = 2 * rates_t + (shepard_t / every if every else 0.0)
         rows.append({"terms": name, "particles": n, "rates_ns_per_particle": 1e9 * rates_t / n,
                      "ns_per_particle_step": 1e9 * step / n})

@@ -7,6 +7,7 @@ import math
 import os
 import signal
 import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -307,6 +308,32 @@ def test_a_killed_solver_ends_the_run_as_failed(tmp_path):
     assert result.status == "failed"
     assert "interFoam was killed by SIGKILL at t = " in result.reason
     assert 0 < result.sim_time < 3.0
+
+
+@foam
+def test_a_killed_harness_leaves_no_solver_running(tmp_path):
+    """The process that runs the case (a campaign worker, `dambreak run`) is killed with SIGKILL, which it cannot
+    handle: its interFoam must end too (the runner asks Linux to signal the tool when its parent dies)."""
+    folder = tmp_path / "case"
+    code = (f"from openfoam_cases import DamBreakCase, FoamSettings, run_case\n"
+            f"run_case(DamBreakCase({L}, {H}, {GATE}, {H0}, 0.0, 3.0, samples=60, "
+            f"settings=FoamSettings(cell={CELL})), {str(folder)!r}, progress=False)")
+    harness = subprocess.Popen([sys.executable, "-c", code])
+    deadline = time.monotonic() + 60
+    pid = None
+    while time.monotonic() < deadline and harness.poll() is None:
+        pid = _solver_pid(folder)
+        log = folder / "log.interFoam"
+        if pid and log.exists() and log.read_text(errors="replace").count("\nTime = ") >= 5:
+            break
+        time.sleep(0.05)
+    assert pid, "interFoam never started"
+    harness.kill()
+    harness.wait()
+    gone_by = time.monotonic() + 10
+    while _solver_pid(folder) and time.monotonic() < gone_by:
+        time.sleep(0.05)
+    assert _solver_pid(folder) is None
 
 
 @foam
