@@ -62,10 +62,7 @@ def test_shipped_campaigns_load():
     wet = next(r.scene for r in smoke.runs if r.scene.name == "sec3_wet_bed_h1_4.5")
     assert (wet.sph.dr, wet.openfoam.cell, wet.sph.dt, wet.end_time) == (0.5, 0.5, 0.0, 7.6)
     assert {t: len(s) for t, s in demo.scenes.items()} == {"h0_10": 1, "h0_20": 2, "h0_40": 1}
-    assert {(s.sph.dr, s.openfoam.cell) for s, _ in paper.scenes["study"]} == {(0.1, 0.1)}
-    # the study's step, except where the plunging jet needs the adaptive one (scenes/sec3_wet_bed_h1_1.0.toml)
-    assert {s.name: s.sph.dt for s, _ in paper.scenes["study"]} == {
-        "sec3_dry_bed": 0.0002, "sec3_wet_bed_h1_1.0": 0.0, "sec3_wet_bed_h1_4.5": 0.0002}
+    assert {(s.sph.dr, s.sph.dt, s.openfoam.cell) for s, _ in paper.scenes["study"]} == {(0.1, 0.0002, 0.1)}
     assert len(conv.runs) == 3 * (3 * 4 + 3 * 3)  # experiments at 4 tiers, section 3 at 3, every solver
 
 
