@@ -600,8 +600,9 @@ def _speed_section(doc: Document, folder: Path) -> None:
                  "kernels of a step. The pair loop (both force evaluations of the predictor-corrector) dominates, so "
                  "the next gains are in it: fewer pairs (a smaller support at h = 1.0 dr, or computing each pair once "
                  "for both particles, which needs a thread-safe scatter to stay bit-identical) or a GPU for the "
-                 "300,000-particle channel. A longer step is no way out: the study's fixed steps are 1.5 x the "
-                 "adaptive one for our c0 (c0 dt / h = 0.3), and at the study's spacing in section 3 that failed. "
+                 "300,000-particle channel. The study's fixed steps are already 1.5 x the adaptive one for our c0 "
+                 "(c0 dt / h = 0.3); at the study's spacing the h1 = 1 m wet bed holds with them only with alpha "
+                 "= 0.1 and delta-SPH under its plunging jet. "
                  "Nor is single precision: a float32 pair loop measured 1.09 x the float64 one (docs/architecture.md).")
         doc.table(read["profile"], "bench_profile", "Profile of a step (sph.bench).", show=["part", "wall_s", "share"])
     if "terms" in read:
