@@ -188,7 +188,8 @@ def main(argv=None) -> int:
     parser.add_argument("--flow-time", type=float, default=0.1)
     parser.add_argument("--cases", nargs="*", default=list(CASES))
     parser.add_argument("--threads", nargs="*", type=int, default=[1, 2])
-    parser.add_argument("--repeat", type=int, default=5, help="term table: 8 x this many timed rounds (the median is kept)")
+    parser.add_argument("--repeat", type=int, default=5,
+                        help="term table: 8 x this many timed rounds (the median is kept)")
     parser.add_argument("--tables", nargs="*", default=["speed", "terms", "activity", "profile"])
     args = parser.parse_args(argv)
     out = Path(args.out)
