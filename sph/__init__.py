@@ -15,7 +15,7 @@ os.environ.setdefault("GOMP_SPINCOUNT", "20000")
 # above it and one without XSPH or the viscosity just below, so switching a term off added a scalar pair (as costly
 # as a vector pass over four pairs) to every particle and made the loop 13-19 % slower. With peeling off, every
 # variant compiles to the same loop shape and a term that is off saves its share (`make bench`, sph_terms.json).
-# The option is process-wide; the other kernels run no slower without peeling.
+# The option is process-wide; whole collapse runs timed the same with and without it, within this host's noise.
 _llvm.set_option("sph", "-unroll-peel-max-count=0")
 
 from sph.config import SPHSettings  # noqa: E402

@@ -299,8 +299,10 @@ class Solver:
     def _still_in_half(self):
         """The half-step state of the still particles is their state (the predictor skips them), and they have no
         neighbour count of their own."""
-        self._half = tuple(a.copy() for a in (self.x, self.y, self.u, self.v, self.rho))
-        self._nnb[self.n_active:] = 0
+        na = self.n_active
+        for half, state in zip(self._half, (self.x, self.y, self.u, self.v, self.rho)):
+            half[na:] = state[na:]
+        self._nnb[na:] = 0
 
     def _own(self, *arrays):
         """Views of the integrated particles (the first n_active) of each array."""

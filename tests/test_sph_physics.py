@@ -181,7 +181,9 @@ def test_still_water_stays_still(delta):
     """Closed tank, 3.5 sloshing periods (T = 2L / sqrt(gH)). Bed pressure from the hydrostatic fit of the
     interior (away from the Lennard-Jones layer) within 2 % of rho g H on average over the last period; speeds
     below 10 % of sqrt(gH); the free surface flat within dr/2; no particle through a wall. With the delta-SPH
-    density diffusion too: its hydrostatic correction keeps the density stratified."""
+    density diffusion the bed pressure must hold within 1 %: its hydrostatic correction keeps the density
+    stratified (measured 0.2 % off; without the correction the diffusion drains the stratification and the bed
+    pressure is 1.4 % low)."""
     H, L, dr = 0.2, 0.4, 0.2 / 16
     geo = Geometry(length=L, height=0.3, gate_x=L, h0=H, h1=0.0)
     s = Solver(Problem(geo, SPHSettings(dr=dr, vtk=False, density_diffusion=delta), end_time=2.0,
@@ -201,7 +203,7 @@ def test_still_water_stays_still(delta):
         top = s.y[s.y > H - dr]
         assert top.max() - top.min() < 0.5 * dr
         assert (s.x > 0).all() and (s.x < L).all() and (s.y > 0).all()
-    assert abs(np.mean(fits) - 1) < 0.02, fits
+    assert abs(np.mean(fits) - 1) < (0.01 if delta else 0.02), fits
     assert max(speeds) < 0.10, speeds
 
 
