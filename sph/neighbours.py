@@ -84,12 +84,14 @@ def pairs_brute_force(x, y, radius):
 
 
 @njit(parallel=True, cache=True)
-def build_neighbour_list(x, y, active, order, cell, start, ncx, radius, nbr, count):
+def build_neighbour_list(x, y, active, order, cell, start, ncx, radius, lanes, nbr, count):
     """Verlet list: nbr[i, :count[i]] are the particles closer to particle i than `radius` (the support plus a
     skin), in the order of the cell ranges, so that sums over it are the same for any thread count; a still
-    particle (active[i] == 0, `sph.activity`) gets no list of its own but is in the lists of others. Returns the
-    largest count; when it exceeds nbr's width the list is incomplete and the caller must widen nbr and
-    rebuild."""
+    particle (active[i] == 0, `sph.activity`) gets no list of its own but is in the lists of others. Each list
+    is then padded to a multiple of `lanes` with particles of the same cells beyond `radius`, where they exist:
+    those contribute exactly zero (the kernel vanishes beyond 2h), and the vectorized pair loop then has no
+    scalar remainder. Returns the largest count; when it exceeds nbr's width the list is incomplete and the
+    caller must widen nbr and rebuild."""
     n = order.shape[0]
     width = nbr.shape[1]
     r2max = radius * radius
@@ -112,5 +114,16 @@ def build_neighbour_list(x, y, active, order, cell, start, ncx, radius, nbr, cou
                 near = dx * dx + dy * dy < r2max and j != i
                 nbr[i, min(cnt, width - 1)] = j  # branch-free compaction: kept only if near
                 cnt += near
+        if cnt % lanes and cnt < width:
+            for row in range(cy - 1, cy + 2):
+                lo = start[row * ncx + cx - 1]
+                hi = start[row * ncx + cx + 2]
+                for kk in range(lo, hi):
+                    j = order[kk]
+                    dx = x[i] - x[j]
+                    dy = y[i] - y[j]
+                    if cnt % lanes and cnt < width and dx * dx + dy * dy >= r2max:
+                        nbr[i, cnt] = j
+                        cnt += 1
         count[i] = cnt
     return count.max()

@@ -14,8 +14,8 @@ from numba import njit, prange, types
 from numba.core.extending import intrinsic
 
 from sph.kernel import w, w_and_dw_dr, w_and_dw_dr_tc
-from sph.terms import (artificial_viscosity, continuity, density_diffusion, lennard_jones, mu_ij, pressure_factor,
-                       sound_speed, tait_pressure, tensile_correction, tensile_share, wall_offset, xsph_velocity)
+from sph.terms import (artificial_viscosity, continuity, density_diffusion, lennard_jones, mu_ij, near_wall, pressure_factor,
+                       sound_speed, tait_pressure, tensile_correction, tensile_share, wall_frames, wall_offset, xsph_velocity)
 
 
 @dataclass(frozen=True)
@@ -95,6 +95,7 @@ def make_rates(switches: Switches):
         hydro = rho0 * g / (c0 * c0)
         support2 = 4.0 * h * h
         r02 = r0 * r0
+        frames = wall_frames(walls, r0)
         for i in prange(n_own):
             xi, yi, ui, vi, ri = x[i], y[i], u[i], v[i], rho[i]
             pri, _ = _per_particle(ri, rho0, b, m)
@@ -142,8 +143,10 @@ def make_rates(switches: Switches):
                 fx -= m * coef * gx
                 fy -= m * coef * gy
                 n_in += inside
-            for s_ in range(walls.shape[0]):  # Lennard-Jones walls and gate, from the nearest point
-                dx, dy = wall_offset(xi, yi, walls[s_, 0], walls[s_, 1], walls[s_, 2], walls[s_, 3])
+            for s_ in range(frames.shape[0]):  # Lennard-Jones walls and gate, from the nearest point
+                if not near_wall(xi, yi, frames[s_]):
+                    continue
+                dx, dy = wall_offset(xi, yi, frames[s_])
                 r2 = dx * dx + dy * dy
                 if r2 < r02:
                     f = lennard_jones(r2, r0, lj_d)

@@ -24,10 +24,11 @@ from sph.kernel import w
 from sph.neighbours import CellGrid, bin_particles, build_neighbour_list
 from sph.output import CheckpointError, load_checkpoint, save_checkpoint, write_frame, write_pvd
 from sph.scheme import Constants, Switches, make_rates, shepard_filter
-from sph.terms import GAMMA, wall_offset
+from sph.terms import GAMMA, wall_frames, wall_offset
 
 RHO0 = 1000.0
 SKIN = 0.2  # Verlet-list skin, in units of h: the list reaches 2.2 h
+LANES = 4  # Verlet lists are padded to a multiple of this: the vector width of the pair loop (4 doubles)
 ACTIVITY_EVERY = 5  # steps between activity updates at the latest (a list rebuild also updates it)
 G = 9.81
 CHECKPOINT = "checkpoint.npz"
@@ -126,9 +127,10 @@ def wall_potential(x, y, walls, r0, strength):
     """Sum over particles and walls of the Lennard-Jones potential per unit mass,
     phi(r) = D ((r0/r)^12 / 12 - (r0/r)^4 / 4 + 1/6) for r < r0 (zero at r0; -dphi/dr is the wall force)."""
     total = 0.0
+    frames = wall_frames(walls, r0)
     for i in range(x.shape[0]):
-        for s_ in range(walls.shape[0]):
-            dx, dy = wall_offset(x[i], y[i], walls[s_, 0], walls[s_, 1], walls[s_, 2], walls[s_, 3])
+        for s_ in range(frames.shape[0]):
+            dx, dy = wall_offset(x[i], y[i], frames[s_])
             r2 = dx * dx + dy * dy
             if r2 < r0 * r0:
                 q4 = (r0 * r0 / r2) ** 2
@@ -268,7 +270,7 @@ class Solver:
         g = self.grid
         self._bin(x, y)
         while (widest := build_neighbour_list(x, y, self.active, self._order, self._cell, self._start, g.ncx, self.list_radius,
-                                              self._nbr, self._count)) > self._nbr.shape[1]:
+                                              LANES, self._nbr, self._count)) > self._nbr.shape[1]:
             self._nbr = np.empty((x.size, widest + 8), np.uint32)
         self._list_xy = (x.copy(), y.copy())
 

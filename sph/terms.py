@@ -3,6 +3,7 @@
 Every function acts on one pair (i, j) or one particle and is inlined into the Numba loops of `sph.scheme`;
 `sph.reference` holds the same equations written with NumPy over all pairs, for the tests.
 """
+import numpy as np
 from numba import njit
 
 GAMMA = 7.0  # Tait exponent
@@ -95,10 +96,32 @@ def lennard_jones(r2, r0, strength):
     return strength * (q4 * q4 * q4 - q4) / r2
 
 
+@njit(cache=True)
+def wall_frames(walls, reach):
+    """Each wall segment (xa, ya, xb, yb) as (xa, ya, ex, ey, 1/|e|^2, x_lo, x_hi, y_lo, y_hi) with e = b - a
+    and the segment's bounding box widened by `reach`, for `wall_offset` and `near_wall` (the division done
+    once per segment, not once per particle and segment)."""
+    out = np.empty((walls.shape[0], 9))
+    for k in range(walls.shape[0]):
+        xa, ya, xb, yb = walls[k, 0], walls[k, 1], walls[k, 2], walls[k, 3]
+        ex, ey = xb - xa, yb - ya
+        out[k, 0], out[k, 1], out[k, 2], out[k, 3], out[k, 4] = xa, ya, ex, ey, 1.0 / (ex * ex + ey * ey)
+        out[k, 5], out[k, 6] = min(xa, xb) - reach, max(xa, xb) + reach
+        out[k, 7], out[k, 8] = min(ya, yb) - reach, max(ya, yb) + reach
+    return out
+
+
 @njit(inline="always", cache=True)
-def wall_offset(x, y, xa, ya, xb, yb):
-    """Vector from the nearest point of the wall segment (a, b) to the particle (x, y)."""
-    ex, ey = xb - xa, yb - ya
-    s = ((x - xa) * ex + (y - ya) * ey) / (ex * ex + ey * ey)
+def near_wall(x, y, frame):
+    """True where (x, y) lies in the segment's widened bounding box: only there can it be within reach."""
+    return frame[5] < x < frame[6] and frame[7] < y < frame[8]
+
+
+@njit(inline="always", cache=True)
+def wall_offset(x, y, frame):
+    """Vector from the nearest point of a wall segment to the particle (x, y); `frame` is the segment's row of
+    `wall_frames`."""
+    xa, ya, ex, ey = frame[0], frame[1], frame[2], frame[3]
+    s = ((x - xa) * ex + (y - ya) * ey) * frame[4]
     s = min(max(s, 0.0), 1.0)
     return x - (xa + s * ex), y - (ya + s * ey)

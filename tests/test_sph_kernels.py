@@ -6,7 +6,7 @@ from scipy.integrate import quad
 from sph.config import SPHSettings
 from sph.geometry import Geometry
 from sph.kernel import dw_dr_np, w_np
-from sph.neighbours import CellGrid, pairs_brute_force, pairs_cell_list
+from sph.neighbours import CellGrid, bin_particles, build_neighbour_list, pairs_brute_force, pairs_cell_list
 from sph.reference import rates_reference, shepard_reference
 from sph.scheme import Switches, shepard_filter
 from sph.simulate import Problem, Solver
@@ -38,6 +38,31 @@ def test_cell_list_finds_exactly_the_brute_force_pairs(layout):
     radius = 0.13
     grid = CellGrid.covering(2.0, 1.0, radius)
     assert pairs_cell_list(x, y, radius, grid) == pairs_brute_force(x, y, radius)
+
+
+@pytest.mark.parametrize("lanes", [1, 4])
+def test_verlet_lists_hold_exactly_the_pairs_within_the_radius_plus_far_padding(lanes):
+    """Each list holds every particle within the radius once, and its padding (to a multiple of `lanes`) only
+    particles beyond it, which the kernel gives zero weight."""
+    rng = np.random.default_rng(5)
+    n, radius = 1500, 0.13
+    x, y = rng.uniform(0, 2.0, n), rng.uniform(0, 1.0, n)
+    grid = CellGrid.covering(2.0, 1.0, radius)
+    cell, start, order = np.empty(n, np.int64), np.empty(grid.ncells + 1, np.int64), np.empty(n, np.int64)
+    bin_particles(x, y, grid.x0, grid.y0, 1.0 / grid.size, grid.ncx, grid.ncy, cell, start, order)
+    nbr, count = np.empty((n, 64), np.uint32), np.empty(n, np.int64)
+    build_neighbour_list(x, y, np.ones(n, np.uint8), order, cell, start, grid.ncx, radius, lanes, nbr, count)
+    within, padding = set(), 0
+    for i in range(n):
+        js = nbr[i, :count[i]].astype(int)
+        assert len(set(js.tolist())) == js.size and i not in js
+        near = np.hypot(x[i] - x[js], y[i] - y[js]) < radius
+        within |= {(min(i, j), max(i, j)) for j in js[near]}
+        padding += int((~near).sum())
+        assert np.all(near[:near.sum()])  # the padding comes after the pairs
+    assert within == pairs_brute_force(x, y, radius)
+    assert np.mean(count % lanes == 0) > 0.99
+    assert padding == 0 if lanes == 1 else padding > 0.5 * n
 
 
 def _disturbed_solver(switches=None, **settings):
