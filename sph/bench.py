@@ -9,7 +9,8 @@
   flow and the step count): a term that is off costs nothing, and the ratio shows its share.
 - sph_activity.json: the section-5 coarse tier and a section-3 wet bed with and without activity tracking
   (`sph.activity`), in one run of the bench, as ratios.
-- sph_profile.json: one collapse run's wall time split over the kernels of a step (where the time goes).
+- sph_profile.json: the wall time of a collapse run and of a tracked section-5 channel split over the kernels of a
+  step, with how often each runs (where the time goes).
 Each case runs in its own process, so that its thread count and peak memory are its own.
 """
 from __future__ import annotations
@@ -27,6 +28,11 @@ COLLAPSE = (4.0, 3.0, 1.0, 2.0, 0.0)  # Geometry(length, height, gate_x, h0, h1)
 # name: (geometry, dr, flow time): the section-5 coarse tier (h1 = 3 m) and a section-3 wet bed at 0.25 m
 ACTIVITY_CASES = {"sec5 h1=3 dr=1 50s": ((2000.0, 14.0, 1000.0, 10.0, 3.0), 1.0, 50.0),
                   "sec3 h1=4.5 dr=0.25 7.6s": ((200.0, 14.0, 100.0, 10.0, 4.5), 0.25, 7.6)}
+# name: (geometry, dr, flow time (0: --flow-time), settings) of the step profiles, one thread: the collapse, and the
+# section-5 channel shortened to 600 m (nothing reaches its ends in 6 s) at 0.3 m with the study's c0 dt / h = 0.3
+PROFILE_CASES = {"collapse dr=0.015": (COLLAPSE, 0.015, 0.0, {}),
+                 "sec5 h1=3 600 m dr=0.3 6s": ((600.0, 14.0, 300.0, 10.0, 3.0), 0.3, 6.0,
+                                               {"dt": 0.0006, "activity": True})}
 TERMS = {"all terms": {}, "tensile off": {"tensile": False}, "xsph off": {"xsph_eps": 0.0},
          "shepard off": {"shepard_every": 0}, "viscosity off": {"alpha": 0.0}}
 
@@ -129,9 +135,10 @@ def term_costs(dr: float, rounds: int) -> list[dict]:
     return rows
 
 
-def profile_step(dr: float, flow_time: float) -> list[dict]:
-    """Wall seconds of each kernel of the step over one collapse run (called in a child process): every kernel
-    that `sph.simulate` calls is wrapped in a timer; the rest is the Python of the step loop."""
+def profile_step(dr: float, flow_time: float, geometry=COLLAPSE, overrides=None) -> list[dict]:
+    """Wall seconds of each kernel of the step over one run (called in a child process): every kernel that
+    `sph.simulate` calls is wrapped in a timer, and so is the reordering of the particles (`Solver._sort`, less
+    the list build inside it); the rest is the Python of the step loop."""
     import time
 
     import sph.simulate as sim
@@ -139,29 +146,43 @@ def profile_step(dr: float, flow_time: float) -> list[dict]:
     from sph.geometry import Geometry
 
     spent: dict[str, float] = {}
+    calls: dict[str, int] = {}
 
     def timed(name, fn):
         def wrapper(*a):
             t0 = time.perf_counter()
             out = fn(*a)
             spent[name] = spent.get(name, 0.0) + time.perf_counter() - t0
+            calls[name] = calls.get(name, 0) + 1
             return out
         return wrapper
 
     parts = {"bin_particles": "cell binning", "build_neighbour_list": "neighbour list", "_predict": "predictor",
              "_correct": "corrector", "_largest_rates": "time step", "shepard_filter": "Shepard filter",
-             "_first_bad": "guards"}
-    geo = Geometry(*COLLAPSE)
+             "_first_bad": "guards", "spread_activity": "activity update"}
+    geo = Geometry(*geometry)
+    overrides = overrides or {}
     for warm in (True, False):
         spent.clear()
+        calls.clear()
         saved = {k: getattr(sim, k) for k in parts}
         for k, name in parts.items():
             setattr(sim, k, timed(name, saved[k]))
         try:
-            solver = sim.Solver(sim.Problem(geo, SPHSettings(dr=0.1 if warm else dr, vtk=False), flow_time,
-                                            (flow_time,)))
+            settings = SPHSettings(dr=geo.h0 / 20 if warm else dr, vtk=False, **overrides)
+            solver = sim.Solver(sim.Problem(geo, settings, flow_time, (flow_time,)))
             solver.rates_fn = timed("pair loop (rates)", solver.rates_fn)
+            sort = solver._sort
+
+            def reorder():
+                t0, listed = time.perf_counter(), spent.get("neighbour list", 0.0) + spent.get("cell binning", 0.0)
+                sort()
+                inner = spent.get("neighbour list", 0.0) + spent.get("cell binning", 0.0) - listed
+                spent["reordering"] = spent.get("reordering", 0.0) + time.perf_counter() - t0 - inner
+                calls["reordering"] = calls.get("reordering", 0) + 1
+            solver._sort = reorder
             solver.set_gate("none")
+            solver.start_activity()
             t0 = time.perf_counter()
             while solver.t < flow_time and not (warm and solver.step > 41):
                 solver.advance(flow_time)
@@ -169,9 +190,11 @@ def profile_step(dr: float, flow_time: float) -> list[dict]:
         finally:
             for k, fn in saved.items():
                 setattr(sim, k, fn)
-    rows = [{"part": k, "wall_s": v, "share": v / wall} for k, v in sorted(spent.items(), key=lambda kv: -kv[1])]
+    rows = [{"part": k, "wall_s": v, "share": v / wall, "calls_per_step": calls[k] / solver.step}
+            for k, v in sorted(spent.items(), key=lambda kv: -kv[1])]
     rest = wall - sum(spent.values())
-    return rows + [{"part": "the rest (Python step loop, small arrays)", "wall_s": rest, "share": rest / wall}]
+    return rows + [{"part": "the rest (Python step loop, small arrays)", "wall_s": rest, "share": rest / wall,
+                    "calls_per_step": 1.0}]
 
 
 def _child(threads: int, call: str, *args):
@@ -251,9 +274,13 @@ def _activity(threads: int, out: Path):
 
 
 def _profile(args, out: Path):
-    rows = _child(1, "profile_step", CASES["dr0.015"], args.flow_time)
-    for r in rows:
-        print(f"{r['part']:42s} {r['wall_s']:7.3f} s  {100 * r['share']:5.1f} %")
+    rows = []
+    for case, (geometry, dr, flow_time, overrides) in PROFILE_CASES.items():
+        flow_time = flow_time or args.flow_time
+        for r in _child(1, "profile_step", dr, flow_time, geometry, overrides):
+            rows.append({"case": case, **r})
+            print(f"{case:28s} {r['part']:42s} {r['wall_s']:7.3f} s  {100 * r['share']:5.1f} %  "
+                  f"{r['calls_per_step']:.3f} calls per step", flush=True)
     _write(out, rows)
 
 

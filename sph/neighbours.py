@@ -88,13 +88,16 @@ def build_neighbour_list(x, y, active, order, cell, start, ncx, radius, lanes, n
     """Verlet list: nbr[i, :count[i]] are the particles closer to particle i than `radius` (the support plus a
     skin), in the order of the cell ranges, so that sums over it are the same for any thread count; a still
     particle (active[i] == 0, `sph.activity`) gets no list of its own but is in the lists of others. Each list
-    is then padded to a multiple of `lanes` with particles of the same cells beyond `radius`, where they exist:
-    those contribute exactly zero (the kernel vanishes beyond 2h), and the vectorized pair loop then has no
-    scalar remainder. Returns the largest count; when it exceeds nbr's width the list is incomplete and the
-    caller must widen nbr and rebuild."""
+    is padded to a multiple of `lanes` with the first particles of the same cells beyond `radius`, where there
+    are enough: they contribute exactly zero (the kernel vanishes beyond 2h), and the vectorized pair loop then
+    has no scalar remainder. One pass, without branches: the pairs are compacted from the row's start, the first
+    lanes - 1 far particles kept at its end, each with a slot that takes the overflow. Returns the row width
+    the lists need; when it exceeds nbr's width they are incomplete and the caller must widen nbr and rebuild."""
     n = order.shape[0]
     width = nbr.shape[1]
+    spill = width - lanes - 1  # pairs overflow here; far particles at spill + 1 ..., overflowing at width - 1
     r2max = radius * radius
+    need = 0
     for k in prange(n):
         i = order[k]
         if active[i] == 0:
@@ -104,6 +107,7 @@ def build_neighbour_list(x, y, active, order, cell, start, ncx, radius, lanes, n
         cx = c % ncx
         cy = c // ncx
         cnt = 0
+        far = 0
         for row in range(cy - 1, cy + 2):
             lo = start[row * ncx + cx - 1]
             hi = start[row * ncx + cx + 2]
@@ -111,19 +115,16 @@ def build_neighbour_list(x, y, active, order, cell, start, ncx, radius, lanes, n
                 j = order[kk]
                 dx = x[i] - x[j]
                 dy = y[i] - y[j]
-                near = dx * dx + dy * dy < r2max and j != i
-                nbr[i, min(cnt, width - 1)] = j  # branch-free compaction: kept only if near
-                cnt += near
-        if cnt % lanes and cnt < width:
-            for row in range(cy - 1, cy + 2):
-                lo = start[row * ncx + cx - 1]
-                hi = start[row * ncx + cx + 2]
-                for kk in range(lo, hi):
-                    j = order[kk]
-                    dx = x[i] - x[j]
-                    dy = y[i] - y[j]
-                    if cnt % lanes and cnt < width and dx * dx + dy * dy >= r2max:
-                        nbr[i, cnt] = j
-                        cnt += 1
+                d2 = dx * dx + dy * dy
+                nbr[i, min(cnt, spill)] = j
+                nbr[i, spill + 1 + min(far, lanes - 1)] = j
+                cnt += d2 < r2max and j != i
+                far += d2 >= r2max
+        need = max(need, cnt + lanes + 1)
+        if cnt <= spill:
+            pad = min((lanes - cnt % lanes) % lanes, far)
+            for q in range(pad):  # forward: each slot is read before it is written
+                nbr[i, cnt + q] = nbr[i, spill + 1 + q]
+            cnt += pad
         count[i] = cnt
-    return count.max()
+    return need

@@ -232,6 +232,7 @@ class Solver:
         self._nbr = np.empty((n, 40), np.uint32)  # unsigned: no negative-index wraparound in the pair loop
         self._count = np.zeros(n, np.int64)
         self._list_xy = None
+        self._sorted_prefix = None  # with tracking: n_active at the last reordering, after which the still follow
         self._moved = None  # largest displacement of (x, y) since the list was built; None: not known
         self._energy0 = None
         self._potential0 = np.nan
@@ -269,9 +270,9 @@ class Solver:
         """Bin the particles and build the Verlet list of radius (2 + SKIN) h at these positions."""
         g = self.grid
         self._bin(x, y)
-        while (widest := build_neighbour_list(x, y, self.active, self._order, self._cell, self._start, g.ncx, self.list_radius,
-                                              LANES, self._nbr, self._count)) > self._nbr.shape[1]:
-            self._nbr = np.empty((x.size, widest + 8), np.uint32)
+        while (need := build_neighbour_list(x, y, self.active, self._order, self._cell, self._start, g.ncx,
+                                            self.list_radius, LANES, self._nbr, self._count)) > self._nbr.shape[1]:
+            self._nbr = np.empty((x.size, need + 8), np.uint32)
         self._list_xy = (x.copy(), y.copy())
 
     def _list_is_stale(self, x, y, moved=None) -> bool:
@@ -286,17 +287,45 @@ class Solver:
     def _sort(self):
         """Reorder the particle arrays into cell order, so that the pair loop reads neighbours that lie close in
         memory, and build the Verlet list on them. With activity tracking the active particles come first (each
-        part in cell order): every per-particle loop of a step then runs over the first n_active only."""
-        self._bin(self.x, self.y)
-        o = self._order.copy()
+        part in cell order): every per-particle loop of a step then runs over the first n_active only. The still
+        particles do not move, so once they are in cell order only the active ones and those activated since the
+        last reordering are sorted again, and the arrays of the still ones are left alone when none was
+        activated."""
+        prefix = self._sorted_prefix
+        if self.tracking and prefix is not None:
+            new = np.flatnonzero(self.active[prefix:] == ACTIVE) + prefix
+            moving = np.concatenate([np.arange(prefix), new]) if new.size else np.arange(prefix)
+            o = moving[self._cell_order(self.x[moving], self.y[moving])]
+            if new.size:
+                o = np.concatenate([o, np.flatnonzero(self.active[prefix:] != ACTIVE) + prefix])
+        else:
+            self._bin(self.x, self.y)
+            o = self._order.copy()
+            if self.tracking:
+                o = np.concatenate([o[self.active[o] == ACTIVE], o[self.active[o] != ACTIVE]])
+        names = ("x", "y", "u", "v", "rho", "body", "id", "_nnb", "active")
+        if o.size == self.x.size:
+            for name in names:
+                setattr(self, name, getattr(self, name)[o])
+            if self.tracking:
+                self._still_in_half()
+        else:  # only the active prefix moved
+            for name in names:
+                a = getattr(self, name)
+                a[:o.size] = a[o]
         if self.tracking:
-            o = np.concatenate([o[self.active[o] == ACTIVE], o[self.active[o] != ACTIVE]])
-        self.x, self.y, self.u, self.v, self.rho, self.body, self.id, self._nnb, self.active = (
-            a[o] for a in (self.x, self.y, self.u, self.v, self.rho, self.body, self.id, self._nnb, self.active))
-        if self.tracking:
-            self._still_in_half()
+            self._sorted_prefix = self.n_active
         self._build_list(self.x, self.y)
         self._moved = 0.0
+
+    def _cell_order(self, x, y) -> np.ndarray:
+        """The order of the particles (x, y) by cell (stable), through the solver's binning arrays."""
+        g, k = self.grid, x.size
+        nb = bin_particles(x, y, g.x0, g.y0, 1.0 / g.size, g.ncx, g.ncy, self._cell[:k], self._start, self._order[:k])
+        if nb < k:
+            i = int(np.nonzero(self._cell[:k] < 0)[0][0])
+            raise RunFailed(f"a particle left the tank at ({x[i]:.4g}, {y[i]:.4g}) m")
+        return self._order[:k].copy()
 
     def _still_in_half(self):
         """The half-step state of the still particles is their state (the predictor skips them), and they have no
@@ -331,6 +360,7 @@ class Solver:
         if self.tracking:
             self.active[:] = STILL
             self.n_active = 0
+            self._sorted_prefix = None  # the still particles are not in cell order yet
             self._update_activity()
             self._sort()  # active first, and lists for them only
 

@@ -51,7 +51,8 @@ def test_verlet_lists_hold_exactly_the_pairs_within_the_radius_plus_far_padding(
     cell, start, order = np.empty(n, np.int64), np.empty(grid.ncells + 1, np.int64), np.empty(n, np.int64)
     bin_particles(x, y, grid.x0, grid.y0, 1.0 / grid.size, grid.ncx, grid.ncy, cell, start, order)
     nbr, count = np.empty((n, 64), np.uint32), np.empty(n, np.int64)
-    build_neighbour_list(x, y, np.ones(n, np.uint8), order, cell, start, grid.ncx, radius, lanes, nbr, count)
+    need = build_neighbour_list(x, y, np.ones(n, np.uint8), order, cell, start, grid.ncx, radius, lanes, nbr, count)
+    assert need <= nbr.shape[1]  # complete
     within, padding = set(), 0
     for i in range(n):
         js = nbr[i, :count[i]].astype(int)
