@@ -596,15 +596,20 @@ def _speed_section(doc: Document, folder: Path) -> None:
                   show=[c for c in ("case", "activity", "threads", "particles", "steps", "wall_s",
                                     "active_share_of_steps", "wall_ratio_to_untracked") if c in read["activity"]])
     if "profile" in read:
-        doc.text("Where the time goes: one collapse run at dr = 0.015 m on one thread, its wall time split over the "
-                 "kernels of a step. The pair loop (both force evaluations of the predictor-corrector) dominates, so "
-                 "the next gains are in it: fewer pairs (a smaller support at h = 1.0 dr, or computing each pair once "
-                 "for both particles, which needs a thread-safe scatter to stay bit-identical) or a GPU for the "
-                 "300,000-particle channel. The study's fixed steps are already 1.5 x the adaptive one for our c0 "
-                 "(c0 dt / h = 0.3); at the study's spacing the h1 = 1 m wet bed holds with them only with alpha "
-                 "= 0.1 and delta-SPH under its plunging jet. "
-                 "Nor is single precision: a float32 pair loop measured 1.09 x the float64 one (docs/architecture.md).")
-        doc.table(read["profile"], "bench_profile", "Profile of a step (sph.bench).", show=["part", "wall_s", "share"])
+        doc.text("Where the time goes: a collapse run (dr = 0.015 m) and the tracked section-5 channel (h1 = 3 m, "
+                 "shortened to 600 m, which nothing reaches in 6 s, at dr = 0.3 m with the study's c0 dt / h = 0.3), "
+                 "each on one thread, their wall time split over the kernels of a step, with how often each runs. "
+                 "The pair loop (both force evaluations of the predictor-corrector) dominates; on the channel the "
+                 "Verlet list, rebuilt every few steps, takes most of the rest: it tests about three candidates from "
+                 "nine cells for each pair it keeps. What would be next: fewer pairs (a smaller support at h = 1.0 "
+                 "dr, which the study allows, or computing each pair once for both particles, which needs a "
+                 "deterministic scatter to stay bit-identical across thread counts), a cheaper list build, or a GPU "
+                 "for the 300,000-particle channel. The study's fixed steps are already 1.5 x the adaptive one for "
+                 "our c0 (c0 dt / h = 0.3). A softer sound speed, 10 sqrt(g h0) with twice the step, ran the channel "
+                 "1.6 x faster but moved its interface by 2.6-5.5 dr (docs/architecture.md). Nor is single "
+                 "precision: a float32 pair loop measured 1.07-1.14 x the float64 one.")
+        doc.table(read["profile"], "bench_profile", "Profile of a step (sph.bench).",
+                  show=[c for c in ("case", "part", "wall_s", "share", "calls_per_step") if c in read["profile"]])
     if "terms" in read:
         doc.table(read["terms"], "bench_terms", "Each switchable term off, the kernels timed on one state, per "
                   "particle-step, one thread, all variants interleaved in one process (sph.bench): a term that is off "
