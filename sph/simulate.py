@@ -258,13 +258,14 @@ class Solver:
         self.gate_mode = mode
 
     # --- one force evaluation ------------------------------------------------------------------------------
-    def _bin(self, x, y):
-        """Sort the particles into the cells (self._cell, self._start, self._order)."""
-        g = self.grid
-        nb = bin_particles(x, y, g.x0, g.y0, 1.0 / g.size, g.ncx, g.ncy, self._cell, self._start, self._order)
-        if nb < x.size:
-            i = int(np.nonzero(self._cell < 0)[0][0])
-            raise RunFailed(f"particle {i} left the tank at ({x[i]:.4g}, {y[i]:.4g}) m")
+    def _bin(self, x, y, ids=None):
+        """Sort the particles (x, y), all of them or those with indices `ids`, into the cells: the first x.size
+        entries of self._cell and self._order, and self._start."""
+        g, k = self.grid, x.size
+        nb = bin_particles(x, y, g.x0, g.y0, 1.0 / g.size, g.ncx, g.ncy, self._cell[:k], self._start, self._order[:k])
+        if nb < k:
+            i = int(np.nonzero(self._cell[:k] < 0)[0][0])
+            raise RunFailed(f"particle {i if ids is None else ids[i]} left the tank at ({x[i]:.4g}, {y[i]:.4g}) m")
 
     def _build_list(self, x, y):
         """Bin the particles and build the Verlet list of radius (2 + SKIN) h at these positions."""
@@ -295,7 +296,8 @@ class Solver:
         if self.tracking and prefix is not None:
             new = np.flatnonzero(self.active[prefix:] == ACTIVE) + prefix
             moving = np.concatenate([np.arange(prefix), new]) if new.size else np.arange(prefix)
-            o = moving[self._cell_order(self.x[moving], self.y[moving])]
+            self._bin(self.x[moving], self.y[moving], moving)
+            o = moving[self._order[:moving.size]]
             if new.size:
                 o = np.concatenate([o, np.flatnonzero(self.active[prefix:] != ACTIVE) + prefix])
         else:
@@ -317,15 +319,6 @@ class Solver:
             self._sorted_prefix = self.n_active
         self._build_list(self.x, self.y)
         self._moved = 0.0
-
-    def _cell_order(self, x, y) -> np.ndarray:
-        """The order of the particles (x, y) by cell (stable), through the solver's binning arrays."""
-        g, k = self.grid, x.size
-        nb = bin_particles(x, y, g.x0, g.y0, 1.0 / g.size, g.ncx, g.ncy, self._cell[:k], self._start, self._order[:k])
-        if nb < k:
-            i = int(np.nonzero(self._cell[:k] < 0)[0][0])
-            raise RunFailed(f"a particle left the tank at ({x[i]:.4g}, {y[i]:.4g}) m")
-        return self._order[:k].copy()
 
     def _still_in_half(self):
         """The half-step state of the still particles is their state (the predictor skips them), and they have no

@@ -30,11 +30,12 @@ CASES = {
                      {"tank": {"length": 500.0, "gate_x": 250.0},
                       "output": {"end_time": 12.0, "times": [4.0, 8.0, 12.0], "field_times": [],
                                  "figure_times": [12.0]},
-                      "reference": {"window": [4.0, 12.0]}, "sph": {"dr": 1.0, "dt": 0.0, "density_diffusion": 0.0}}),
+                      "reference": {"window": [4.0, 12.0]},
+                      "sph": {"dr": 1.0, "dt": 0.0, "alpha": 0.02, "density_diffusion": 0.0}}),
 }
-# The section-5 scenes add delta-SPH for the study's spacing; here it is off, as in the section-3 case, so that both
-# compare tracking on the study's scheme. With it on at 1 m the tracked front was 2.07 dr from the untracked one, but
-# 0.75 m (rms) from Stoker's where the untracked one was 4.20 m off: the difference was the untracked run's.
+# The section-5 scenes stabilise the study's spacing with alpha = 0.1 and delta-SPH; here the study's scheme is kept,
+# as in the section-3 case, so that both compare tracking on it. With delta-SPH (alpha = 0.02) at 1 m the tracked
+# front was 2.07 dr from the untracked one, but 0.75 m (rms) from Stoker's where the untracked one was 4.20 m off.
 # Measured (sec3 / sec5): front median difference 1.08 / 0.34 dr, its rms distance to Stoker 1.30 -> 1.95 / 2.20 ->
 # 3.07 m; mean |d eta| up to 0.0117 / 0.0129 h0, while the mean distance of eta to Stoker falls by 14-27 % (the still
 # water carries no start-up noise into the flow); interface median difference up to 0.79 / 0.74 dr.
