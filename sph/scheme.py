@@ -14,8 +14,9 @@ from numba import njit, prange, types
 from numba.core.extending import intrinsic
 
 from sph.kernel import w, w_and_dw_dr, w_and_dw_dr_tc
-from sph.terms import (artificial_viscosity, continuity, density_diffusion, lennard_jones, mu_ij, near_wall, pressure_factor,
-                       sound_speed, tait_pressure, tensile_correction, tensile_share, wall_frames, wall_offset, xsph_velocity)
+from sph.terms import (artificial_viscosity, continuity, density_diffusion, lennard_jones, mu_ij, near_wall,
+                       pressure_factor, sound_speed, tait_pressure, tensile_correction, tensile_share, wall_frames,
+                       wall_offset, xsph_velocity)
 
 
 @dataclass(frozen=True)

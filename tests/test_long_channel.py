@@ -25,8 +25,8 @@ from conftest import HAVE_FOAM, NO_FOAM
 SCENE = Path(__file__).parent.parent / "scenes" / "sec5_channel_h1_3.toml"
 OVERRIDES = {"tank": {"length": 500.0, "gate_x": 250.0},
              "output": {"end_time": 12.0, "times": [4.0, 8.0, 12.0], "field_times": [12.0], "figure_times": [12.0]},
-             "reference": {"window": [4.0, 12.0]}, "sph": {"dr": 1.0, "dt": 0.0, "alpha": 0.02, "density_diffusion": 0.0},
-             "openfoam": {"cell": 1.0}}
+             "reference": {"window": [4.0, 12.0]},
+             "sph": {"dr": 1.0, "dt": 0.0, "alpha": 0.02, "density_diffusion": 0.0}, "openfoam": {"cell": 1.0}}
 # The study's scheme (alpha = 0.02, no delta-SPH), which holds at 1 m; the scene's alpha = 0.1 and delta-SPH are for
 # the study's spacing (0.2 m: bore 0.2 % from Stoker's over 10-50 s). With them at 1 m the SPH front was 10.3 % ahead
 # at 8 s: the thrown-ahead particles described above, sooner.
