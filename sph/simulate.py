@@ -295,7 +295,7 @@ class Solver:
         prefix = self._sorted_prefix
         if self.tracking and prefix is not None:
             new = np.flatnonzero(self.active[prefix:] == ACTIVE) + prefix
-            moving = np.concatenate([np.arange(prefix), new]) if new.size else np.arange(prefix)
+            moving = np.concatenate([np.arange(prefix), new])
             self._bin(self.x[moving], self.y[moving], moving)
             o = moving[self._order[:moving.size]]
             if new.size:

@@ -168,3 +168,34 @@ def test_a_tracked_run_resumes_to_the_same_bits(tmp_path):
             np.load(tmp_path / "cut" / "frames" / "frame_0001.npz") as b:
         for k in ("x", "y", "u", "v", "rho", "id", "active"):
             assert np.array_equal(a[k], b[k]), k
+
+
+def test_sorting_only_the_active_particles_gives_the_same_bits_as_sorting_all():
+    """A reordering sorts only the active particles and those activated since the last one (`Solver._sort`); a
+    run that sorts every particle at every reordering must end in the same state, bit for bit."""
+    from sph.config import SPHSettings
+    from sph.geometry import Geometry
+    from sph.simulate import Problem, Solver
+
+    runs = []
+    for incremental in (True, False):
+        s = Solver(Problem(Geometry(200.0, 14.0, 100.0, 10.0, 4.5), SPHSettings(dr=0.5, vtk=False, activity=True),
+                           1.5, (1.5,)))
+        if not incremental:
+            sort = s._sort
+
+            def sort_all(sort=sort, s=s):
+                s._sorted_prefix = None
+                sort()
+            s._sort = sort_all
+        s.set_gate("none")
+        s.start_activity()
+        n_start = s.n_active
+        while s.t < 1.5:
+            s.advance(1.5)
+        assert n_start < s.n_active < s.x.size  # particles were activated along the way, some are still
+        runs.append(s)
+    a, b = runs
+    assert a.step == b.step
+    for k in ("x", "y", "u", "v", "rho", "id", "active"):
+        assert np.array_equal(getattr(a, k), getattr(b, k)), k

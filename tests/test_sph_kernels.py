@@ -64,6 +64,15 @@ def test_verlet_lists_hold_exactly_the_pairs_within_the_radius_plus_far_padding(
     assert within == pairs_brute_force(x, y, radius)
     assert np.mean(count % lanes == 0) > 0.99
     assert padding == 0 if lanes == 1 else padding > 0.5 * n
+    # a row one slot too narrow is reported as incomplete (the caller widens and rebuilds), one just wide enough
+    # gives the same lists
+    short = np.empty((n, need - 1), np.uint32)
+    assert build_neighbour_list(x, y, np.ones(n, np.uint8), order, cell, start, grid.ncx, radius, lanes, short,
+                                np.empty(n, np.int64)) > short.shape[1]
+    fits, fit_count = np.empty((n, need), np.uint32), np.empty(n, np.int64)
+    build_neighbour_list(x, y, np.ones(n, np.uint8), order, cell, start, grid.ncx, radius, lanes, fits, fit_count)
+    assert np.array_equal(fit_count, count)
+    assert all(np.array_equal(fits[i, :count[i]], nbr[i, :count[i]]) for i in range(n))
 
 
 def _disturbed_solver(switches=None, **settings):
