@@ -18,7 +18,7 @@ bound, widened by a margin m, reaches it:
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 STILL, ACTIVE = 0, 1
 
@@ -29,16 +29,27 @@ def dependence_bounds(t: float, gate_x: float, h0: float, h1: float, g: float, m
 
 
 @njit(cache=True)
-def spread_activity(x, u, active, x_lo, x_hi, speed, margin, width):
+def column_counts(x, width, ncols):
+    """How many of the particles at x lie in each column [c width, (c + 1) width), c = 0 ... ncols - 1."""
+    count = np.zeros(ncols, np.int64)
+    for i in range(x.shape[0]):
+        count[min(max(int(x[i] / width), 0), ncols - 1)] += 1
+    return count
+
+
+@njit(parallel=True, cache=True)
+def spread_activity(x, u, active, n_active, still_count, x_lo, x_hi, speed, margin, width):
     """Activate the still particles within [x_lo, x_hi] or within `margin` of the x-extent of the columns (of
-    width `width`, from x = 0) whose mean |u| exceeds `speed`. Returns how many were activated and the interval
-    [lo, hi] used."""
-    n = x.shape[0]
-    ncols = int(x.max() / width) + 1
-    total = np.zeros(ncols)
-    count = np.zeros(ncols)
-    for i in range(n):
-        c = int(x[i] / width)
+    width `width`, from x = 0) whose mean |u| over all their particles exceeds `speed`. The first n_active
+    particles are the active ones and the rest are still (the solver's layout); still_count holds the still
+    particles of each column (`column_counts`) and is updated here, so that a call costs a pass over the active
+    particles, not all of them, plus a parallel pass over the still. Returns how many were activated and the
+    interval [lo, hi] used."""
+    ncols = still_count.shape[0]
+    total = np.zeros(ncols)  # the still have u = 0
+    count = still_count.astype(np.float64)
+    for i in range(n_active):
+        c = min(max(int(x[i] / width), 0), ncols - 1)
         total[c] += u[i]
         count[c] += 1.0
     lo, hi = x_lo, x_hi
@@ -47,8 +58,13 @@ def spread_activity(x, u, active, x_lo, x_hi, speed, margin, width):
             lo = min(lo, c * width - margin)
             hi = max(hi, (c + 1) * width + margin)
     new = 0
-    for i in range(n):
-        if active[i] == STILL and lo <= x[i] <= hi:
+    for i in prange(n_active, x.shape[0]):
+        if lo <= x[i] <= hi:
             active[i] = ACTIVE
             new += 1
+    if new:
+        still_count[:] = 0
+        for i in range(n_active, x.shape[0]):
+            if active[i] == STILL:
+                still_count[min(max(int(x[i] / width), 0), ncols - 1)] += 1
     return new, lo, hi

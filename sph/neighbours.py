@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit, prange
+from numba.cpython.unsafe.numbers import trailing_zeros
 
 
 @dataclass(frozen=True)
@@ -90,36 +91,22 @@ def build_neighbour_list(x, y, active, order, cell, start, ncx, radius, lanes, n
     particle (active[i] == 0, `sph.activity`) gets no list of its own but is in the lists of others. Each list
     is padded to a multiple of `lanes` with the first particles of the same cells beyond `radius`, where there
     are enough: they contribute exactly zero (the kernel vanishes beyond 2h), and the vectorized pair loop then
-    has no scalar remainder. One pass, without branches: the pairs are compacted from the row's start, the first
-    lanes - 1 far particles kept at its end, each with a slot that takes the overflow. Returns the row width
-    the lists need; when it exceeds nbr's width they are incomplete and the caller must widen nbr and rebuild."""
+    has no scalar remainder. Each run of up to 64 candidates is tested without branches into a bit mask, and
+    only the set bits are stored: the pairs from the row's start, the first lanes - 1 far particles at its end,
+    each with a slot that takes the overflow. Returns the row width the lists need; when it exceeds nbr's width
+    they are incomplete and the caller must widen nbr and rebuild."""
     n = order.shape[0]
     width = nbr.shape[1]
     spill = width - lanes - 1  # pairs overflow here; far particles at spill + 1 ..., overflowing at width - 1
     r2max = radius * radius
+    one = np.uint64(1)
     need = 0
     for k in prange(n):
         i = order[k]
         if active[i] == 0:
             count[i] = 0
             continue
-        c = cell[i]
-        cx = c % ncx
-        cy = c // ncx
-        cnt = 0
-        far = 0
-        for row in range(cy - 1, cy + 2):
-            lo = start[row * ncx + cx - 1]
-            hi = start[row * ncx + cx + 2]
-            for kk in range(lo, hi):
-                j = order[kk]
-                dx = x[i] - x[j]
-                dy = y[i] - y[j]
-                d2 = dx * dx + dy * dy
-                nbr[i, min(cnt, spill)] = j
-                nbr[i, spill + 1 + min(far, lanes - 1)] = j
-                cnt += d2 < r2max and j != i
-                far += d2 >= r2max
+        cnt, far = _list_row(x, y, i, k, order, cell[i], start, ncx, r2max, lanes, nbr[i], spill, one)
         need = max(need, cnt + lanes + 1)
         if cnt <= spill:
             pad = min((lanes - cnt % lanes) % lanes, far)
@@ -128,3 +115,37 @@ def build_neighbour_list(x, y, active, order, cell, start, ncx, radius, lanes, n
             cnt += pad
         count[i] = cnt
     return need
+
+
+@njit(cache=True)
+def _list_row(x, y, i, k, order, c, start, ncx, r2max, lanes, row, spill, one):
+    """One particle's list (for `build_neighbour_list`; i = order[k]): returns the pairs stored and the far
+    particles kept (at most lanes - 1)."""
+    xi, yi = x[i], y[i]
+    cx, cy = c % ncx, c // ncx
+    cnt = 0
+    far = 0
+    for r in range(cy - 1, cy + 2):
+        lo = start[r * ncx + cx - 1]
+        hi = start[r * ncx + cx + 2]
+        for base in range(lo, hi, 64):
+            top = min(hi, base + 64)
+            near = np.uint64(0)
+            for kk in range(base, top):
+                j = order[kk]
+                dx = xi - x[j]
+                dy = yi - y[j]
+                near |= np.uint64(dx * dx + dy * dy < r2max) << np.uint64(kk - base)
+            beyond = ~near & ((one << np.uint64(top - base - 1) << one) - one)  # the far ones of this run
+            if base <= k < top:
+                near &= ~(one << np.uint64(k - base))  # not i itself
+            while near:
+                nbr_j = order[base + np.int64(trailing_zeros(near))]
+                row[min(cnt, spill)] = nbr_j
+                cnt += 1
+                near &= near - one
+            while beyond and far < lanes - 1:
+                row[spill + 1 + far] = order[base + np.int64(trailing_zeros(beyond))]
+                far += 1
+                beyond &= beyond - one
+    return cnt, far

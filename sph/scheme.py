@@ -29,6 +29,7 @@ class Switches:
     pairing_fix: bool = True  # Thomas & Couchman (1992) gradient
     tensile_n: int = 4
     density_diffusion: bool = False  # delta-SPH (`sph.density_diffusion` > 0)
+    time_step_limit: bool = True  # the largest |mu_ij| for the viscous step limit; off when `sph.dt` is fixed
 
 
 @dataclass(frozen=True)
@@ -81,13 +82,14 @@ def _per_particle(rho, rho0, b, m):
 def make_rates(switches: Switches):
     """Compile the rates loop for one set of switches (cached per process)."""
     VISCOSITY, TENSILE, XSPH, TENSILE_N = switches.viscosity, switches.tensile, switches.xsph, switches.tensile_n
-    DIFFUSION = switches.density_diffusion
+    DIFFUSION, LIMIT = switches.density_diffusion, switches.time_step_limit
     kernel_pair = w_and_dw_dr_tc if switches.pairing_fix else w_and_dw_dr
 
     @njit(parallel=True, fastmath=True, error_model="numpy", cache=False)
     def rates(x, y, u, v, rho, n_own, nbr, count, walls, consts, ax, ay, drho, xu, xv, mu_max, n_neighbours):
         """Fill, for the first n_own fluid particles: acceleration (ax, ay), d rho/dt, XSPH velocity (xu, xv),
-        the largest |mu_ij| (for the viscous time-step limit) and the number of neighbours within 2h. Pairs come
+        the largest |mu_ij| (for the viscous time-step limit; 0 when that switch is off) and the number of
+        neighbours within 2h. Pairs come
         from the Verlet list (nbr, count) (`sph.neighbours.build_neighbour_list`). With activity tracking the
         solver keeps the active particles first, so the still ones after them get no pair loop and act only as
         neighbours."""
@@ -130,7 +132,8 @@ def make_rates(switches: Switches):
                 dr_ += continuity(m, du, dv, gx, gy)
                 coef = pressure_factor(pri, prj)
                 mu = mu_ij(du * dx + dv * dy, inv * r * rho_ij, h)
-                mu_bits = max(mu_bits, _bits(abs(mu) if inside else 0.0))
+                if LIMIT:
+                    mu_bits = max(mu_bits, _bits(abs(mu) if inside else 0.0))
                 if VISCOSITY:
                     c_ij = 0.5 * (ci + sound_speed(rj, rho0, c0))
                     coef += artificial_viscosity(mu, c_ij, inv * r * e, alpha, beta)

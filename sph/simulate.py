@@ -17,7 +17,7 @@ from typing import Callable
 import numpy as np
 from numba import njit, prange, set_num_threads, config as numba_config
 
-from sph.activity import ACTIVE, STILL, dependence_bounds, spread_activity
+from sph.activity import ACTIVE, STILL, column_counts, dependence_bounds, spread_activity
 from sph.config import SPHSettings
 from sph.geometry import Geometry, build_particles
 from sph.kernel import w
@@ -156,25 +156,38 @@ def min_pair_distance(x, y, nbr, count, n_neighbours, bulk):
     return np.sqrt(best), where
 
 
-@njit(cache=True)
+@njit(parallel=True, cache=True)
 def _first_bad(x, y, u, v, rho, rho0, bound, length, n_neighbours, bulk):
     """Index and kind of the first particle that breaks a guard: 1 not finite, 2 outside the tank,
     3 density beyond the bound (checked for particles with at least `bulk` neighbours: a splash particle with
     a truncated kernel has no material density to check); (-1, 0) when all are good. Also returns the largest
-    bulk |rho/rho0 - 1|, in the same pass."""
+    bulk |rho/rho0 - 1|, in the same pass (for a failed kind 3, that particle's)."""
+    n = x.shape[0]
+    first = n
     dev = 0.0
-    for i in range(x.shape[0]):
-        if not (np.isfinite(x[i]) and np.isfinite(y[i]) and np.isfinite(u[i]) and np.isfinite(v[i])
-                and np.isfinite(rho[i])):
-            return i, 1, dev
-        if x[i] < 0.0 or x[i] > length or y[i] < 0.0:
-            return i, 2, dev
-        if n_neighbours[i] >= bulk:
-            d = abs(rho[i] / rho0 - 1.0)
-            if d > bound:
-                return i, 3, d
-            dev = max(dev, d)
-    return -1, 0, dev
+    for i in prange(n):
+        finite = (np.isfinite(x[i]) and np.isfinite(y[i]) and np.isfinite(u[i]) and np.isfinite(v[i])
+                  and np.isfinite(rho[i]))
+        d = abs(rho[i] / rho0 - 1.0) if finite and n_neighbours[i] >= bulk else 0.0
+        bad = not finite or x[i] < 0.0 or x[i] > length or y[i] < 0.0 or d > bound
+        first = min(first, i if bad else n)
+        dev = max(dev, d)
+    if first == n:
+        return -1, 0, dev
+    i = first
+    if not (np.isfinite(x[i]) and np.isfinite(y[i]) and np.isfinite(u[i]) and np.isfinite(v[i])
+            and np.isfinite(rho[i])):
+        return i, 1, dev
+    if x[i] < 0.0 or x[i] > length or y[i] < 0.0:
+        return i, 2, dev
+    return i, 3, abs(rho[i] / rho0 - 1.0)
+
+
+@njit(parallel=True, cache=True)
+def _take(a, order, out):
+    """out[k] = a[order[k]], in parallel (numpy's fancy indexing runs on one core)."""
+    for k in prange(order.shape[0]):
+        out[k] = a[order[k]]
 
 
 def hydrostatic_density(y, depth, b, g, rho0=RHO0):
@@ -201,7 +214,7 @@ class Solver:
                                 delta=s.density_diffusion)
         self.switches = Switches(viscosity=s.alpha > 0 or s.beta > 0, tensile=s.tensile and s.tensile_eps > 0,
                                  xsph=s.xsph_eps > 0, pairing_fix=s.pairing_fix, tensile_n=s.tensile_n,
-                                 density_diffusion=s.density_diffusion > 0)
+                                 density_diffusion=s.density_diffusion > 0, time_step_limit=s.dt <= 0)
         self.rates_fn = make_rates(self.switches)
         with_gate = problem.lift_speed is not None or s.settle
         parts = build_particles(geo, self.dr)
@@ -233,6 +246,7 @@ class Solver:
         self._count = np.zeros(n, np.int64)
         self._list_xy = None
         self._sorted_prefix = None  # with tracking: n_active at the last reordering, after which the still follow
+        self._still_count = None  # with tracking: the still particles per column (`_count_still`)
         self._moved = None  # largest displacement of (x, y) since the list was built; None: not known
         self._energy0 = None
         self._potential0 = np.nan
@@ -306,15 +320,16 @@ class Solver:
             if self.tracking:
                 o = np.concatenate([o[self.active[o] == ACTIVE], o[self.active[o] != ACTIVE]])
         names = ("x", "y", "u", "v", "rho", "body", "id", "_nnb", "active")
-        if o.size == self.x.size:
-            for name in names:
-                setattr(self, name, getattr(self, name)[o])
-            if self.tracking:
-                self._still_in_half()
-        else:  # only the active prefix moved
-            for name in names:
-                a = getattr(self, name)
-                a[:o.size] = a[o]
+        for name in names:
+            a = getattr(self, name)
+            moved = np.empty(o.size, a.dtype)
+            _take(a, o, moved)
+            if o.size == a.size:
+                setattr(self, name, moved)
+            else:  # only the active prefix moved
+                a[:o.size] = moved
+        if o.size == self.x.size and self.tracking:
+            self._still_in_half()
         if self.tracking:
             self._sorted_prefix = self.n_active
         self._build_list(self.x, self.y)
@@ -340,7 +355,7 @@ class Solver:
         b = self._buf
         self.rates_fn(x, y, u, v, rho, self.n_active, self._nbr, self._count, walls, self.consts.as_tuple(), b["ax"],
                       b["ay"], b["drho"], b["xu"], b["xv"], b["mu"], self._nnb)
-        self.interactions += int(self._nnb.sum())
+        self.interactions += int(self._nnb[:self.n_active].sum())  # the still have none
         return b["ax"], b["ay"], b["drho"], b["xu"], b["xv"], b["mu"]
 
     # --- activity tracking ----------------------------------------------------------------------------------
@@ -354,8 +369,14 @@ class Solver:
             self.active[:] = STILL
             self.n_active = 0
             self._sorted_prefix = None  # the still particles are not in cell order yet
+            self._count_still()
             self._update_activity()
             self._sort()  # active first, and lists for them only
+
+    def _count_still(self):
+        """The still particles (after the first n_active) of each column of the activity update."""
+        ncols = int(self.p.geometry.length / self.grid.size) + 1
+        self._still_count = column_counts(self.x[self.n_active:], self.grid.size, ncols)
 
     def _update_activity(self) -> int:
         """Activate by the domain of dependence and by the x-extent of the moving columns (`sph.activity`);
@@ -363,8 +384,8 @@ class Solver:
         geo, s = self.p.geometry, self.p.settings
         x_lo, x_hi = dependence_bounds(self.t, geo.gate_x, geo.h0, geo.h1, self.p.g, s.activity_margin * geo.h0)
         speed = s.activity_speed * math.sqrt(self.p.g * geo.h0)
-        new, _, _ = spread_activity(self.x, self.u, self.active, x_lo, x_hi, speed, s.activity_margin * geo.h0,
-                                    self.grid.size)
+        new, _, _ = spread_activity(self.x, self.u, self.active, self.n_active, self._still_count, x_lo, x_hi, speed,
+                                    s.activity_margin * geo.h0, self.grid.size)
         self.n_active += new
         return new
 
@@ -642,6 +663,7 @@ def _restore(solver: Solver, path: Path):
             raise CheckpointError(f"{path}: its active particles are not stored first (an older layout); "
                                   "start the run again without --resume")
         solver._still_in_half()
+        solver._count_still()
     t, step, dt_first, dt_min, inter, max_dev, active_steps = data["scalars"]
     solver.active_steps = int(active_steps)
     solver.t, solver.step, solver.dt_first, solver.dt_min = float(t), int(step), float(dt_first), float(dt_min)

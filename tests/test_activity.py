@@ -18,7 +18,7 @@ from comparisons.contract import read_run
 from comparisons.runs import run_folder, run_scene
 from comparisons.scene import G, load_scene
 from swe.dambreak import DamBreak
-from sph.activity import ACTIVE, STILL, dependence_bounds, spread_activity
+from sph.activity import ACTIVE, STILL, column_counts, dependence_bounds, spread_activity
 from sph.geometry import build_particles
 
 SCENES = Path(__file__).parent.parent / "scenes"
@@ -53,19 +53,26 @@ def test_dependence_bounds_follow_the_long_waves():
 
 
 def test_spread_activity_reaches_a_margin_beyond_the_moving_columns():
-    # columns of width 1: [0, 1) ... [9, 10), two particles each (x = c + 0.25, c + 0.75)
+    # columns of width 1: [0, 1) ... [9, 10), two particles each (x = c + 0.25, c + 0.75); the solver's layout:
+    # the active particles (columns 4-6) first, then the still ones
     x = np.repeat(np.arange(10.0), 2) + np.tile([0.25, 0.75], 10)
+    x = np.concatenate([x[8:14], x[:8], x[14:]])
     u = np.zeros(20)
-    u[8:10] = [2.0, 0.1]  # column 4: mean 1.05 > 1, moving water
-    u[10:12] = [3.0, -3.0]  # column 5: noise, mean 0
-    u[12] = 1.5  # column 6: mean 0.75 < 1
+    u[0:2] = [2.0, 0.1]  # column 4: mean 1.05 > 1, moving water
+    u[2:4] = [3.0, -3.0]  # column 5: noise, mean 0
+    u[4] = 1.5  # column 6: mean 0.75 < 1
     active = np.full(20, STILL, np.uint8)
-    active[8:14] = ACTIVE
+    active[:6] = ACTIVE
+    still = column_counts(x[6:], 1.0, 10)
+    assert still.tolist() == [2, 2, 2, 2, 0, 0, 0, 2, 2, 2]
     # the moving column 4 spans [4, 5): with the margin 1.5, [2.5, 6.5]; the bounds [8.6, 9.4] reach x = 9.25
-    new, lo, hi = spread_activity(x, u, active, 8.6, 9.4, 1.0, 1.5, 1.0)
+    new, lo, hi = spread_activity(x, u, active, 6, still, 8.6, 9.4, 1.0, 1.5, 1.0)
     assert (lo, hi) == (2.5, 9.4) and new == 8  # one interval: x = 2.75 ... 9.25, less the six active ones
-    assert active.tolist() == [STILL] * 5 + [ACTIVE] * 14 + [STILL]
-    new, lo, hi = spread_activity(x, u * 0.0, active, 8.6, 9.4, 1.0, 1.5, 1.0)
+    assert sorted(x[active == ACTIVE].tolist()) == [c + f for c in range(2, 10) for f in (0.25, 0.75)][1:-1]
+    assert still.tolist() == [2, 2, 1, 0, 0, 0, 0, 0, 0, 1]  # updated with the activated ones
+    order = np.argsort(active == STILL, kind="stable")  # active first again, as the solver reorders them
+    x, u, active = x[order], u[order] * 0.0, active[order]
+    new, lo, hi = spread_activity(x, u, active, 14, still, 8.6, 9.4, 1.0, 1.5, 1.0)
     assert (new, lo, hi) == (0, 8.6, 9.4)  # once active, stays active
 
 

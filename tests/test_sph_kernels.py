@@ -95,7 +95,7 @@ def test_numba_rates_match_the_numpy_reference(tensile, alpha, xsph, delta):
     got = s._rates(s.x, s.y, s.u, s.v, s.rho, s._boundary(0.0))[:5]
     want = rates_reference(s.x, s.y, s.u, s.v, s.rho, s._boundary(0.0), s.consts, s.switches)
     assert s.switches == Switches(viscosity=alpha > 0, tensile=tensile, xsph=xsph > 0, pairing_fix=tensile,
-                                  density_diffusion=delta > 0)
+                                  density_diffusion=delta > 0, time_step_limit=True)
     for g, r in zip(got, want):
         np.testing.assert_allclose(g, r, rtol=1e-9, atol=1e-9 * np.abs(r).max())
 

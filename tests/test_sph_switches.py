@@ -69,3 +69,21 @@ def test_density_diffusion_smooths_density(base):
     on = _run(density_diffusion=0.1)
     assert on["switches"].density_diffusion and not base["switches"].density_diffusion
     assert on["rho_noise"] < 0.7 * base["rho_noise"], (on, base)
+
+
+def test_a_fixed_time_step_compiles_out_the_viscous_step_limit():
+    """With sph.dt fixed the largest |mu_ij| is not needed: the loop without it gives the same rates, bit for bit,
+    and no mu (the limit's input) at all."""
+    fixed = Solver(Problem(GEO, SPHSettings(dr=L / 16, vtk=False, dt=1e-4), T_END, (T_END,)))
+    adaptive = Solver(Problem(GEO, SPHSettings(dr=L / 16, vtk=False), T_END, (T_END,)))
+    assert (fixed.switches.time_step_limit, adaptive.switches.time_step_limit) == (False, True)
+    fixed.set_gate("none")
+    for _ in range(20):
+        fixed.advance(T_END)
+    args = (fixed.x, fixed.y, fixed.u, fixed.v, fixed.rho, fixed._boundary(fixed.t))
+    without = [a.copy() for a in fixed._rates(*args)]
+    fixed.rates_fn = adaptive.rates_fn
+    with_limit = fixed._rates(*args)
+    for a, b in zip(without[:5], with_limit[:5]):
+        assert np.array_equal(a, b)
+    assert np.all(without[5] == 0.0) and with_limit[5].max() > 0.0
