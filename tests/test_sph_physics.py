@@ -289,3 +289,27 @@ def test_guards_name_the_bound_the_particle_and_the_step(tmp_path):
     s.y[7] = -0.01
     with pytest.raises(RunFailed, match="particle 7 left the tank"):
         s._guard()
+
+
+def test_the_parallel_guard_reports_the_first_bad_particle_and_the_largest_deviation():
+    """Several particles break guards at once: the lowest index is reported with its own kind, whichever thread
+    found it; with none broken, the largest bulk density deviation is returned."""
+    from sph.simulate import RHO0, _first_bad
+    rng = np.random.default_rng(3)
+    n = 20000
+    x, y = rng.uniform(0.1, 0.9, n), rng.uniform(0.1, 0.9, n)
+    u, v = np.zeros(n), np.zeros(n)
+    rho = RHO0 * (1.0 + rng.uniform(-0.01, 0.01, n))
+    nnb = np.full(n, 20)
+    nnb[:100] = 3  # a splash: its density is not checked
+    rho[50] = 2.0 * RHO0
+    i, kind, dev = _first_bad(x, y, u, v, rho, RHO0, 0.05, 1.0, nnb, 10)
+    assert (i, kind) == (-1, 0) and dev == pytest.approx(np.abs(rho[100:] / RHO0 - 1.0).max())
+    rho[15000] = 1.2 * RHO0
+    u[12000] = np.nan
+    x[17000] = 1.5
+    assert _first_bad(x, y, u, v, rho, RHO0, 0.05, 1.0, nnb, 10)[:2] == (12000, 1)
+    u[12000] = 0.0
+    assert _first_bad(x, y, u, v, rho, RHO0, 0.05, 1.0, nnb, 10) == (15000, 3, pytest.approx(0.2))
+    rho[15000] = RHO0
+    assert _first_bad(x, y, u, v, rho, RHO0, 0.05, 1.0, nnb, 10)[:2] == (17000, 2)
