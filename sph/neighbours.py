@@ -31,22 +31,23 @@ class CellGrid:
         return self.ncx * self.ncy
 
 
-@njit(cache=True)
+@njit(parallel=True, cache=True)
 def bin_particles(x, y, x0, y0, inv_size, ncx, ncy, cell, start, order):
     """Counting sort: fill cell[i], start (ncells + 1) and order. A particle outside the grid gets cell -1
-    and is left out of `order` (callers treat it as having left the domain). Returns the count binned."""
+    and is left out of `order` (callers treat it as having left the domain). Returns the count binned. The
+    cells are found in parallel, counted and filled in one thread (in particle order, so that each cell's
+    particles keep their order)."""
     ncells = ncx * ncy
-    start[:] = 0
     n = x.shape[0]
-    for i in range(n):
+    for i in prange(n):
         cx = int(np.floor((x[i] - x0) * inv_size))
         cy = int(np.floor((y[i] - y0) * inv_size))
-        if cx < 1 or cx > ncx - 2 or cy < 1 or cy > ncy - 2:
-            cell[i] = -1
-        else:
-            c = cy * ncx + cx
-            cell[i] = c
-            start[c + 1] += 1
+        inside = 1 <= cx <= ncx - 2 and 1 <= cy <= ncy - 2
+        cell[i] = cy * ncx + cx if inside else -1
+    start[:] = 0
+    for i in range(n):
+        start[cell[i] + 1] += 1  # cell -1 counts in start[0], reset below
+    start[0] = 0
     for c in range(ncells):
         start[c + 1] += start[c]
     fill = start[:-1].copy()

@@ -88,18 +88,25 @@ def _predict(x, y, u, v, rho, xu, xv, ax, ay, drho, half_dt, xh, yh, uh, vh, rh,
 
 
 @njit(parallel=True, cache=True)
-def _correct(x, y, u, v, rho, xu, xv, ax, ay, drho, half_dt, x0, y0):
-    """Corrector and extrapolation in place: q^(n+1) = 2 (q^n + dt/2 F(q^(n+1/2))) - q^n; returns the largest
-    distance of the new positions from (x0, y0)."""
+def _correct(x, y, u, v, rho, xu, xv, ax, ay, drho, half_dt, x0, y0, rho0, bound, length, n_neighbours, bulk):
+    """Corrector and extrapolation in place: q^(n+1) = 2 (q^n + dt/2 F(q^(n+1/2))) - q^n. Returns the largest
+    distance of the new positions from (x0, y0), and the guards' verdict on the new state in the same pass, as
+    `_first_bad` gives it (the first bad particle or -1, and the largest bulk density deviation)."""
+    n = x.shape[0]
     d2 = 0.0
-    for i in prange(x.shape[0]):
+    first = n
+    dev = 0.0
+    for i in prange(n):
         x[i] = 2.0 * (x[i] + half_dt * xu[i]) - x[i]
         y[i] = 2.0 * (y[i] + half_dt * xv[i]) - y[i]
         u[i] = 2.0 * (u[i] + half_dt * ax[i]) - u[i]
         v[i] = 2.0 * (v[i] + half_dt * ay[i]) - v[i]
         rho[i] = 2.0 * (rho[i] + half_dt * drho[i]) - rho[i]
         d2 = max(d2, (x[i] - x0[i]) ** 2 + (y[i] - y0[i]) ** 2)
-    return np.sqrt(d2)
+        kind, d = _verdict(x[i], y[i], u[i], v[i], rho[i], rho0, bound, length, n_neighbours[i] >= bulk)
+        first = min(first, i if kind else n)
+        dev = max(dev, d)
+    return np.sqrt(d2), first if first < n else -1, dev
 
 
 @njit(parallel=True, cache=True)
@@ -156,31 +163,30 @@ def min_pair_distance(x, y, nbr, count, n_neighbours, bulk):
     return np.sqrt(best), where
 
 
+@njit(inline="always", cache=True)
+def _verdict(x, y, u, v, rho, rho0, bound, length, bulk):
+    """The guards on one particle: kind 0 good, 1 not finite, 2 outside the tank, 3 density beyond the bound
+    (checked only for a particle in the bulk: a splash particle with a truncated kernel has no material density
+    to check); and its |rho/rho0 - 1| (0 outside the bulk or when not finite)."""
+    if not (np.isfinite(x) and np.isfinite(y) and np.isfinite(u) and np.isfinite(v) and np.isfinite(rho)):
+        return 1, 0.0
+    if x < 0.0 or x > length or y < 0.0:
+        return 2, 0.0
+    d = abs(rho / rho0 - 1.0) if bulk else 0.0
+    return (3 if d > bound else 0), d
+
+
 @njit(parallel=True, cache=True)
 def _first_bad(x, y, u, v, rho, rho0, bound, length, n_neighbours, bulk):
-    """Index and kind of the first particle that breaks a guard: 1 not finite, 2 outside the tank,
-    3 density beyond the bound (checked for particles with at least `bulk` neighbours: a splash particle with
-    a truncated kernel has no material density to check); (-1, 0) when all are good. Also returns the largest
-    bulk |rho/rho0 - 1|, in the same pass (for a failed kind 3, that particle's)."""
+    """The first particle that breaks a guard (`_verdict`), or -1, and the largest bulk |rho/rho0 - 1|."""
     n = x.shape[0]
     first = n
     dev = 0.0
     for i in prange(n):
-        finite = (np.isfinite(x[i]) and np.isfinite(y[i]) and np.isfinite(u[i]) and np.isfinite(v[i])
-                  and np.isfinite(rho[i]))
-        d = abs(rho[i] / rho0 - 1.0) if finite and n_neighbours[i] >= bulk else 0.0
-        bad = not finite or x[i] < 0.0 or x[i] > length or y[i] < 0.0 or d > bound
-        first = min(first, i if bad else n)
+        kind, d = _verdict(x[i], y[i], u[i], v[i], rho[i], rho0, bound, length, n_neighbours[i] >= bulk)
+        first = min(first, i if kind else n)
         dev = max(dev, d)
-    if first == n:
-        return -1, 0, dev
-    i = first
-    if not (np.isfinite(x[i]) and np.isfinite(y[i]) and np.isfinite(u[i]) and np.isfinite(v[i])
-            and np.isfinite(rho[i])):
-        return i, 1, dev
-    if x[i] < 0.0 or x[i] > length or y[i] < 0.0:
-        return i, 2, dev
-    return i, 3, abs(rho[i] / rho0 - 1.0)
+    return first if first < n else -1, dev
 
 
 @njit(parallel=True, cache=True)
@@ -420,10 +426,12 @@ class Solver:
         own = self._own
         moved = _predict(*own(x, y, u, v, rho, xu, xv, ax, ay, dr_), hd, *own(*half), *own(*self._list_xy))
         ax, ay, dr_, xu, xv, _ = self._rates(*half, self._boundary(self.t + hd), moved)
-        self._moved = _correct(*own(x, y, u, v, rho, xu, xv, ax, ay, dr_), hd, *own(*self._list_xy))
+        s = self.p.settings
+        self._moved, bad, dev = _correct(*own(x, y, u, v, rho, xu, xv, ax, ay, dr_), hd, *own(*self._list_xy), RHO0,
+                                         s.density_bound, self.p.geometry.length, self._nnb[:self.n_active],
+                                         self.bulk_neighbours)
         self.step += 1
         self.active_steps += self.n_active
-        s = self.p.settings
         if s.shepard_every and self.step % s.shepard_every == 0:
             if self._list_is_stale(x, y, self._moved):
                 self._sort()
@@ -431,8 +439,9 @@ class Solver:
             out = self._buf["drho"]  # free until the next evaluation
             shepard_filter(x, y, rho, self.active, self._nbr, self._count, self.h, self.consts.mass, out)
             self.rho, self._buf["drho"] = out, rho
+            bad, dev = self._first_bad()  # on the filtered density
         self.t = t_stop if lands else self.t + dt  # land exactly on output and sample times
-        self._guard()
+        self._guard(bad, dev)
         return dt
 
     def _check_time_step(self, dt):
@@ -444,17 +453,23 @@ class Solver:
             raise RunFailed(f"time step {dt:.3g} s collapsed below {s.dt_collapse} x its first value "
                             f"{self.dt_first:.3g} s at step {self.step}, t = {self.t:.6g} s")
 
-    def _guard(self):
+    def _first_bad(self) -> tuple[int, float]:
         s = self.p.settings
-        x, y, u, v, rho, nnb = self._own(self.x, self.y, self.u, self.v, self.rho, self._nnb)
-        i, kind, dev = _first_bad(x, y, u, v, rho, RHO0, s.density_bound, self.p.geometry.length, nnb,
-                                  self.bulk_neighbours)
-        where = f"at step {self.step}, t = {self.t:.6g} s"
-        if kind == 1:
-            raise RunFailed(f"particle {i} has a non-finite value {where}")
-        if kind == 2:
-            raise RunFailed(f"particle {i} left the tank at ({self.x[i]:.4g}, {self.y[i]:.4g}) m {where}")
-        if kind == 3:
+        return _first_bad(*self._own(self.x, self.y, self.u, self.v, self.rho), RHO0, s.density_bound,
+                          self.p.geometry.length, self._nnb[:self.n_active], self.bulk_neighbours)
+
+    def _guard(self, i: int, dev: float):
+        """Fail the run naming the particle, the value and the step, where the guards found particle i bad (i >= 0);
+        else record the largest bulk density deviation dev."""
+        s = self.p.settings
+        if i >= 0:
+            kind, _ = _verdict(self.x[i], self.y[i], self.u[i], self.v[i], self.rho[i], RHO0, s.density_bound,
+                               self.p.geometry.length, self._nnb[i] >= self.bulk_neighbours)
+            where = f"at step {self.step}, t = {self.t:.6g} s"
+            if kind == 1:
+                raise RunFailed(f"particle {i} has a non-finite value {where}")
+            if kind == 2:
+                raise RunFailed(f"particle {i} left the tank at ({self.x[i]:.4g}, {self.y[i]:.4g}) m {where}")
             raise RunFailed(f"particle {i} density {self.rho[i]:.6g} kg/m3 is beyond rho0 (1 +/- "
                             f"{s.density_bound}) {where}")
         self.max_dev = max(self.max_dev, dev)

@@ -288,13 +288,14 @@ def test_guards_name_the_bound_the_particle_and_the_step(tmp_path):
     s = Solver(Problem(Geometry(1.0, 1.0, 0.5, 0.5, 0.0), SPHSettings(dr=0.05), 1.0, (1.0,)))
     s.y[7] = -0.01
     with pytest.raises(RunFailed, match="particle 7 left the tank"):
-        s._guard()
+        s._guard(*s._first_bad())
 
 
 def test_the_parallel_guard_reports_the_first_bad_particle_and_the_largest_deviation():
-    """Several particles break guards at once: the lowest index is reported with its own kind, whichever thread
-    found it; with none broken, the largest bulk density deviation is returned."""
-    from sph.simulate import RHO0, _first_bad
+    """Several particles break guards at once: the lowest index is reported (and its own kind named), whichever
+    thread found it; with none broken, the largest bulk density deviation is returned. The corrector, which runs
+    the same checks in its pass, agrees."""
+    from sph.simulate import RHO0, RunFailed, _correct, _first_bad
     rng = np.random.default_rng(3)
     n = 20000
     x, y = rng.uniform(0.1, 0.9, n), rng.uniform(0.1, 0.9, n)
@@ -303,13 +304,22 @@ def test_the_parallel_guard_reports_the_first_bad_particle_and_the_largest_devia
     nnb = np.full(n, 20)
     nnb[:100] = 3  # a splash: its density is not checked
     rho[50] = 2.0 * RHO0
-    i, kind, dev = _first_bad(x, y, u, v, rho, RHO0, 0.05, 1.0, nnb, 10)
-    assert (i, kind) == (-1, 0) and dev == pytest.approx(np.abs(rho[100:] / RHO0 - 1.0).max())
+    args = (RHO0, 0.05, 1.0, nnb, 10)
+    i, dev = _first_bad(x, y, u, v, rho, *args)
+    assert i == -1 and dev == pytest.approx(np.abs(rho[100:] / RHO0 - 1.0).max())
     rho[15000] = 1.2 * RHO0
     u[12000] = np.nan
     x[17000] = 1.5
-    assert _first_bad(x, y, u, v, rho, RHO0, 0.05, 1.0, nnb, 10)[:2] == (12000, 1)
+    assert _first_bad(x, y, u, v, rho, *args)[0] == 12000
+    zero = np.zeros(n)
+    assert _correct(x, y, u, v, rho, zero, zero, zero, zero, zero, 1e-3, x.copy(), y.copy(), *args)[1] == 12000
+    s = Solver(Problem(Geometry(1.0, 1.0, 0.5, 0.5, 0.0), SPHSettings(dr=0.05, density_bound=0.05), 1.0, (1.0,)))
+    s.x, s.y, s.u, s.v, s.rho, s._nnb, s.n_active, s.bulk_neighbours = x, y, u, v, rho, nnb, n, 10
+    with pytest.raises(RunFailed, match="particle 12000 has a non-finite value"):
+        s._guard(*s._first_bad())
     u[12000] = 0.0
-    assert _first_bad(x, y, u, v, rho, RHO0, 0.05, 1.0, nnb, 10) == (15000, 3, pytest.approx(0.2))
+    with pytest.raises(RunFailed, match="particle 15000 density 1200 kg/m3 is beyond"):
+        s._guard(*s._first_bad())
     rho[15000] = RHO0
-    assert _first_bad(x, y, u, v, rho, RHO0, 0.05, 1.0, nnb, 10)[:2] == (17000, 2)
+    with pytest.raises(RunFailed, match="particle 17000 left the tank"):
+        s._guard(*s._first_bad())
