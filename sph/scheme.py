@@ -89,10 +89,9 @@ def make_rates(switches: Switches):
     def rates(x, y, u, v, rho, n_own, nbr, count, walls, consts, ax, ay, drho, xu, xv, mu_max, n_neighbours):
         """Fill, for the first n_own fluid particles: acceleration (ax, ay), d rho/dt, XSPH velocity (xu, xv),
         the largest |mu_ij| (for the viscous time-step limit; 0 when that switch is off) and the number of
-        neighbours within 2h. Pairs come
-        from the Verlet list (nbr, count) (`sph.neighbours.build_neighbour_list`). With activity tracking the
-        solver keeps the active particles first, so the still ones after them get no pair loop and act only as
-        neighbours."""
+        neighbours within 2h. Pairs come from the Verlet list (nbr, count) (`sph.neighbours.build_neighbour_list`).
+        With activity tracking the solver keeps the active particles first, so the still ones after them get no
+        pair loop and act only as neighbours."""
         (h, m, rho0, c0, b, alpha, beta, eta2, t_eps, t_eps_neg, w_dr, x_eps, r0, lj_d, g, delta) = consts
         delta_c = 2.0 * delta * h * c0
         hydro = rho0 * g / (c0 * c0)

@@ -328,12 +328,12 @@ class Solver:
         names = ("x", "y", "u", "v", "rho", "body", "id", "_nnb", "active")
         for name in names:
             a = getattr(self, name)
-            moved = np.empty(o.size, a.dtype)
-            _take(a, o, moved)
+            taken = np.empty(o.size, a.dtype)
+            _take(a, o, taken)
             if o.size == a.size:
-                setattr(self, name, moved)
+                setattr(self, name, taken)
             else:  # only the active prefix moved
-                a[:o.size] = moved
+                a[:o.size] = taken
         if o.size == self.x.size and self.tracking:
             self._still_in_half()
         if self.tracking:
