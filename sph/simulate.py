@@ -426,12 +426,11 @@ class Solver:
         own = self._own
         moved = _predict(*own(x, y, u, v, rho, xu, xv, ax, ay, dr_), hd, *own(*half), *own(*self._list_xy))
         ax, ay, dr_, xu, xv, _ = self._rates(*half, self._boundary(self.t + hd), moved)
-        s = self.p.settings
-        self._moved, bad, dev = _correct(*own(x, y, u, v, rho, xu, xv, ax, ay, dr_), hd, *own(*self._list_xy), RHO0,
-                                         s.density_bound, self.p.geometry.length, self._nnb[:self.n_active],
-                                         self.bulk_neighbours)
+        self._moved, bad, dev = _correct(*own(x, y, u, v, rho, xu, xv, ax, ay, dr_), hd, *own(*self._list_xy),
+                                         *self._guard_args())
         self.step += 1
         self.active_steps += self.n_active
+        s = self.p.settings
         if s.shepard_every and self.step % s.shepard_every == 0:
             if self._list_is_stale(x, y, self._moved):
                 self._sort()
@@ -453,10 +452,13 @@ class Solver:
             raise RunFailed(f"time step {dt:.3g} s collapsed below {s.dt_collapse} x its first value "
                             f"{self.dt_first:.3g} s at step {self.step}, t = {self.t:.6g} s")
 
+    def _guard_args(self) -> tuple:
+        """The guards' bounds and neighbour counts, as `_first_bad` and `_correct` take them."""
+        return (RHO0, self.p.settings.density_bound, self.p.geometry.length, self._nnb[:self.n_active],
+                self.bulk_neighbours)
+
     def _first_bad(self) -> tuple[int, float]:
-        s = self.p.settings
-        return _first_bad(*self._own(self.x, self.y, self.u, self.v, self.rho), RHO0, s.density_bound,
-                          self.p.geometry.length, self._nnb[:self.n_active], self.bulk_neighbours)
+        return _first_bad(*self._own(self.x, self.y, self.u, self.v, self.rho), *self._guard_args())
 
     def _guard(self, i: int, dev: float):
         """Fail the run naming the particle, the value and the step, where the guards found particle i bad (i >= 0);
