@@ -160,7 +160,7 @@ def profile_step(dr: float, flow_time: float, geometry=COLLAPSE, overrides=None)
     parts = {"bin_particles": "cell binning", "build_neighbour_list": "neighbour list", "_predict": "predictor",
              "_correct": "corrector", "_largest_rates": "time step", "shepard_filter": "Shepard filter",
              "_first_bad": "guards after a Shepard filter (else in the corrector)",
-             "spread_activity": "activity update"}
+             "spread_activity": "activity update", "relative_reach": "list check (relative displacements)"}
     geo = Geometry(*geometry)
     overrides = overrides or {}
     for warm in (True, False):

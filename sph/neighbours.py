@@ -150,3 +150,97 @@ def _list_row(x, y, i, k, order, c, start, ncx, r2max, lanes, row, spill, one):
                 far += 1
                 beyond &= beyond - one
     return cnt, far
+
+
+@njit(cache=True)
+def still_cells(cell, first, ncells):
+    """1 for each cell that holds one of the particles first, first + 1, ... (the still ones, `sph.activity`)."""
+    flag = np.zeros(ncells, np.uint8)
+    for i in range(first, cell.shape[0]):
+        flag[cell[i]] = 1
+    return flag
+
+
+@njit(cache=True)
+def empty_boxes(still, lo_x, hi_x, lo_y, hi_y):
+    """The displacement boxes of `relative_reach` before any particle moved: [0, 0] in the cells of still particles,
+    else empty."""
+    for c in range(still.shape[0]):
+        lo_x[c] = lo_y[c] = 0.0 if still[c] else np.inf
+        hi_x[c] = hi_y[c] = 0.0 if still[c] else -np.inf
+
+
+@njit(cache=True)
+def relative_reach(x, y, x0, y0, cell, n, still, ncx, ncy, size, support, moved, boxes, window, runs):
+    """An upper bound on how far two particles that may come closer than `support` have moved relative to each
+    other since a Verlet list of radius R = support + skin was built with them at (x0, y0), in cells of side
+    size >= R (cell[i] then): a list holds every pair closer than `support` at (x, y) while this is below the
+    skin.
+
+    A pair missing from the list was farther than R apart and is closer than support now, so its relative
+    displacement |d_i - d_j| (d = (x, y) - (x0, y0)) exceeds the skin, and for particles whose cells were more
+    than two apart it exceeds 2 size - support. The bound is therefore infinite when 2 max|d| >= 2 size -
+    support (`moved` = max|d|), and else the largest over the moving cells of the distance between the cell's
+    box of displacements [lo_x, hi_x] x [lo_y, hi_y] and the hull of the boxes of the 5 x 5 cells around it.
+    Water moves together over a few cells, so the bound grows far more slowly than 2 max|d|, the usual test
+    (Verlet 1967). Particles n, n + 1, ... are still (d = 0) and mark their cells in `still`; boxes (as
+    `empty_boxes` leaves them, and left so) and window (four each) are scratch arrays of one entry per cell,
+    runs one of at least n entries."""
+    if 2.0 * moved >= 2.0 * size - support:
+        return np.inf
+    lo_x, hi_x, lo_y, hi_y = boxes
+    w_lo_x, w_hi_x, w_lo_y, w_hi_y = window
+    # the moving particles into their cells' boxes, by runs of one cell (they lie in cell order after a
+    # reordering; in any order the boxes are the same); runs holds each run's cell
+    col_lo, col_hi, row_lo, row_hi = ncx, 0, ncy, 0
+    nruns = 0
+    i = 0
+    while i < n:
+        c = cell[i]
+        ax0, ax1, ay0, ay1 = lo_x[c], hi_x[c], lo_y[c], hi_y[c]
+        while i < n and cell[i] == c:
+            dx = x[i] - x0[i]
+            dy = y[i] - y0[i]
+            ax0 = min(ax0, dx)
+            ax1 = max(ax1, dx)
+            ay0 = min(ay0, dy)
+            ay1 = max(ay1, dy)
+            i += 1
+        lo_x[c], hi_x[c], lo_y[c], hi_y[c] = ax0, ax1, ay0, ay1
+        runs[nruns] = c
+        nruns += 1
+        col_lo = min(col_lo, c % ncx)
+        col_hi = max(col_hi, c % ncx)
+        row_lo = min(row_lo, c // ncx)
+        row_hi = max(row_hi, c // ncx)
+    # the hull over five columns in the rows around the moving cells, then over five rows at each moving cell
+    a, b = max(col_lo - 2, 0), min(col_hi + 3, ncx)
+    for r in range(max(row_lo - 2, 0), min(row_hi + 3, ncy)):
+        for cx in range(a, b):
+            c = r * ncx + cx
+            bx0, bx1, by0, by1 = np.inf, -np.inf, np.inf, -np.inf
+            for d in range(r * ncx + max(cx - 2, a), r * ncx + min(cx + 3, b)):
+                bx0 = min(bx0, lo_x[d])
+                bx1 = max(bx1, hi_x[d])
+                by0 = min(by0, lo_y[d])
+                by1 = max(by1, hi_y[d])
+            w_lo_x[c], w_hi_x[c], w_lo_y[c], w_hi_y[c] = bx0, bx1, by0, by1
+    reach2 = 0.0
+    for k in range(nruns):
+        c = runs[k]
+        cx, cy = c % ncx, c // ncx
+        hx0, hx1, hy0, hy1 = np.inf, -np.inf, np.inf, -np.inf
+        for r in range(max(cy - 2, 0), min(cy + 3, ncy)):
+            d = r * ncx + cx
+            hx0 = min(hx0, w_lo_x[d])
+            hx1 = max(hx1, w_hi_x[d])
+            hy0 = min(hy0, w_lo_y[d])
+            hy1 = max(hy1, w_hi_y[d])
+        ex = max(hi_x[c] - hx0, hx1 - lo_x[c])
+        ey = max(hi_y[c] - hy0, hy1 - lo_y[c])
+        reach2 = max(reach2, ex * ex + ey * ey)
+    for k in range(nruns):  # back to the boxes of the still particles alone
+        c = runs[k]
+        lo_x[c] = lo_y[c] = 0.0 if still[c] else np.inf
+        hi_x[c] = hi_y[c] = 0.0 if still[c] else -np.inf
+    return np.sqrt(reach2)

@@ -21,7 +21,7 @@ from sph.activity import ACTIVE, STILL, column_counts, dependence_bounds, spread
 from sph.config import SPHSettings
 from sph.geometry import Geometry, build_particles
 from sph.kernel import w
-from sph.neighbours import CellGrid, bin_particles, build_neighbour_list
+from sph.neighbours import CellGrid, bin_particles, build_neighbour_list, empty_boxes, relative_reach, still_cells
 from sph.output import CheckpointError, load_checkpoint, save_checkpoint, write_frame, write_pvd
 from sph.scheme import Constants, Switches, make_rates, shepard_filter
 from sph.terms import GAMMA, wall_frames, wall_offset
@@ -75,8 +75,9 @@ class RunFailed(RuntimeError):
 @njit(parallel=True, cache=True)
 def _predict(x, y, u, v, rho, xu, xv, ax, ay, drho, half_dt, xh, yh, uh, vh, rh, x0, y0):
     """Predictor: q^(n+1/2) = q^n + dt/2 F(q^n) for the five fields in one pass; returns the largest distance
-    of the new positions from (x0, y0), as `max_displacement` does."""
+    of the new positions from (x0, y0), as `max_displacement` does, and from the old ones."""
     d2 = 0.0
+    s2 = 0.0
     for i in prange(x.shape[0]):
         xh[i] = x[i] + half_dt * xu[i]
         yh[i] = y[i] + half_dt * xv[i]
@@ -84,21 +85,26 @@ def _predict(x, y, u, v, rho, xu, xv, ax, ay, drho, half_dt, xh, yh, uh, vh, rh,
         vh[i] = v[i] + half_dt * ay[i]
         rh[i] = rho[i] + half_dt * drho[i]
         d2 = max(d2, (xh[i] - x0[i]) ** 2 + (yh[i] - y0[i]) ** 2)
-    return np.sqrt(d2)
+        s2 = max(s2, (xh[i] - x[i]) ** 2 + (yh[i] - y[i]) ** 2)
+    return np.sqrt(d2), np.sqrt(s2)
 
 
 @njit(parallel=True, cache=True)
 def _correct(x, y, u, v, rho, xu, xv, ax, ay, drho, half_dt, x0, y0, rho0, bound, length, n_neighbours, bulk):
     """Corrector and extrapolation in place: q^(n+1) = 2 (q^n + dt/2 F(q^(n+1/2))) - q^n. Returns the largest
-    distance of the new positions from (x0, y0), and the guards' verdict on the new state in the same pass, as
-    `_first_bad` gives it (the first bad particle or -1, and the largest bulk density deviation)."""
+    distance of the new positions from (x0, y0) and from the old ones, and the guards' verdict on the new state
+    in the same pass, as `_first_bad` gives it (the first bad particle or -1, and the largest bulk density
+    deviation)."""
     n = x.shape[0]
     d2 = 0.0
+    s2 = 0.0
     first = n
     dev = 0.0
     for i in prange(n):
-        x[i] = 2.0 * (x[i] + half_dt * xu[i]) - x[i]
-        y[i] = 2.0 * (y[i] + half_dt * xv[i]) - y[i]
+        xi, yi = x[i], y[i]
+        x[i] = 2.0 * (xi + half_dt * xu[i]) - xi
+        y[i] = 2.0 * (yi + half_dt * xv[i]) - yi
+        s2 = max(s2, (x[i] - xi) ** 2 + (y[i] - yi) ** 2)
         u[i] = 2.0 * (u[i] + half_dt * ax[i]) - u[i]
         v[i] = 2.0 * (v[i] + half_dt * ay[i]) - v[i]
         rho[i] = 2.0 * (rho[i] + half_dt * drho[i]) - rho[i]
@@ -106,7 +112,7 @@ def _correct(x, y, u, v, rho, xu, xv, ax, ay, drho, half_dt, x0, y0, rho0, bound
         kind, d = _verdict(x[i], y[i], u[i], v[i], rho[i], rho0, bound, length, n_neighbours[i] >= bulk)
         first = min(first, i if kind else n)
         dev = max(dev, d)
-    return np.sqrt(d2), first if first < n else -1, dev
+    return np.sqrt(d2), np.sqrt(s2), first if first < n else -1, dev
 
 
 @njit(parallel=True, cache=True)
@@ -251,6 +257,12 @@ class Solver:
         self._nbr = np.empty((n, 40), np.uint32)  # unsigned: no negative-index wraparound in the pair loop
         self._count = np.zeros(n, np.int64)
         self._list_xy = None
+        self._still_cells = np.zeros(g.ncells, np.uint8)  # cells that held a still particle when the list was built
+        self._boxes = tuple(np.empty(g.ncells) for _ in range(4))  # scratch of `relative_reach`
+        self._window = tuple(np.empty(g.ncells) for _ in range(4))
+        self._runs = np.empty(n, np.int64)
+        self._reach = math.inf  # bound on the relative displacement of neighbours since the list was built (`_list_reach`)
+        self._step_length = 0.0  # the largest distance a particle moved in the last step
         self._sorted_prefix = None  # with tracking: n_active at the last reordering, after which the still follow
         self._still_count = None  # with tracking: the still particles per column (`_count_still`)
         self._moved = None  # largest displacement of (x, y) since the list was built; None: not known
@@ -295,15 +307,26 @@ class Solver:
                                             self.list_radius, LANES, self._nbr, self._count)) > self._nbr.shape[1]:
             self._nbr = np.empty((x.size, need + 8), np.uint32)
         self._list_xy = (x.copy(), y.copy())
+        self._still_cells = still_cells(self._cell[:x.size], self.n_active, g.ncells)
+        empty_boxes(self._still_cells, *self._boxes)
 
-    def _list_is_stale(self, x, y, moved=None) -> bool:
-        """True unless every particle has moved less than half the skin since the list was built (then no pair
-        within 2h can be missing from it); `moved` is that largest displacement where the caller knows it."""
+    def _list_reach(self, x, y, moved=None, reach=math.inf, spare=0.0) -> float:
+        """A bound on how far any two particles that may be neighbours at (x, y) have moved relative to each
+        other since the Verlet list was built, at least `spare` below the skin, or inf when there is none and
+        the list must be rebuilt: twice the largest displacement `moved` (computed when not given), else `reach`
+        (a bound the caller carried forward from an earlier state, `advance`), else `relative_reach`."""
         if self._list_xy is None:
-            return True
+            return math.inf
         if moved is None:
             moved = max_displacement(x, y, *self._list_xy)
-        return moved >= 0.5 * SKIN * self.h
+        room = SKIN * self.h - spare
+        bound = min(2.0 * moved, reach)
+        if bound < room:
+            return bound
+        g = self.grid
+        bound = relative_reach(x, y, *self._list_xy, self._cell, self.n_active, self._still_cells, g.ncx, g.ncy,
+                               g.size, 2.0 * self.h, moved, self._boxes, self._window, self._runs)
+        return bound if bound < room else math.inf
 
     def _sort(self):
         """Reorder the particle arrays into cell order, so that the pair loop reads neighbours that lie close in
@@ -340,6 +363,7 @@ class Solver:
             self._sorted_prefix = self.n_active
         self._build_list(self.x, self.y)
         self._moved = 0.0
+        self._reach = 0.0
 
     def _still_in_half(self):
         """The half-step state of the still particles is their state (the predictor skips them), and they have no
@@ -353,10 +377,10 @@ class Solver:
         """Views of the integrated particles (the first n_active) of each array."""
         return [a[:self.n_active] for a in arrays]
 
-    def _rates(self, x, y, u, v, rho, walls, moved=None):
-        """Rates at a state, in the solver's buffers (ax, ay, drho, xu, xv, mu); the Verlet list is rebuilt
-        when it is stale."""
-        if self._list_is_stale(x, y, moved):
+    def _rates(self, x, y, u, v, rho, walls):
+        """Rates at a state, in the solver's buffers (ax, ay, drho, xu, xv, mu), with the Verlet list as it is
+        (built here if there is none)."""
+        if self._list_xy is None:
             self._build_list(x, y)
         b = self._buf
         self.rates_fn(x, y, u, v, rho, self.n_active, self._nbr, self._count, walls, self.consts.as_tuple(), b["ax"],
@@ -409,14 +433,18 @@ class Solver:
         Verlet list at the step start reorders the particles (`_sort`); one stale at the half step is rebuilt
         in place. With activity tracking, the active set is updated at each reordering and every ACTIVITY_EVERY
         steps, and a particle activated then gets its list at once."""
-        stale = self._list_is_stale(self.x, self.y, self._moved)
+        # a list that would not last through this step (judged by the last step's length) is rebuilt now, with
+        # the particles reordered, rather than at the half step
+        reach = self._list_reach(self.x, self.y, self._moved, self._reach, 2.0 * self._step_length)
+        stale = reach == math.inf
         if (self.tracking and self.n_active < self.x.size and (stale or self.step % ACTIVITY_EVERY == 0)
                 and self._update_activity()):
             stale = True
         if stale:
             self._sort()
+            reach = 0.0
         x, y, u, v, rho = self.x, self.y, self.u, self.v, self.rho
-        ax, ay, dr_, xu, xv, mu = self._rates(x, y, u, v, rho, self._boundary(self.t), self._moved)
+        ax, ay, dr_, xu, xv, mu = self._rates(x, y, u, v, rho, self._boundary(self.t))
         dt_raw = self._time_step(ax, ay, mu)
         self._check_time_step(dt_raw)
         lands = dt_raw >= t_stop - self.t
@@ -424,15 +452,23 @@ class Solver:
         hd = 0.5 * dt
         half = self._half
         own = self._own
-        moved = _predict(*own(x, y, u, v, rho, xu, xv, ax, ay, dr_), hd, *own(*half), *own(*self._list_xy))
-        ax, ay, dr_, xu, xv, _ = self._rates(*half, self._boundary(self.t + hd), moved)
-        self._moved, bad, dev = _correct(*own(x, y, u, v, rho, xu, xv, ax, ay, dr_), hd, *own(*self._list_xy),
-                                         *self._guard_args())
+        moved, step_h = _predict(*own(x, y, u, v, rho, xu, xv, ax, ay, dr_), hd, *own(*half), *own(*self._list_xy))
+        reach_h = self._list_reach(half[0], half[1], moved, reach + 2.0 * step_h)
+        if reach_h == math.inf:  # rebuilt in place at the half step: the old list's bound no longer applies
+            self._build_list(half[0], half[1])
+            reach, reach_h = math.inf, 0.0
+        ax, ay, dr_, xu, xv, _ = self._rates(*half, self._boundary(self.t + hd))
+        self._moved, step, bad, dev = _correct(*own(x, y, u, v, rho, xu, xv, ax, ay, dr_), hd,
+                                               *own(*self._list_xy), *self._guard_args())
+        # each particle moved at most `step` from the step start and step_h + step from the half step
+        self._reach = min(reach + 2.0 * step, reach_h + 2.0 * (step_h + step))
+        self._step_length = step
         self.step += 1
         self.active_steps += self.n_active
         s = self.p.settings
         if s.shepard_every and self.step % s.shepard_every == 0:
-            if self._list_is_stale(x, y, self._moved):
+            self._reach = self._list_reach(x, y, self._moved, self._reach)
+            if self._reach == math.inf:
                 self._sort()
                 x, y, rho = self.x, self.y, self.rho
             out = self._buf["drho"]  # free until the next evaluation
@@ -647,7 +683,8 @@ def _save(solver: Solver, path: Path, samples, frame_times, settle_info):
     if solver._list_xy is not None:  # where the Verlet list was built: resuming rebuilds the same list
         arrays["list_x"], arrays["list_y"] = solver._list_xy
     arrays.update(scalars=np.array([solver.t, solver.step, solver.dt_first, solver.dt_min, solver.interactions,
-                                    solver.max_dev, solver.active_steps], dtype=float),
+                                    solver.max_dev, solver.active_steps, solver._reach, solver._step_length],
+                                   dtype=float),
                   active=solver.active,
                   frame_times=np.array(frame_times, dtype=float),
                   energy0=np.array([np.nan if solver._energy0 is None else solver._energy0, solver._potential0]),
@@ -681,7 +718,8 @@ def _restore(solver: Solver, path: Path):
                                   "start the run again without --resume")
         solver._still_in_half()
         solver._count_still()
-    t, step, dt_first, dt_min, inter, max_dev, active_steps = data["scalars"]
+    t, step, dt_first, dt_min, inter, max_dev, active_steps, *lists = data["scalars"]
+    solver._reach, solver._step_length = (float(lists[0]), float(lists[1])) if lists else (math.inf, 0.0)  # older: none
     solver.active_steps = int(active_steps)
     solver.t, solver.step, solver.dt_first, solver.dt_min = float(t), int(step), float(dt_first), float(dt_min)
     solver.interactions, solver.max_dev = int(inter), float(max_dev)

@@ -6,7 +6,8 @@ from scipy.integrate import quad
 from sph.config import SPHSettings
 from sph.geometry import Geometry
 from sph.kernel import dw_dr_np, w_np
-from sph.neighbours import CellGrid, bin_particles, build_neighbour_list, pairs_brute_force, pairs_cell_list
+from sph.neighbours import (CellGrid, bin_particles, build_neighbour_list, empty_boxes, pairs_brute_force,
+                            pairs_cell_list, relative_reach, still_cells)
 from sph.reference import rates_reference, shepard_reference
 from sph.scheme import Switches, shepard_filter
 from sph.simulate import Problem, Solver
@@ -73,6 +74,62 @@ def test_verlet_lists_hold_exactly_the_pairs_within_the_radius_plus_far_padding(
     build_neighbour_list(x, y, np.ones(n, np.uint8), order, cell, start, grid.ncx, radius, lanes, fits, fit_count)
     assert np.array_equal(fit_count, count)
     assert all(np.array_equal(fits[i, :count[i]], nbr[i, :count[i]]) for i in range(n))
+
+
+@pytest.mark.parametrize("flow", ["translation", "shear", "noise"])
+def test_relative_reach_bounds_how_far_near_particles_moved_apart(flow):
+    """relative_reach bounds |d_i - d_j| for every two particles within two cells (d: displacement since the
+    list was built), still particles included (d = 0); while it is below the skin the list holds every pair
+    closer than the support, also where the particles have moved further than the usual test allows (half
+    the skin); it leaves its scratch boxes as it found them."""
+    rng = np.random.default_rng(11)
+    n, support, skin = 2000, 0.1, 0.02
+    radius = support + skin
+    x0, y0 = rng.uniform(0, 2.0, n), rng.uniform(0, 1.0, n)
+    moving = x0 < 1.2  # the rest are still, and come after the moving ones
+    order0 = np.argsort(~moving, kind="stable")
+    x0, y0, n_moving = x0[order0].copy(), y0[order0].copy(), int(moving.sum())
+    grid = CellGrid.covering(2.0, 1.0, radius)
+    cell, start, order = np.empty(n, np.int64), np.empty(grid.ncells + 1, np.int64), np.empty(n, np.int64)
+    bin_particles(x0, y0, grid.x0, grid.y0, 1.0 / grid.size, grid.ncx, grid.ncy, cell, start, order)
+    active = (np.arange(n) < n_moving).astype(np.uint8)
+    nbr, count = np.empty((n, 128), np.uint32), np.empty(n, np.int64)
+    assert build_neighbour_list(x0, y0, np.ones(n, np.uint8), order, cell, start, grid.ncx, radius, 1, nbr,
+                                count) <= nbr.shape[1]
+    listed = {(i, int(j)) for i in range(n) for j in nbr[i, :count[i]]}
+    still = still_cells(cell, n_moving, grid.ncells)
+    boxes = tuple(np.empty(grid.ncells) for _ in range(4))
+    empty_boxes(still, *boxes)
+    before = [b.copy() for b in boxes]
+    window, runs = tuple(np.empty(grid.ncells) for _ in range(4)), np.empty(n, np.int64)
+    for amplitude in (0.005, 0.02, 0.05, 0.2):
+        dx, dy = np.zeros(n), np.zeros(n)
+        m = slice(0, n_moving)
+        ramp = np.clip(1.1 - x0[m], 0.0, 1.0)  # no motion next to the still water
+        if flow == "translation":
+            dx[m], dy[m] = amplitude * ramp, 0.5 * amplitude * ramp
+        elif flow == "shear":
+            dx[m] = amplitude * ramp * y0[m]
+        else:
+            dx[m], dy[m] = rng.uniform(-amplitude, amplitude, (2, n_moving))
+        x, y = x0 + dx, y0 + dy
+        moved = float(np.hypot(dx, dy).max())
+        bound = relative_reach(x, y, x0, y0, cell, n_moving, still, grid.ncx, grid.ncy, grid.size, support, moved,
+                               boxes, window, runs)
+        assert all(np.array_equal(a, b) for a, b in zip(boxes, before))
+        if 2 * moved >= 2 * grid.size - support:
+            assert bound == np.inf
+            continue
+        cx, cy = cell % grid.ncx, cell // grid.ncx
+        near = (np.abs(cx[:, None] - cx[None, :]) <= 2) & (np.abs(cy[:, None] - cy[None, :]) <= 2)
+        rel = np.hypot(dx[:, None] - dx[None, :], dy[:, None] - dy[None, :])
+        assert rel[near].max() <= bound + 1e-15
+        if bound < skin:
+            assert {(i, j) for i, j in pairs_brute_force(x, y, support) if i < n_moving} <= listed
+        if flow != "noise" and amplitude == 0.02:
+            assert 2 * moved > skin > bound  # the usual test would have rebuilt this list
+    if flow == "noise":
+        assert bound > skin  # incoherent motion of a skin: the list must be rebuilt
 
 
 def _disturbed_solver(switches=None, **settings):

@@ -312,7 +312,7 @@ def test_the_parallel_guard_reports_the_first_bad_particle_and_the_largest_devia
     x[17000] = 1.5
     assert _first_bad(x, y, u, v, rho, *args)[0] == 12000
     zero = np.zeros(n)
-    assert _correct(x, y, u, v, rho, zero, zero, zero, zero, zero, 1e-3, x.copy(), y.copy(), *args)[1] == 12000
+    assert _correct(x, y, u, v, rho, zero, zero, zero, zero, zero, 1e-3, x.copy(), y.copy(), *args)[2] == 12000
     s = Solver(Problem(Geometry(1.0, 1.0, 0.5, 0.5, 0.0), SPHSettings(dr=0.05, density_bound=0.05), 1.0, (1.0,)))
     s.x, s.y, s.u, s.v, s.rho, s._nnb, s.n_active, s.bulk_neighbours = x, y, u, v, rho, nnb, n, 10
     with pytest.raises(RunFailed, match="particle 12000 has a non-finite value"):
