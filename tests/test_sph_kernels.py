@@ -163,3 +163,30 @@ def test_shepard_filter_matches_reference():
     out = np.empty(s.x.size)
     shepard_filter(s.x, s.y, s.rho, s.active, s._nbr, s._count, s.h, s.consts.mass, out)
     np.testing.assert_allclose(out, shepard_reference(s.x, s.y, s.rho, s.h, s.consts.mass), rtol=1e-12)
+
+
+def test_every_force_evaluation_of_a_run_sees_every_pair_within_the_support():
+    """A tracked wet-bed dam break: at every force evaluation each active particle's Verlet list holds every
+    particle within 2h (found by brute force), also where the list has outlived the usual test (a particle
+    moved half the skin; under that test there would be none), which it does for a share of the evaluations."""
+    from sph.simulate import SKIN, max_displacement
+    geo = Geometry(length=2.0, height=0.4, gate_x=0.3, h0=0.2, h1=0.05)
+    s = Solver(Problem(geo, SPHSettings(dr=0.01, vtk=False, activity=True), end_time=1.0, output_times=(1.0,)))
+    s.set_gate("none")
+    s.start_activity()
+    rates, checked, beyond = s.rates_fn, [0], [0]
+
+    def verified(x, y, *rest):
+        na = s.n_active
+        d2 = (x[:na, None] - x[None, :]) ** 2 + (y[:na, None] - y[None, :]) ** 2
+        np.fill_diagonal(d2[:, :na], np.inf)
+        for i in range(na):
+            assert set(np.flatnonzero(d2[i] < (2 * s.h) ** 2)) <= set(s._nbr[i, :s._count[i]].tolist()), i
+        checked[0] += 1
+        beyond[0] += 2 * max_displacement(x, y, *s._list_xy) >= SKIN * s.h
+        return rates(x, y, *rest)
+    s.rates_fn = verified
+    while s.step < 300:
+        s.advance(1.0)
+    assert s.n_active < s.x.size  # still particles were neighbours throughout
+    assert checked[0] == 600 and beyond[0] >= 20
