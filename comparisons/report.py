@@ -576,7 +576,8 @@ def _speed_section(doc: Document, folder: Path) -> None:
     campaign): speed per case and thread count, activity tracking with and without, the profile of a step."""
     doc.heading("SPH speed (make bench)")
     tables = {name: folder / f"sph{suffix}.json" for name, suffix in (
-        ("speed", ""), ("activity", "_activity"), ("profile", "_profile"), ("terms", "_terms"))}
+        ("speed", ""), ("activity", "_activity"), ("profile", "_profile"), ("terms", "_terms"),
+        ("precision", "_precision"))}
     if not tables["speed"].exists():
         doc.text("Not run yet: `make bench` writes reports/bench/sph*.json.")
         return
@@ -617,6 +618,16 @@ def _speed_section(doc: Document, folder: Path) -> None:
                  "precision: a float32 pair loop measured 1.07-1.14 x the float64 one.")
         doc.table(read["profile"], "bench_profile", "Profile of a step (sph.bench).",
                   show=[c for c in ("case", "part", "wall_s", "share", "calls_per_step") if c in read["profile"]])
+    if "precision" in read:
+        doc.text("Precision: the pair terms compiled from one loop body in float64 and in float32 (positions in "
+                 "float64, their differences rounded), timed interleaved on one collapse state on one thread, with "
+                 "the solver's own loop beside them; its forces match the float64 body's to rounding, which shows "
+                 "the body is the solver's arithmetic. Single precision changes the forces by about 1e-5 of the "
+                 "largest and is not faster: Numba indexes with 64-bit integers, so the neighbour gathers stay four "
+                 "lanes wide, and the conversions are extra work. The solver therefore computes in float64 only.")
+        doc.table(read["precision"], "bench_precision", "float32 against float64 pair terms (sph.bench).",
+                  show=[c for c in ("loop", "particles", "rates_ns_per_particle", "ratio_to_float64",
+                                    "max_force_difference") if c in read["precision"]])
     if "terms" in read:
         doc.table(read["terms"], "bench_terms", "Each switchable term off, the kernels timed on one state, per "
                   "particle-step, one thread, all variants interleaved in one process (sph.bench): a term that is off "

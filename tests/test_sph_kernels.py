@@ -190,3 +190,13 @@ def test_every_force_evaluation_of_a_run_sees_every_pair_within_the_support():
         s.advance(1.0)
     assert s.n_active < s.x.size  # still particles were neighbours throughout
     assert checked[0] == 600 and beyond[0] >= 20
+
+
+def test_float32_pair_terms_of_the_precision_bench():
+    """The bench's pair loop (`sph.bench._pair_terms`) is the solver's arithmetic: in float64 its accelerations
+    match the solver's loop to rounding; in float32 they differ by about 1e-5 of the largest (the precision the
+    solver would trade for it, were it faster: `make bench` times it)."""
+    from sph.bench import precision_costs
+    rows = {r["loop"]: r for r in precision_costs(0.03, 1)}
+    assert rows["solver (float64)"]["max_force_difference"] < 1e-12
+    assert 1e-7 < rows["float32"]["max_force_difference"] < 1e-4
