@@ -593,10 +593,11 @@ def _speed_section(doc: Document, folder: Path) -> None:
         doc.text("Activity tracking (`sph.activity`): the same problem with and without, in one run of the bench. "
                  "The share is of the particle-steps an untracked run computes; tests/test_activity.py shows that the "
                  "front, the free surface and the interface stay within its bounds. At the study's resolution "
-                 "(dr = 0.2 m, 125,050 steps) the h1 = 3 m and 7 m channels took 56.4 and 69.4 min side by side on "
+                 "(dr = 0.2 m, 125,050 steps) the h1 = 3 m and 7 m channels took 53.8 and 66.6 min side by side on "
                  "one core each, computing 26 % and 25 % of the particle-steps: the six section-5 cases take about "
-                 "3.1-3.2 h on 2 cores as a campaign runs them (target 3 h), and the section-3 h1 = 1 m wet bed at "
-                 "dr = 0.1 m took 8.7 min on 2 cores (target 10 min).")
+                 "2.95 h on 2 cores as a campaign runs them, longest first (target: under 3 h; the other four "
+                 "estimated from their active particle-steps), and the section-3 h1 = 1 m wet bed at dr = 0.1 m took 8.7 min on 2 "
+                 "cores (target 10 min; measured before the longer-lived lists).")
         doc.table(read["activity"], "bench_activity", "Activity tracking, with and without (sph.bench).",
                   show=[c for c in ("case", "activity", "threads", "particles", "steps", "wall_s",
                                     "active_share_of_steps", "wall_ratio_to_untracked") if c in read["activity"]])
@@ -604,9 +605,11 @@ def _speed_section(doc: Document, folder: Path) -> None:
         doc.text("Where the time goes: a collapse run (dr = 0.015 m) and the tracked section-5 channel (h1 = 3 m, "
                  "shortened to 600 m, which nothing reaches in 6 s, at dr = 0.3 m with the study's c0 dt / h = 0.3), "
                  "each on one thread, their wall time split over the kernels of a step, with how often each runs. "
-                 "The pair loop (both force evaluations of the predictor-corrector) dominates; on the channel the "
-                 "Verlet list, rebuilt every few steps, takes most of the rest: it tests about three candidates from "
-                 "nine cells for each pair it keeps (into bit masks, storing only the pairs). Computing each pair once "
+                 "The pair loop (both force evaluations of the predictor-corrector) dominates. The Verlet list is "
+                 "rebuilt only when nearby particles can have moved a skin relative to each other, which on the "
+                 "full channel lets a list last 10-33 steps instead of about 6 (docs/architecture.md); a build "
+                 "tests about three candidates from nine cells for each pair it keeps (into bit masks, storing "
+                 "only the pairs). Interleaving the gathered fields in one array was slower. Computing each pair once "
                  "for both particles, in thread-safe stripes that keep the bits, was measured slower (142 against "
                  "121 ns per particle: scattering each pair's share into the neighbour's sums costs more than the "
                  "half it saves), and a cell order by columns made the list build twice as slow; what would be next "
