@@ -625,9 +625,11 @@ def _speed_section(doc: Document, folder: Path) -> None:
         doc.text("Precision: the pair terms compiled from one loop body in float64 and in float32 (positions in "
                  "float64, their differences rounded), timed interleaved on one collapse state on one thread, with "
                  "the solver's own loop beside them; its forces match the float64 body's to rounding, which shows "
-                 "the body is the solver's arithmetic. Single precision changes the forces by about 1e-5 of the "
-                 "largest and is not faster: Numba indexes with 64-bit integers, so the neighbour gathers stay four "
-                 "lanes wide, and the conversions are extra work. The solver therefore computes in float64 only.")
+                 "the body is the solver's arithmetic. Single precision changes the forces by about 3e-5 of the "
+                 "largest and gains nothing that outlasts the noise: 0.97-1.02 x the float64 time over three runs of "
+                 "this table on 2026-12-15 (1.07-1.14 x for earlier prototypes). Numba indexes with 64-bit integers, "
+                 "so the neighbour gathers stay four lanes wide, and the conversions are extra work. The solver "
+                 "therefore computes in float64 only.")
         doc.table(read["precision"], "bench_precision", "float32 against float64 pair terms (sph.bench).",
                   show=[c for c in ("loop", "particles", "rates_ns_per_particle", "ratio_to_float64",
                                     "max_force_difference") if c in read["precision"]])
