@@ -596,8 +596,8 @@ def _speed_section(doc: Document, folder: Path) -> None:
                  "(dr = 0.2 m, 125,050 steps) the h1 = 3 m and 7 m channels took 53.8 and 66.6 min side by side on "
                  "one core each, computing 26 % and 25 % of the particle-steps: the six section-5 cases take about "
                  "2.95 h on 2 cores as a campaign runs them, longest first (target: under 3 h; the other four "
-                 "estimated from their active particle-steps), and the section-3 h1 = 1 m wet bed at dr = 0.1 m took 8.7 min on 2 "
-                 "cores (target 10 min; measured before the longer-lived lists).")
+                 "estimated from their active particle-steps), and the section-3 h1 = 1 m wet bed at dr = 0.1 m "
+                 "took 7.7 min on 2 cores (target 10 min).")
         doc.table(read["activity"], "bench_activity", "Activity tracking, with and without (sph.bench).",
                   show=[c for c in ("case", "activity", "threads", "particles", "steps", "wall_s",
                                     "active_share_of_steps", "wall_ratio_to_untracked") if c in read["activity"]])
@@ -618,7 +618,7 @@ def _speed_section(doc: Document, folder: Path) -> None:
                  "on the channel at 0.5 m. The study's fixed steps are already 1.5 x the adaptive one for "
                  "our c0 (c0 dt / h = 0.3). A softer sound speed, 10 sqrt(g h0) with twice the step, ran the channel "
                  "1.6 x faster but moved its interface by 2.6-5.5 dr (docs/architecture.md). Nor is single "
-                 "precision: a float32 pair loop measured 1.07-1.14 x the float64 one.")
+                 "precision: float32 pair terms measured 0.97-1.14 x the float64 ones (below).")
         doc.table(read["profile"], "bench_profile", "Profile of a step (sph.bench).",
                   show=[c for c in ("case", "part", "wall_s", "share", "calls_per_step") if c in read["profile"]])
     if "precision" in read:
