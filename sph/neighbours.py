@@ -180,8 +180,9 @@ def relative_reach(x, y, x0, y0, cell, n, still, ncx, ncy, size, support, moved,
     A pair missing from the list was farther than R apart and is closer than support now, so its relative
     displacement |d_i - d_j| (d = (x, y) - (x0, y0)) exceeds the skin, and for particles whose cells were more
     than two apart it exceeds 2 size - support. The bound is therefore infinite when 2 max|d| >= 2 size -
-    support (`moved` = max|d|), and else the largest over the moving cells of the distance between the cell's
-    box of displacements [lo_x, hi_x] x [lo_y, hi_y] and the hull of the boxes of the 5 x 5 cells around it.
+    support (`moved` = max|d|), and else the largest over the moving cells of the difference between a
+    displacement in the cell's box [lo_x, hi_x] x [lo_y, hi_y] and one in the hull of the boxes of the 5 x 5
+    cells around it (each axis's largest difference, combined as a vector).
     Water moves together over a few cells, so the bound grows far more slowly than 2 max|d|, the usual test
     (Verlet 1967). Particles n, n + 1, ... are still (d = 0) and mark their cells in `still`; boxes (as
     `empty_boxes` leaves them, and left so) and window (four each) are scratch arrays of one entry per cell,

@@ -308,7 +308,7 @@ class Solver:
                                             self.list_radius, LANES, self._nbr, self._count)) > self._nbr.shape[1]:
             self._nbr = np.empty((x.size, need + 8), np.uint32)
         self._list_xy = (x.copy(), y.copy())
-        self._still_cells = still_cells(self._cell[:x.size], self.n_active, g.ncells)
+        self._still_cells = still_cells(self._cell, self.n_active, g.ncells)
         empty_boxes(self._still_cells, *self._boxes)
 
     def _list_reach(self, x, y, moved=None, reach=math.inf, spare=0.0) -> float:
