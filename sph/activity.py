@@ -14,10 +14,6 @@ bound, widened by a margin m, reaches it:
   0.18 sqrt(g h0) (dr = h0/40; more at finer spacings), incoherently, so it averages out over a column, while a
   long wave or a bore moves the whole column. The margin keeps the still water away from the pressure field that
   runs ahead of the moving water (about a depth): a still particle next to moving water acts as a wall.
-
-Activations come in batches: once a still particle is reached, all within a quarter margin further are activated
-with it (about 0.2 % of the particles of the section-5 channel), since each activation rebuilds the Verlet lists;
-one by one, activations had caused half of the rebuilds there.
 """
 import math
 
@@ -42,15 +38,13 @@ def column_counts(x, width, ncols):
 
 
 @njit(parallel=True, cache=True)
-def spread_activity(x, u, active, n_active, still_count, x_lo, x_hi, speed, margin, width, batch):
+def spread_activity(x, u, active, n_active, still_count, x_lo, x_hi, speed, margin, width):
     """Activate the still particles within [x_lo, x_hi] or within `margin` of the x-extent of the columns (of
-    width `width`, from x = 0) whose mean |u| over all their particles exceeds `speed`; once one is, all within
-    `batch` beyond that interval are activated with it, so that activations (each of which rebuilds the Verlet
-    lists) come once per `batch` the interval advances rather than at every update. The first n_active
+    width `width`, from x = 0) whose mean |u| over all their particles exceeds `speed`. The first n_active
     particles are the active ones and the rest are still (the solver's layout); still_count holds the still
     particles of each column (`column_counts`) and is updated here, so that a call costs a pass over the active
     particles, not all of them, plus a parallel pass over the still. Returns how many were activated and the
-    interval [lo, hi] they were activated in."""
+    interval [lo, hi] used."""
     ncols = still_count.shape[0]
     total = np.zeros(ncols)  # the still have u = 0
     count = still_count.astype(np.float64)
@@ -63,20 +57,14 @@ def spread_activity(x, u, active, n_active, still_count, x_lo, x_hi, speed, marg
         if count[c] > 0.0 and abs(total[c]) > speed * count[c]:
             lo = min(lo, c * width - margin)
             hi = max(hi, (c + 1) * width + margin)
-    reached = 0
-    for i in prange(n_active, x.shape[0]):
-        reached += lo <= x[i] <= hi
-    if reached == 0:
-        return 0, lo, hi
-    lo -= batch
-    hi += batch
     new = 0
     for i in prange(n_active, x.shape[0]):
         if lo <= x[i] <= hi:
             active[i] = ACTIVE
             new += 1
-    still_count[:] = 0
-    for i in range(n_active, x.shape[0]):
-        if active[i] == STILL:
-            still_count[min(max(int(x[i] / width), 0), ncols - 1)] += 1
+    if new:
+        still_count[:] = 0
+        for i in range(n_active, x.shape[0]):
+            if active[i] == STILL:
+                still_count[min(max(int(x[i] / width), 0), ncols - 1)] += 1
     return new, lo, hi

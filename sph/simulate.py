@@ -30,7 +30,6 @@ RHO0 = 1000.0
 SKIN = 0.2  # Verlet-list skin, in units of h: the list reaches 2.2 h
 LANES = 4  # Verlet lists are padded to a multiple of this: the vector width of the pair loop (4 doubles)
 ACTIVITY_EVERY = 5  # steps between activity updates at the latest (a list rebuild also updates it)
-ACTIVITY_BATCH = 0.25  # of the margin: how far beyond it particles are activated together (`spread_activity`)
 G = 9.81
 CHECKPOINT = "checkpoint.npz"
 
@@ -413,11 +412,10 @@ class Solver:
         """Activate by the domain of dependence and by the x-extent of the moving columns (`sph.activity`);
         returns how many were activated."""
         geo, s = self.p.geometry, self.p.settings
-        margin = s.activity_margin * geo.h0
-        x_lo, x_hi = dependence_bounds(self.t, geo.gate_x, geo.h0, geo.h1, self.p.g, margin)
+        x_lo, x_hi = dependence_bounds(self.t, geo.gate_x, geo.h0, geo.h1, self.p.g, s.activity_margin * geo.h0)
         speed = s.activity_speed * math.sqrt(self.p.g * geo.h0)
         new, _, _ = spread_activity(self.x, self.u, self.active, self.n_active, self._still_count, x_lo, x_hi, speed,
-                                    margin, self.grid.size, max(ACTIVITY_BATCH * margin, self.grid.size))
+                                    s.activity_margin * geo.h0, self.grid.size)
         self.n_active += new
         return new
 

@@ -66,19 +66,14 @@ def test_spread_activity_reaches_a_margin_beyond_the_moving_columns():
     still = column_counts(x[6:], 1.0, 10)
     assert still.tolist() == [2, 2, 2, 2, 0, 0, 0, 2, 2, 2]
     # the moving column 4 spans [4, 5): with the margin 1.5, [2.5, 6.5]; the bounds [8.6, 9.4] reach x = 9.25
-    new, lo, hi = spread_activity(x, u, active, 6, still, 8.6, 9.4, 1.0, 1.5, 1.0, 0.0)
+    new, lo, hi = spread_activity(x, u, active, 6, still, 8.6, 9.4, 1.0, 1.5, 1.0)
     assert (lo, hi) == (2.5, 9.4) and new == 8  # one interval: x = 2.75 ... 9.25, less the six active ones
     assert sorted(x[active == ACTIVE].tolist()) == [c + f for c in range(2, 10) for f in (0.25, 0.75)][1:-1]
     assert still.tolist() == [2, 2, 1, 0, 0, 0, 0, 0, 0, 1]  # updated with the activated ones
     order = np.argsort(active == STILL, kind="stable")  # active first again, as the solver reorders them
     x, u, active = x[order], u[order] * 0.0, active[order]
-    new, lo, hi = spread_activity(x, u, active, 14, still, 8.6, 9.4, 1.0, 1.5, 1.0, 0.0)
+    new, lo, hi = spread_activity(x, u, active, 14, still, 8.6, 9.4, 1.0, 1.5, 1.0)
     assert (new, lo, hi) == (0, 8.6, 9.4)  # once active, stays active
-    # batches: a reach that finds no still particle activates none, however close; one that finds x = 2.25 activates
-    # all still ones within 1 beyond it too, 9.75 on the other side included
-    assert spread_activity(x, u, active, 14, still, 2.5, 9.5, 1.0, 1.5, 1.0, 1.0) == (0, 2.5, 9.5)
-    assert spread_activity(x, u, active, 14, still, 2.0, 9.5, 1.0, 1.5, 1.0, 1.0) == (4, 1.0, 10.5)
-    assert sorted(x[active == STILL].tolist()) == [0.25, 0.75] and still.tolist() == [2] + [0] * 9
 
 
 @pytest.fixture(scope="module", params=list(CASES))
