@@ -143,13 +143,13 @@ def _pair_terms(real):
     continuity, pressure, artificial viscosity, the tensile term (n = 4) and XSPH, as `sph.scheme.make_rates` has
     them, without walls and the optional terms. For `precision_costs` only: each constant is cast to `real`,
     since Numba would promote a float32 expression with a Python float literal to float64."""
-    import math
-
     import numpy as np
     from numba import njit, prange
 
+    from sph.kernel import SIGMA_2D
+
     half, one, two, three, zero = real(0.5), real(1.0), real(2.0), real(3.0), real(0.0)
-    quarter, three_quarters, two_thirds, sigma = real(0.25), real(0.75), real(2.0 / 3.0), real(10.0 / (7.0 * math.pi))
+    quarter, three_quarters, two_thirds, sigma = real(0.25), real(0.75), real(2.0 / 3.0), real(SIGMA_2D)
 
     @njit(parallel=True, fastmath=True, error_model="numpy")
     def rates(x, y, u, v, rho, nbr, count, consts, ax, ay, drho, xu, xv):

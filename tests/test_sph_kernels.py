@@ -126,10 +126,10 @@ def test_relative_reach_bounds_how_far_near_particles_moved_apart(flow):
         assert rel[near].max() <= bound + 1e-15
         if bound < skin:
             assert {(i, j) for i, j in pairs_brute_force(x, y, support) if i < n_moving} <= listed
-        if flow != "noise" and amplitude == 0.02:
+        if amplitude == 0.02 and flow != "noise":
             assert 2 * moved > skin > bound  # the usual test would have rebuilt this list
-    if flow == "noise":
-        assert bound > skin  # incoherent motion of a skin: the list must be rebuilt
+        if amplitude == 0.02 and flow == "noise":
+            assert np.isfinite(bound) and bound > skin  # incoherent motion of a skin: the list must be rebuilt
 
 
 def _disturbed_solver(switches=None, **settings):
