@@ -15,10 +15,18 @@ bound, widened by a margin m, reaches it:
   long wave or a bore moves the whole column. The margin keeps the still water away from the pressure field that
   runs ahead of the moving water (about a depth): a still particle next to moving water acts as a wall.
 """
+from __future__ import annotations
+
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit, prange
+
+if TYPE_CHECKING:
+    from sph.config import SPHSettings
+    from sph.geometry import Geometry
+    from sph.state import State
 
 STILL, ACTIVE = 0, 1
 
@@ -68,3 +76,53 @@ def spread_activity(x, u, active, n_active, still_count, x_lo, x_hi, speed, marg
             if active[i] == STILL:
                 still_count[min(max(int(x[i] / width), 0), ncols - 1)] += 1
     return new, lo, hi
+
+
+class Activity:
+    """Activity tracking of one run (`sph.activity` on): which of the particles of `state` are integrated, the
+    still ones of each column of width `width`, and the particle-steps computed (`active_steps`)."""
+
+    def __init__(self, state: State, geometry: Geometry, settings: SPHSettings, g: float, width: float):
+        self.state, self.geometry, self.settings, self.g, self.width = state, geometry, settings, g, width
+        self.on: bool = settings.activity
+        self.active_steps = 0  # sum over steps of the active particles
+        self._still_count = np.zeros(0, np.int64)  # the still particles per column (`count_still`)
+
+    def start(self, t: float):
+        """From the release on, only particles a disturbance can have reached are integrated."""
+        self.state.active[:] = STILL
+        self.state.n_active = 0
+        self.count_still()
+        self.update(t)
+
+    def count_still(self):
+        """The still particles (after the first n_active) of each column of the activity update."""
+        ncols = int(self.geometry.length / self.width) + 1
+        self._still_count = column_counts(self.state.x[self.state.n_active:], self.width, ncols)
+
+    def update(self, t: float) -> int:
+        """Activate by the domain of dependence at time t and by the x-extent of the moving columns
+        (`spread_activity`); returns how many were activated."""
+        geo, s, st = self.geometry, self.settings, self.state
+        x_lo, x_hi = dependence_bounds(t, geo.gate_x, geo.h0, geo.h1, self.g, s.activity_margin * geo.h0)
+        speed = s.activity_speed * math.sqrt(self.g * geo.h0)
+        new, _, _ = spread_activity(st.x, st.u, st.active, st.n_active, self._still_count, x_lo, x_hi, speed,
+                                    s.activity_margin * geo.h0, self.width)
+        st.n_active += new
+        return new
+
+    def summary(self, steps: int) -> dict:
+        """The active share at the end and over all steps (particle-steps computed / particle-steps of all)."""
+        if not self.on:
+            return {}
+        n = self.state.x.size
+        return {"active_share_end": self.state.n_active / n, "active_particle_steps": self.active_steps,
+                "active_share_of_steps": self.active_steps / (n * steps) if steps else 1.0}
+
+    def checkpoint_arrays(self) -> dict:
+        return {"active_steps": self.active_steps}
+
+    def restore(self, data: dict):
+        self.active_steps = int(data["active_steps"])
+        if self.on:
+            self.count_still()

@@ -1,4 +1,4 @@
-"""SPH speed benchmark (`make bench`), five tables in reports/bench/.
+"""SPH speed benchmark (`make bench`), four tables in reports/bench/.
 
 - sph.json: the classic 2D collapse, a 1 m x 2 m column in a 4 m x 3 m tank, at three spacings and 1 and 2
   threads, 0.1 s of flow after a few steps to compile: particles, steps, wall seconds, particle-steps per second,
@@ -11,8 +11,8 @@
   (`sph.activity`), in one run of the bench, as ratios.
 - sph_profile.json: the wall time of a collapse run and of a tracked section-5 channel split over the kernels of a
   step, with how often each runs (where the time goes).
-- sph_precision.json: the pair terms in float32 against float64, one loop body compiled for each, timed
-  interleaved on one collapse state, with the forces' difference (why the solver has no float32 switch).
+The float32 measurement (reports/bench/sph_precision.json: float32 pair terms 0.97-1.02x the float64 time, so the
+solver has no float32 switch) is kept as a record; its hand-written copy of the pair loop is no longer benched.
 Each case runs in its own process, so that its thread count and peak memory are its own.
 """
 from __future__ import annotations
@@ -62,15 +62,15 @@ def one_case(dr: float, flow_time: float, overrides: dict, max_steps: int = 0, g
     solver.set_gate("none")
     solver.start_activity()
     t0 = time.perf_counter()
-    while solver.t < flow_time and not (max_steps and solver.step >= max_steps):
+    while solver.time.t < flow_time and not (max_steps and solver.time.step >= max_steps):
         solver.advance(flow_time)
     wall = time.perf_counter() - t0
     rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-    n = solver.x.size
-    return {"particles": n, "steps": solver.step, "wall_s": wall,
-            "particle_steps_per_s": n * solver.step / wall, "interactions_per_s": solver.interactions / wall,
-            "peak_bytes_per_particle": max(rss1 - rss0, 0) / n, "max_speed": float(np.hypot(solver.u, solver.v).max()),
-            "active_share_of_steps": solver.active_steps / (n * solver.step)}
+    n, steps, st = solver.state.size, solver.time.step, solver.state
+    return {"particles": n, "steps": steps, "wall_s": wall,
+            "particle_steps_per_s": n * steps / wall, "interactions_per_s": solver.interactions / wall,
+            "peak_bytes_per_particle": max(rss1 - rss0, 0) / n, "max_speed": float(np.hypot(st.u, st.v).max()),
+            "active_share_of_steps": solver.activity.active_steps / (n * steps)}
 
 
 def term_costs(dr: float, rounds: int) -> list[dict]:
@@ -98,20 +98,23 @@ def term_costs(dr: float, rounds: int) -> list[dict]:
     ref.set_gate("none")
     for _ in range(50):
         ref.advance(1.0)
-    walls, b, out = ref._boundary(ref.t), ref._buf, np.empty_like(ref.rho)
-    state = (ref.x, ref.y, ref.u, ref.v, ref.rho, ref.n_active, ref._nbr, ref._count, walls)
-    buffers = (b["ax"], b["ay"], b["drho"], b["xu"], b["xv"], b["mu"], ref._nnb)
+    st, lists, b = ref.state, ref.lists, ref._buf
+    walls, out = ref.boundary(ref.time.t), np.empty_like(st.rho)
+    state = (st.x, st.y, st.u, st.v, st.rho, st.n_active, lists.nbr, lists.count, walls)
+    buffers = (b["ax"], b["ay"], b["drho"], b["xu"], b["xv"], b["mu"], st.nnb)
 
     def shepard():
-        shepard_filter(ref.x, ref.y, ref.rho, ref.active, ref._nbr, ref._count, ref.h, ref.consts.mass, out)
+        shepard_filter(st.x, st.y, st.rho, st.active, lists.nbr, lists.count, ref.h, ref.consts.mass, out)
 
-    variants, loops = {}, {}  # name -> (its pair loop's switches, shepard_every); switches -> timed call
+    # name -> (its pair loop's switches, shepard_every); switches -> timed call
+    variants: dict[str, tuple] = {}
+    loops: dict = {}
     for name, overrides in TERMS.items():
         v = solver(overrides)
-        consts = v.consts.as_tuple()
-        loops.setdefault(v.switches, lambda fn=v.rates_fn, c=consts: fn(*state, c, *buffers))
-        variants[name] = (v.switches, v.p.settings.shepard_every)
-    rates_s, shepard_s = {k: [] for k in loops}, []
+        loops.setdefault(v.switches, lambda fn=v.rates_fn, c=v.consts: fn(*state, c, *buffers))
+        variants[name] = (v.switches, v.problem.settings.shepard_every)
+    rates_s: dict = {k: [] for k in loops}
+    shepard_s: list[float] = []
 
     def timed(fn):
         t0 = time.perf_counter()
@@ -126,7 +129,7 @@ def term_costs(dr: float, rounds: int) -> list[dict]:
         for switches, rates in loops.items():
             rates_s[switches].append(timed(rates))
         shepard_s.append(timed(shepard))
-    n = ref.x.size
+    n = st.size
     shepard_t = float(np.median(shepard_s))
     rows = []
     for name, (switches, every) in variants.items():
@@ -137,136 +140,18 @@ def term_costs(dr: float, rounds: int) -> list[dict]:
     return rows
 
 
-def _pair_terms(real):
-    """The pair loop's arithmetic with every pair term in the floating type `real` (positions stay float64 and
-    their differences are rounded to `real`): the cubic-spline kernel with the Thomas & Couchman gradient,
-    continuity, pressure, artificial viscosity, the tensile term (n = 4) and XSPH, as `sph.scheme.make_rates` has
-    them, without walls and the optional terms. For `precision_costs` only: each constant is cast to `real`,
-    since Numba would promote a float32 expression with a Python float literal to float64."""
-    import numpy as np
-    from numba import njit, prange
-
-    from sph.kernel import SIGMA_2D
-
-    half, one, two, three, zero = real(0.5), real(1.0), real(2.0), real(3.0), real(0.0)
-    quarter, three_quarters, two_thirds, sigma = real(0.25), real(0.75), real(2.0 / 3.0), real(SIGMA_2D)
-
-    @njit(parallel=True, fastmath=True, error_model="numpy")
-    def rates(x, y, u, v, rho, nbr, count, consts, ax, ay, drho, xu, xv):
-        h, m, rho0, c0, b, alpha, eta2, t_eps, w_dr, x_eps = consts
-        s = sigma / (h * h)
-        held = -sigma / (h * h * h)
-        for i in prange(x.shape[0]):
-            xi, yi, ui, vi, ri = x[i], y[i], u[i], v[i], rho[i]
-            inv_i = one / ri
-            q_i = ri / rho0
-            q2_i = q_i * q_i
-            pr_i = b * (q2_i * q2_i * q2_i * q_i - one) * inv_i * inv_i
-            c_i = c0 * q_i * q2_i
-            tr_i = t_eps * pr_i if pr_i >= zero else -t_eps * pr_i
-            fx = zero
-            fy = zero
-            dr_ = zero
-            sx = zero
-            sy = zero
-            for k in range(count[i]):
-                j = nbr[i, k]
-                dx = real(xi - x[j])
-                dy = real(yi - y[j])
-                r2 = dx * dx + dy * dy
-                r = np.sqrt(r2)
-                q = r / h
-                a = max(two - q, zero)
-                bq = max(one - q, zero)
-                wij = s * (quarter * a * a * a - bq * bq * bq)
-                dwij = held if r < two_thirds * h else s / h * (three * bq * bq - three_quarters * a * a)
-                rj = rho[j]
-                inv_j = one / rj
-                q_j = rj / rho0
-                q2_j = q_j * q_j
-                pr_j = b * (q2_j * q2_j * q2_j * q_j - one) * inv_j * inv_j
-                rho_ij = half * (ri + rj)
-                e = r2 + eta2
-                inv = one / (r * e * rho_ij)
-                dwr = dwij * inv * e * rho_ij
-                gx = dwr * dx
-                gy = dwr * dy
-                du = ui - u[j]
-                dv = vi - v[j]
-                dr_ += m * (du * gx + dv * gy)
-                mu = h * (du * dx + dv * dy) * inv * r * rho_ij
-                visc = -alpha * half * (c_i + c0 * q_j * q2_j) * mu * inv * r * e
-                tr_j = t_eps * pr_j if pr_j >= zero else -t_eps * pr_j
-                f = wij / w_dr
-                f2 = f * f
-                coef = pr_i + pr_j + (visc if mu < zero else zero) + (tr_i + tr_j) * f2 * f2
-                sx -= x_eps * m * inv_j * du * wij
-                sy -= x_eps * m * inv_j * dv * wij
-                fx -= m * coef * gx
-                fy -= m * coef * gy
-            ax[i] = fx
-            ay[i] = fy
-            drho[i] = dr_
-            xu[i] = ui + sx
-            xv[i] = vi + sy
-    return rates
-
-
-def precision_costs(dr: float, rounds: int) -> list[dict]:
-    """The pair terms in float64 and float32 (`_pair_terms`) and the solver's own float64 pair loop, timed on one
-    collapse state after 50 steps as `term_costs` times its variants (called in a child process): per particle
-    and evaluation, and the largest difference of each loop's x acceleration from the float64 `_pair_terms` one,
-    relative to the largest."""
-    import time
-
-    import numpy as np
-
-    from sph.config import SPHSettings
-    from sph.geometry import Geometry
-    from sph.simulate import Problem, Solver
-
-    ref = Solver(Problem(Geometry(*COLLAPSE), SPHSettings(dr=dr, vtk=False), 1.0, (1.0,)))
-    ref.set_gate("none")
-    for _ in range(50):
-        ref.advance(1.0)
-    n, c, b = ref.x.size, ref.consts, ref._buf
-    loops, out = {}, {}
-    for real in (np.float64, np.float32):
-        consts = tuple(real(v) for v in (c.h, c.mass, c.rho0, c.c0, c.b, c.alpha, c.eta2, c.tensile_eps, c.w_dr,
-                                         c.xsph_eps))
-        fields = (ref.x, ref.y) + tuple(a.astype(real) for a in (ref.u, ref.v, ref.rho))
-        buffers = tuple(np.zeros(n, real) for _ in range(5))
-        loops[real.__name__] = lambda fn=_pair_terms(real), a=fields + (ref._nbr, ref._count, consts) + buffers: fn(*a)
-        out[real.__name__] = buffers[0]
-    state = (ref.x, ref.y, ref.u, ref.v, ref.rho, n, ref._nbr, ref._count, np.zeros((0, 4)), c.as_tuple())
-    loops["solver (float64)"] = lambda: ref.rates_fn(*state, b["ax"], b["ay"], b["drho"], b["xu"], b["xv"], b["mu"],
-                                                     ref._nnb)
-    out["solver (float64)"] = b["ax"]
-    times = {k: [] for k in loops}
-    for fn in loops.values():
-        fn()  # compile
-    for _ in range(rounds):
-        for name, fn in loops.items():
-            t0 = time.perf_counter()
-            for _ in range(10):
-                fn()
-            times[name].append((time.perf_counter() - t0) / 10)
-    exact = out["float64"].astype(np.float64)  # x accelerations: the solver's y ones hold gravity too
-    scale = np.abs(exact).max()
-    return [{"loop": name, "particles": n, "rates_ns_per_particle": 1e9 * float(np.median(t)) / n,
-             "max_force_difference": float(np.abs(out[name].astype(np.float64) - exact).max() / scale)}
-            for name, t in times.items()]
-
-
 def profile_step(dr: float, flow_time: float, geometry=COLLAPSE, overrides=None) -> list[dict]:
-    """Wall seconds of each kernel of the step over one run (called in a child process): every kernel that
-    `sph.simulate` calls is wrapped in a timer, and so is the reordering of the particles (`Solver._sort`, less
-    the list build inside it); the rest is the Python of the step loop."""
+    """Wall seconds of each kernel of the step over one run (called in a child process): every kernel that the
+    solver's parts call is wrapped in a timer, and so is the reordering of the particles
+    (`NeighbourLists.reorder`, less the binning and list build inside it); the rest is the Python of the step
+    loop."""
+    import importlib
     import time
 
-    import sph.simulate as sim
     from sph.config import SPHSettings
     from sph.geometry import Geometry
+    from sph.problem import Problem
+    from sph.solver import Solver
 
     spent: dict[str, float] = {}
     calls: dict[str, int] = {}
@@ -280,23 +165,25 @@ def profile_step(dr: float, flow_time: float, geometry=COLLAPSE, overrides=None)
             return out
         return wrapper
 
-    parts = {"bin_particles": "cell binning", "build_neighbour_list": "neighbour list", "_predict": "predictor",
-             "_correct": "corrector", "_largest_rates": "time step", "shepard_filter": "Shepard filter",
-             "_first_bad": "guards after a Shepard filter (else in the corrector)",
-             "spread_activity": "activity update", "relative_reach": "list check (relative displacements)"}
+    parts = {("sph.lists", "bin_particles"): "cell binning", ("sph.lists", "build_neighbour_list"): "neighbour list",
+             ("sph.solver", "_predict"): "predictor", ("sph.solver", "_correct"): "corrector",
+             ("sph.integrate", "_largest_rates"): "time step", ("sph.solver", "shepard_filter"): "Shepard filter",
+             ("sph.guards", "_first_bad"): "guards after a Shepard filter (else in the corrector)",
+             ("sph.activity", "spread_activity"): "activity update",
+             ("sph.lists", "relative_reach"): "list check (relative displacements)"}
     geo = Geometry(*geometry)
     overrides = overrides or {}
     for warm in (True, False):
         spent.clear()
         calls.clear()
-        saved = {k: getattr(sim, k) for k in parts}
-        for k, name in parts.items():
-            setattr(sim, k, timed(name, saved[k]))
+        saved = {(m, k): getattr(importlib.import_module(m), k) for m, k in parts}
+        for (m, k), name in parts.items():
+            setattr(importlib.import_module(m), k, timed(name, saved[m, k]))
         try:
-            settings = SPHSettings(dr=geo.h0 / 20 if warm else dr, vtk=False, **overrides)
-            solver = sim.Solver(sim.Problem(geo, settings, flow_time, (flow_time,)))
+            settings = SPHSettings(dr=0.0 if warm else dr, vtk=False, **overrides)  # warm: the default spacing
+            solver = Solver(Problem(geo, settings, flow_time, (flow_time,)))
             solver.rates_fn = timed("pair loop (rates)", solver.rates_fn)
-            sort = solver._sort
+            sort = solver.lists.reorder
 
             def reorder():
                 t0, listed = time.perf_counter(), spent.get("neighbour list", 0.0) + spent.get("cell binning", 0.0)
@@ -304,17 +191,17 @@ def profile_step(dr: float, flow_time: float, geometry=COLLAPSE, overrides=None)
                 inner = spent.get("neighbour list", 0.0) + spent.get("cell binning", 0.0) - listed
                 spent["reordering"] = spent.get("reordering", 0.0) + time.perf_counter() - t0 - inner
                 calls["reordering"] = calls.get("reordering", 0) + 1
-            solver._sort = reorder
+            solver.lists.reorder = reorder  # type: ignore[method-assign]
             solver.set_gate("none")
             solver.start_activity()
             t0 = time.perf_counter()
-            while solver.t < flow_time and not (warm and solver.step > 41):
+            while solver.time.t < flow_time and not (warm and solver.time.step > 41):
                 solver.advance(flow_time)
             wall = time.perf_counter() - t0
         finally:
-            for k, fn in saved.items():
-                setattr(sim, k, fn)
-    rows = [{"part": k, "wall_s": v, "share": v / wall, "calls_per_step": calls[k] / solver.step}
+            for (m, k), fn in saved.items():
+                setattr(importlib.import_module(m), k, fn)
+    rows = [{"part": k, "wall_s": v, "share": v / wall, "calls_per_step": calls[k] / solver.time.step}
             for k, v in sorted(spent.items(), key=lambda kv: -kv[1])]
     rest = wall - sum(spent.values())
     return rows + [{"part": "the rest (Python step loop, small arrays)", "wall_s": rest, "share": rest / wall,
@@ -337,7 +224,7 @@ def main(argv=None) -> int:
     parser.add_argument("--threads", nargs="*", type=int, default=[1, 2])
     parser.add_argument("--repeat", type=int, default=5,
                         help="term table: 8 x this many timed rounds (the median is kept)")
-    parser.add_argument("--tables", nargs="*", default=["speed", "terms", "activity", "profile", "precision"])
+    parser.add_argument("--tables", nargs="*", default=["speed", "terms", "activity", "profile"])
     args = parser.parse_args(argv)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -349,8 +236,6 @@ def main(argv=None) -> int:
         _activity(max(args.threads), out.with_name(out.stem + "_activity.json"))
     if "profile" in args.tables:
         _profile(args, out.with_name(out.stem + "_profile.json"))
-    if "precision" in args.tables:
-        _precision(args, out.with_name(out.stem + "_precision.json"))
     return 0
 
 
@@ -407,16 +292,6 @@ def _profile(args, out: Path):
             rows.append({"case": case, **r})
             print(f"{case:28s} {r['part']:42s} {r['wall_s']:7.3f} s  {100 * r['share']:5.1f} %  "
                   f"{r['calls_per_step']:.3f} calls per step", flush=True)
-    _write(out, rows)
-
-
-def _precision(args, out: Path):
-    rows = _child(1, "precision_costs", CASES["dr0.015"], max(8 * args.repeat, 40))
-    base = next(r["rates_ns_per_particle"] for r in rows if r["loop"] == "float64")
-    for r in rows:
-        r["ratio_to_float64"] = r["rates_ns_per_particle"] / base
-        print(f"{r['loop']:18s} {r['rates_ns_per_particle']:6.1f} ns per particle and evaluation, ratio "
-              f"{r['ratio_to_float64']:.3f}, largest force difference {r['max_force_difference']:.1e}", flush=True)
     _write(out, rows)
 
 

@@ -62,3 +62,7 @@ class SPHSettings:
     checkpoint_every_s: float = _f(300.0, "s (wall)", "checkpoint interval in wall-clock seconds; 0 = none", ge=0.0)
     vtk: bool = _f(True, "-", "write VTK frames with a .pvd index beside the .npz frames")
 
+    def spacing(self, h0: float) -> float:
+        """The particle spacing a run uses: `dr`, or h0 / 20 when dr = 0 (the one place of that default)."""
+        return self.dr or h0 / 20
+

@@ -7,6 +7,7 @@ thread count. The pair loop has no branches (selects only), so that LLVM vectori
 """
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 from llvmlite import ir
@@ -32,9 +33,8 @@ class Switches:
     time_step_limit: bool = True  # the largest |mu_ij| for the viscous step limit; off when `sph.dt` is fixed
 
 
-@dataclass(frozen=True)
-class Constants:
-    """Per-run constants of the pair terms."""
+class Constants(NamedTuple):
+    """Per-run constants of the pair terms, passed to the Numba loop as one named tuple."""
     h: float
     mass: float
     rho0: float
@@ -51,10 +51,6 @@ class Constants:
     lj_strength: float
     g: float
     delta: float = 0.0  # delta-SPH coefficient
-
-    def as_tuple(self):
-        return (self.h, self.mass, self.rho0, self.c0, self.b, self.alpha, self.beta, self.eta2, self.tensile_eps,
-                self.tensile_eps_negative, self.w_dr, self.xsph_eps, self.lj_r0, self.lj_strength, self.g, self.delta)
 
 
 @intrinsic
@@ -92,7 +88,10 @@ def make_rates(switches: Switches):
         neighbours within 2h. Pairs come from the Verlet list (nbr, count) (`sph.neighbours.build_neighbour_list`).
         With activity tracking the solver keeps the active particles first, so the still ones after them get no
         pair loop and act only as neighbours."""
-        (h, m, rho0, c0, b, alpha, beta, eta2, t_eps, t_eps_neg, w_dr, x_eps, r0, lj_d, g, delta) = consts
+        h, m, rho0, c0, b, g = consts.h, consts.mass, consts.rho0, consts.c0, consts.b, consts.g
+        alpha, beta, eta2, w_dr, x_eps = consts.alpha, consts.beta, consts.eta2, consts.w_dr, consts.xsph_eps
+        t_eps, t_eps_neg, r0, lj_d = consts.tensile_eps, consts.tensile_eps_negative, consts.lj_r0, consts.lj_strength
+        delta = consts.delta
         delta_c = 2.0 * delta * h * c0
         hydro = rho0 * g / (c0 * c0)
         support2 = 4.0 * h * h

@@ -178,31 +178,33 @@ def test_a_tracked_run_resumes_to_the_same_bits(tmp_path):
 
 
 def test_sorting_only_the_active_particles_gives_the_same_bits_as_sorting_all():
-    """A reordering sorts only the active particles and those activated since the last one (`Solver._sort`); a
+    """A reordering sorts only the active particles and those activated since the last one
+    (`NeighbourLists.reorder`); a
     run that sorts every particle at every reordering must end in the same state, bit for bit."""
     from sph.config import SPHSettings
     from sph.geometry import Geometry
-    from sph.simulate import Problem, Solver
+    from sph.problem import Problem
+    from sph.solver import Solver
 
     runs = []
     for incremental in (True, False):
         s = Solver(Problem(Geometry(200.0, 14.0, 100.0, 10.0, 4.5), SPHSettings(dr=0.5, vtk=False, activity=True),
                            1.5, (1.5,)))
         if not incremental:
-            sort = s._sort
+            sort = s.lists.reorder
 
-            def sort_all(sort=sort, s=s):
-                s._sorted_prefix = None
+            def sort_all(sort=sort, lists=s.lists):
+                lists.sorted_prefix = None
                 sort()
-            s._sort = sort_all
+            s.lists.reorder = sort_all
         s.set_gate("none")
         s.start_activity()
-        n_start = s.n_active
-        while s.t < 1.5:
+        n_start = s.state.n_active
+        while s.time.t < 1.5:
             s.advance(1.5)
-        assert n_start < s.n_active < s.x.size  # particles were activated along the way, some are still
+        assert n_start < s.state.n_active < s.state.size  # particles were activated along the way, some are still
         runs.append(s)
     a, b = runs
-    assert a.step == b.step
+    assert a.time.step == b.time.step
     for k in ("x", "y", "u", "v", "rho", "id", "active"):
-        assert np.array_equal(getattr(a, k), getattr(b, k)), k
+        assert np.array_equal(getattr(a.state, k), getattr(b.state, k)), k

@@ -6,11 +6,12 @@ from scipy.integrate import quad
 from sph.config import SPHSettings
 from sph.geometry import Geometry
 from sph.kernel import dw_dr_np, w_np
-from sph.neighbours import (CellGrid, bin_particles, build_neighbour_list, empty_boxes, pairs_brute_force,
-                            pairs_cell_list, relative_reach, still_cells)
+from sph.neighbours import CellGrid, bin_particles, build_neighbour_list, empty_boxes, relative_reach, still_cells
+from sph.problem import Problem
 from sph.reference import rates_reference, shepard_reference
 from sph.scheme import Switches, shepard_filter
-from sph.simulate import Problem, Solver
+from sph.solver import Solver
+from sph_helpers import pairs_brute_force, pairs_cell_list
 
 
 @pytest.mark.parametrize("h", [0.013, 1.0, 7.5])
@@ -136,11 +137,12 @@ def _disturbed_solver(switches=None, **settings):
     geo = Geometry(length=0.6, height=0.5, gate_x=0.25, h0=0.2, h1=0.05)
     solver = Solver(Problem(geo, SPHSettings(dr=0.02, vtk=False, **settings), end_time=1.0, output_times=(1.0,)))
     rng = np.random.default_rng(7)
-    n = solver.x.size
-    solver.x = solver.x + rng.uniform(-0.004, 0.004, n)
-    solver.y = np.abs(solver.y + rng.uniform(-0.004, 0.004, n))
-    solver.u, solver.v = rng.normal(0, 0.3, n), rng.normal(0, 0.3, n)
-    solver.rho = solver.rho * (1 + rng.normal(0, 0.003, n))
+    st = solver.state
+    n = st.size
+    st.x = st.x + rng.uniform(-0.004, 0.004, n)
+    st.y = np.abs(st.y + rng.uniform(-0.004, 0.004, n))
+    st.u, st.v = rng.normal(0, 0.3, n), rng.normal(0, 0.3, n)
+    st.rho = st.rho * (1 + rng.normal(0, 0.003, n))
     return solver
 
 
@@ -149,8 +151,9 @@ def _disturbed_solver(switches=None, **settings):
 def test_numba_rates_match_the_numpy_reference(tensile, alpha, xsph, delta):
     s = _disturbed_solver(tensile=tensile, alpha=alpha, xsph_eps=xsph, pairing_fix=tensile, density_diffusion=delta)
     s.set_gate("none")
-    got = s._rates(s.x, s.y, s.u, s.v, s.rho, s._boundary(0.0))[:5]
-    want = rates_reference(s.x, s.y, s.u, s.v, s.rho, s._boundary(0.0), s.consts, s.switches)
+    st = s.state
+    got = s.rates(st.x, st.y, st.u, st.v, st.rho, s.boundary(0.0))[:5]
+    want = rates_reference(st.x, st.y, st.u, st.v, st.rho, s.boundary(0.0), s.consts, s.switches)
     assert s.switches == Switches(viscosity=alpha > 0, tensile=tensile, xsph=xsph > 0, pairing_fix=tensile,
                                   density_diffusion=delta > 0, time_step_limit=True)
     for g, r in zip(got, want):
@@ -159,17 +162,18 @@ def test_numba_rates_match_the_numpy_reference(tensile, alpha, xsph, delta):
 
 def test_shepard_filter_matches_reference():
     s = _disturbed_solver()
-    s._build_list(s.x, s.y)
-    out = np.empty(s.x.size)
-    shepard_filter(s.x, s.y, s.rho, s.active, s._nbr, s._count, s.h, s.consts.mass, out)
-    np.testing.assert_allclose(out, shepard_reference(s.x, s.y, s.rho, s.h, s.consts.mass), rtol=1e-12)
+    st = s.state
+    s.lists.build(st.x, st.y)
+    out = np.empty(st.size)
+    shepard_filter(st.x, st.y, st.rho, st.active, s.lists.nbr, s.lists.count, s.h, s.consts.mass, out)
+    np.testing.assert_allclose(out, shepard_reference(st.x, st.y, st.rho, s.h, s.consts.mass), rtol=1e-12)
 
 
 def test_every_force_evaluation_of_a_run_sees_every_pair_within_the_support():
     """A tracked wet-bed dam break: at every force evaluation each active particle's Verlet list holds every
     particle within 2h (found by brute force), also where the list has outlived the usual test (a particle
     moved half the skin; under that test there would be none), which it does for a share of the evaluations."""
-    from sph.simulate import SKIN, max_displacement
+    from sph.lists import SKIN, max_displacement
     geo = Geometry(length=2.0, height=0.4, gate_x=0.3, h0=0.2, h1=0.05)
     s = Solver(Problem(geo, SPHSettings(dr=0.01, vtk=False, activity=True), end_time=1.0, output_times=(1.0,)))
     s.set_gate("none")
@@ -177,26 +181,16 @@ def test_every_force_evaluation_of_a_run_sees_every_pair_within_the_support():
     rates, checked, beyond = s.rates_fn, [0], [0]
 
     def verified(x, y, *rest):
-        na = s.n_active
+        na = s.state.n_active
         d2 = (x[:na, None] - x[None, :]) ** 2 + (y[:na, None] - y[None, :]) ** 2
         np.fill_diagonal(d2[:, :na], np.inf)
         for i in range(na):
-            assert set(np.flatnonzero(d2[i] < (2 * s.h) ** 2)) <= set(s._nbr[i, :s._count[i]].tolist()), i
+            assert set(np.flatnonzero(d2[i] < (2 * s.h) ** 2)) <= set(s.lists.nbr[i, :s.lists.count[i]].tolist()), i
         checked[0] += 1
-        beyond[0] += 2 * max_displacement(x, y, *s._list_xy) >= SKIN * s.h
+        beyond[0] += 2 * max_displacement(x, y, *s.lists.built_at) >= SKIN * s.h
         return rates(x, y, *rest)
     s.rates_fn = verified
-    while s.step < 300:
+    while s.time.step < 300:
         s.advance(1.0)
-    assert s.n_active < s.x.size  # still particles were neighbours throughout
+    assert s.state.n_active < s.state.size  # still particles were neighbours throughout
     assert checked[0] == 600 and beyond[0] >= 20
-
-
-def test_float32_pair_terms_of_the_precision_bench():
-    """The bench's pair loop (`sph.bench._pair_terms`) is the solver's arithmetic: in float64 its accelerations
-    match the solver's loop to rounding; in float32 they differ by about 1e-5 of the largest (the precision the
-    solver would trade for it, were it faster: `make bench` times it)."""
-    from sph.bench import precision_costs
-    rows = {r["loop"]: r for r in precision_costs(0.03, 1)}
-    assert rows["solver (float64)"]["max_force_difference"] < 1e-12
-    assert 1e-7 < rows["float32"]["max_force_difference"] < 1e-4

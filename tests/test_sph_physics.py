@@ -17,7 +17,8 @@ from comparisons.runs import run_scene
 from comparisons.scene import load_scene
 from sph.config import SPHSettings
 from sph.geometry import Geometry
-from sph.simulate import RHO0, Problem, Solver
+from sph.problem import RHO0, Problem
+from sph.solver import Solver
 from sph.terms import GAMMA
 from swe import DamBreak
 
@@ -122,7 +123,7 @@ def test_mass_count_and_energy(ko_run):
         return m * (0.5 * (u**2 + v**2) + G * y + elastic).sum()
 
     geo = Geometry(scene.length, scene.height, scene.gate_x, scene.h0, scene.h1)
-    s0 = Solver(Problem(geo, scene.sph, scene.end_time, scene.times))
+    s0 = Solver(Problem(geo, scene.sph, scene.end_time, scene.times)).state
     e0 = energy(s0.x, s0.y, s0.u, s0.v, s0.rho)
     released = m * G * (s0.y.sum() - 0.25 * scene.h0 * s0.x.size)  # pe of the column minus a spread layer
     for path in frames:
@@ -189,20 +190,21 @@ def test_still_water_stays_still(delta):
     s = Solver(Problem(geo, SPHSettings(dr=dr, vtk=False, density_diffusion=delta), end_time=2.0,
                        output_times=(2.0,)))
     s.set_gate("none")
+    st, h = s.state, s.h
     period = 2 * L / math.sqrt(G * H)
     t_end = 3.5 * period
     fits, speeds = [], []
     for t_stop in np.linspace(2.5 * period, t_end, 6):
-        while s.t < t_stop - 1e-12:
+        while s.time.t < t_stop - 1e-12:
             s.advance(t_stop)
-        inner = (s.y > 2 * s.h) & (s.y < H - 2 * s.h) & (s.x > 2 * s.h) & (s.x < L - 2 * s.h)
-        slope, p_bed = np.polyfit(s.y[inner], s.pressure()[inner], 1)
-        surface = s.y.max() + 0.5 * dr
+        inner = (st.y > 2 * h) & (st.y < H - 2 * h) & (st.x > 2 * h) & (st.x < L - 2 * h)
+        slope, p_bed = np.polyfit(st.y[inner], s.pressure()[inner], 1)
+        surface = st.y.max() + 0.5 * dr
         fits.append(p_bed / (RHO0 * G * surface))
-        speeds.append(np.hypot(s.u, s.v).max() / math.sqrt(G * H))
-        top = s.y[s.y > H - dr]
+        speeds.append(np.hypot(st.u, st.v).max() / math.sqrt(G * H))
+        top = st.y[st.y > H - dr]
         assert top.max() - top.min() < 0.5 * dr
-        assert (s.x > 0).all() and (s.x < L).all() and (s.y > 0).all()
+        assert (st.x > 0).all() and (st.x < L).all() and (st.y > 0).all()
     assert abs(np.mean(fits) - 1) < (0.01 if delta else 0.02), fits
     assert max(speeds) < 0.10, speeds
 
@@ -222,8 +224,8 @@ def test_bit_identical_for_one_and_two_threads():
     one, two = _short_run(1), _short_run(2)
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     for k in ("x", "y", "u", "v", "rho"):
-        assert np.array_equal(getattr(one, k), getattr(two, k)), k
-    assert one.t == two.t
+        assert np.array_equal(getattr(one.state, k), getattr(two.state, k)), k
+    assert one.time.t == two.time.t
 
 
 def test_killed_run_resumes_to_the_same_bits(tmp_path):
@@ -284,18 +286,20 @@ def test_guards_name_the_bound_the_particle_and_the_step(tmp_path):
     assert record.status == "failed"
     assert "density" in record.reason and "beyond rho0 (1 +/- 0.002)" in record.reason and "step" in record.reason
     assert record.notes["t_reached"] < scene.end_time
-    from sph.simulate import RunFailed
+    from sph.problem import RunFailed
     s = Solver(Problem(Geometry(1.0, 1.0, 0.5, 0.5, 0.0), SPHSettings(dr=0.05), 1.0, (1.0,)))
-    s.y[7] = -0.01
+    s.state.y[7] = -0.01
     with pytest.raises(RunFailed, match="particle 7 left the tank"):
-        s._guard(*s._first_bad())
+        s.guards.judge(*s.guards.first_bad())
 
 
 def test_the_parallel_guard_reports_the_first_bad_particle_and_the_largest_deviation():
     """Several particles break guards at once: the lowest index is reported (and its own kind named), whichever
     thread found it; with none broken, the largest bulk density deviation is returned. The corrector, which runs
     the same checks in its pass, agrees."""
-    from sph.simulate import RHO0, RunFailed, _correct, _first_bad
+    from sph.guards import _first_bad
+    from sph.integrate import _correct
+    from sph.problem import RHO0, RunFailed
     rng = np.random.default_rng(3)
     n = 20000
     x, y = rng.uniform(0.1, 0.9, n), rng.uniform(0.1, 0.9, n)
@@ -314,12 +318,13 @@ def test_the_parallel_guard_reports_the_first_bad_particle_and_the_largest_devia
     zero = np.zeros(n)
     assert _correct(x, y, u, v, rho, zero, zero, zero, zero, zero, 1e-3, x.copy(), y.copy(), *args)[2] == 12000
     s = Solver(Problem(Geometry(1.0, 1.0, 0.5, 0.5, 0.0), SPHSettings(dr=0.05, density_bound=0.05), 1.0, (1.0,)))
-    s.x, s.y, s.u, s.v, s.rho, s._nnb, s.n_active, s.bulk_neighbours = x, y, u, v, rho, nnb, n, 10
+    st, guards = s.state, s.guards
+    st.x, st.y, st.u, st.v, st.rho, st.nnb, st.n_active, guards.bulk = x, y, u, v, rho, nnb, n, 10
     with pytest.raises(RunFailed, match="particle 12000 has a non-finite value"):
-        s._guard(*s._first_bad())
+        guards.judge(*guards.first_bad())
     u[12000] = 0.0
     with pytest.raises(RunFailed, match="particle 15000 density 1200 kg/m3 is beyond"):
-        s._guard(*s._first_bad())
+        guards.judge(*guards.first_bad())
     rho[15000] = RHO0
     with pytest.raises(RunFailed, match="particle 17000 left the tank"):
-        s._guard(*s._first_bad())
+        guards.judge(*guards.first_bad())

@@ -12,9 +12,10 @@ import pytest
 from sph.config import SPHSettings
 from sph.geometry import Geometry
 from sph.kernel import w_np
-from sph.neighbours import pairs_brute_force
+from sph.problem import Problem
 from sph.scheme import Switches, make_rates
-from sph.simulate import Problem, Solver
+from sph.solver import Solver
+from sph_helpers import pairs_brute_force
 
 L = 0.146
 GEO = Geometry(length=4 * L, height=4 * L, gate_x=L, h0=2 * L, h1=0.0)
@@ -24,18 +25,19 @@ T_END = 0.15
 def _run(**settings):
     s = Solver(Problem(GEO, SPHSettings(dr=L / 16, vtk=False, **settings), T_END, (T_END,)))
     s.set_gate("none")
-    while s.t < T_END:
+    while s.time.t < T_END:
         s.advance(T_END)
-    pairs = np.array(sorted(pairs_brute_force(s.x, s.y, 2 * s.h))).T
+    st = s.state
+    pairs = np.array(sorted(pairs_brute_force(st.x, st.y, 2 * s.h))).T
     i, j = pairs
-    d = np.hypot(s.x[i] - s.x[j], s.y[i] - s.y[j])
+    d = np.hypot(st.x[i] - st.x[j], st.y[i] - st.y[j])
     wij, m = w_np(d, s.h), s.consts.mass
-    num, den = np.zeros(s.x.size), np.zeros(s.x.size)
+    num, den = np.zeros(st.size), np.zeros(st.size)
     for a, b in ((i, j), (j, i)):
         np.add.at(num, a, m * wij)
-        np.add.at(den, a, m / s.rho[b] * wij)
-    return {"rho_noise": float(np.std(s.rho - num / den)), "close_pairs": int((d < 0.5 * s.dr).sum()),
-            "kinetic": float(0.5 * m * (s.u**2 + s.v**2).sum()), "switches": s.switches}
+        np.add.at(den, a, m / st.rho[b] * wij)
+    return {"rho_noise": float(np.std(st.rho - num / den)), "close_pairs": int((d < 0.5 * s.dr).sum()),
+            "kinetic": float(0.5 * m * (st.u**2 + st.v**2).sum()), "switches": s.switches}
 
 
 @pytest.fixture(scope="module")
@@ -80,10 +82,11 @@ def test_a_fixed_time_step_compiles_out_the_viscous_step_limit():
     fixed.set_gate("none")
     for _ in range(20):
         fixed.advance(T_END)
-    args = (fixed.x, fixed.y, fixed.u, fixed.v, fixed.rho, fixed._boundary(fixed.t))
-    without = [a.copy() for a in fixed._rates(*args)]
+    st = fixed.state
+    args = (st.x, st.y, st.u, st.v, st.rho, fixed.boundary(fixed.time.t))
+    without = [a.copy() for a in fixed.rates(*args)]
     fixed.rates_fn = adaptive.rates_fn
-    with_limit = fixed._rates(*args)
+    with_limit = fixed.rates(*args)
     for a, b in zip(without[:5], with_limit[:5]):
         assert np.array_equal(a, b)
     assert np.all(without[5] == 0.0) and with_limit[5].max() > 0.0
