@@ -25,27 +25,28 @@ A run is one (tier, scene, solver) and writes the common output files to
 digest (the scene with its overrides, less other solvers' tables) and the same code version is reused; every
 other run is executed, in worker processes of a Dask cluster: a LocalCluster of `jobs` workers by default, or
 the cluster of `scheduler` (whose workers must see the same `out` folder and have the project installed).
-Before a run is handed to a worker its folder gets a `failed` record ("did not finish"), which the run
-replaces when it ends, so that an interrupted run or a lost worker never leaves a half-written result that a
-report would read as good.
+A worker takes the run folder's lock (`run_lock`) and, unless another campaign on the same `out` has just
+finished the run, runs it; the run first writes a `failed` record ("did not finish"), which it replaces when it
+ends, so that an interrupted run or a lost worker never leaves a half-written result that a report would read
+as good.
 """
 from __future__ import annotations
 
 import contextlib
-import math
 import os
 import sys
 import time
-import tomllib
 import uuid
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from comparisons.adapters import REGISTRY, SOLVERS
+from comparisons.adapters.base import RunOptions
 from comparisons.contract import OutputError, RunRecord, code_version, read_run, write_run
 from comparisons.effects import scene_effects
 from comparisons.runs import run_folder, run_scene
-from comparisons.scene import (REQUIRED, SOLVERS, G, Key, Scene, SceneError, Collector, flat_keys, load_scene,
-                                merge)
+from comparisons.scene import (FOLDER_NAME_RULE, REQUIRED, Collector, Key, Scene, SceneError, flat_keys,
+                               is_folder_name, merge, read_scene_file, read_toml, scene_from_data)
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENES = ROOT / "scenes"
@@ -64,7 +65,7 @@ TIER_KEYS = {
     "solvers": Key(("list", str), [], "-", "the campaign's solvers that this tier runs; [] = all",
                    {"choices": SOLVERS}),
 }
-DEPTH_TOL = 1e-6  # relative: a depth is a whole number of SPH spacings when h/dr is this close to an integer
+GRID_SOLVERS = tuple(a for a in REGISTRY.values() if not a.reference)  # per_h0 sets their grid size
 
 
 class CampaignError(ValueError):
@@ -93,18 +94,12 @@ class Run:
 
     def resolution(self) -> float:
         """The run's grid size in m: particle spacing, cell size or SWE sampling interval."""
-        s = self.scene
-        return {"sph": s.sph.dr or s.h0 / 20, "openfoam": s.openfoam.cell or s.h0 / 20,
-                "swe": s.swe.dx or s.length / 2000}[self.solver]
+        return REGISTRY[self.solver].resolution(self.scene)
 
     def work(self) -> float:
-        """Relative cost, degrees of freedom x steps ~ (water area / d^2) (T sqrt(g h0) / d); used to order
-        the runs and to scale the time left from the runs already done."""
-        s, d = self.scene, self.resolution()
-        if self.solver == "swe":
-            return 1.0
-        area = s.h0 * s.gate_x + s.h1 * (s.length - s.gate_x) if self.solver == "sph" else s.length * s.height
-        return area / d ** 2 * s.end_time * math.sqrt(G * s.h0) / d
+        """Relative cost (the adapter's cost model); used to order the runs and to scale the time left from the
+        runs already done."""
+        return REGISTRY[self.solver].work(self.scene)
 
 
 @dataclass(frozen=True)
@@ -115,7 +110,6 @@ class Campaign:
     expected_runtime: str
     solvers: tuple[str, ...]
     tiers: dict[str, dict]                # tier -> its table in the file
-    scene_files: tuple[Path, ...]
     scenes: dict[str, tuple[tuple[Scene, dict], ...]]  # tier -> (scene with overrides applied, overrides)
 
     @property
@@ -137,42 +131,33 @@ def tier_overrides(tier: dict, scene_overrides: dict, h0: float | None) -> dict:
     out = merge(scene_overrides, {k: v for k, v in tier.items() if k not in TIER_KEYS})
     n = tier.get("per_h0") or 0.0
     if n and h0:
-        out = merge(out, {"sph": {"dr": h0 / n}, "openfoam": {"cell": h0 / n}})
+        out = merge(out, {a.name: {a.resolution_key.split(".")[1]: h0 / n} for a in GRID_SOLVERS})
     return out
 
 
-def _raw_h0(file: Path, overrides: dict) -> float | None:
-    """water.h0 of a scene file with overrides, before any check (None when unreadable: load_scene says why)."""
-    try:
-        h0 = merge(tomllib.loads(file.read_text()), overrides).get("water", {}).get("h0")
-    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError, AttributeError):
-        return None
+def _h0(data: dict) -> float | None:
+    """water.h0 of a scene's tables before any check (None when it is not a positive number: the scene loader
+    says why)."""
+    water = data.get("water")
+    h0 = water.get("h0") if isinstance(water, dict) else None
     return h0 if isinstance(h0, (int, float)) and not isinstance(h0, bool) and h0 > 0 else None
 
 
-def _unrepresented_depths(scene: Scene) -> list[str]:
-    """The water depths that the SPH lattice of spacing dr cannot hold as whole layers of particles."""
-    dr = scene.sph.dr or scene.h0 / 20
-    out = []
-    for key, h in (("water.h0", scene.h0), ("water.h1", scene.h1)):
-        n = h / dr
-        if h > 0 and abs(n - round(n)) > DEPTH_TOL * max(n, 1.0):
-            out.append(f"{key} = {h} is {n:.4g} spacings of sph.dr = {dr:.6g} (the lattice would hold "
-                       f"{max(round(n), 1) * dr:.6g} m)")
-    return out
-
-
-def load_campaign(name_or_path: str | os.PathLike) -> Campaign:
-    """Read and check a campaign file and every scene of every tier; raise CampaignError naming each problem."""
+def load_campaign(name_or_path: str | os.PathLike, limits: bool = True) -> Campaign:
+    """Read and check a campaign file and every scene of every tier for the solvers that run it (with `limits`,
+    also each run's estimated memory and CPU time: `scene.scene_from_data`); raise CampaignError naming each
+    problem."""
     path = campaign_path(name_or_path)
     col = Collector(path)
+    if not is_folder_name(path.stem):
+        raise CampaignError(f"{path}: the campaign's name {path.stem!r} (its file's stem) {FOLDER_NAME_RULE}")
     try:
-        data = tomllib.loads(path.read_text())
+        data = read_toml(path)
     except FileNotFoundError:
         known = ", ".join(sorted(p.stem for p in CAMPAIGNS.glob("*.toml")))
         raise CampaignError(f"{path}: no such campaign file (shipped campaigns: {known})") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise CampaignError(f"{path}: not valid TOML: {exc}") from None
+    except (OSError, ValueError) as exc:
+        raise CampaignError(f"{path}: {exc}") from None
     top = col.table(data, "", CAMPAIGN_KEYS, skip={"tiers", "overrides"})
     listed = top.get("scenes", [])
     if "scenes" in top and not listed:
@@ -193,6 +178,9 @@ def load_campaign(name_or_path: str | os.PathLike) -> Campaign:
         col.bad("tiers", data.get("tiers", REQUIRED), "needs at least one table [tiers.<name>]")
     tiers: dict[str, dict] = {}
     for name, tier in tiers_raw.items():
+        if not is_folder_name(name):
+            col.bad(f"tiers.{name!r}", tier, f"the tier name {FOLDER_NAME_RULE}")
+            continue
         if not isinstance(tier, dict):
             col.bad(f"tiers.{name}", tier, f"must be a table [tiers.{name}]")
             continue
@@ -208,27 +196,29 @@ def load_campaign(name_or_path: str | os.PathLike) -> Campaign:
         for file in checked.get("scenes", []):
             if file not in listed:
                 col.bad(f"tiers.{name}.scenes", file, "must be one of the campaign's scenes: " + ", ".join(listed))
-        if tier.get("per_h0") and any(k in tier.get(t, {}) for t, k in (("sph", "dr"), ("openfoam", "cell"))):
-            col.bad(f"tiers.{name}.per_h0", tier["per_h0"], "sets sph.dr and openfoam.cell: give either "
-                    "per_h0 or those keys, not both")
+        if tier.get("per_h0") and any(a.resolution_key.split(".")[1] in tier.get(a.name, {}) for a in GRID_SOLVERS):
+            keys = " and ".join(a.resolution_key for a in GRID_SOLVERS)
+            col.bad(f"tiers.{name}.per_h0", tier["per_h0"], f"sets {keys}: give either per_h0 or those keys, not both")
         tiers[name] = tier
     if col.problems:
         raise CampaignError("\n".join(col.problems))
 
     solvers = tuple(dict.fromkeys(top["solvers"]))
     scenes: dict[str, tuple[tuple[Scene, dict], ...]] = {}
+    files: dict[str, dict] = {}  # each scene file read once
     for tier_name, tier in tiers.items():
         loaded = []
         for file in tier.get("scenes") or listed:
             mine = overrides.get(file, {})
-            changes = tier_overrides(tier, mine, _raw_h0(SCENES / file, tier_overrides(tier, mine, None)))
             try:
-                scene = load_scene(SCENES / file, overrides=changes)
+                if file not in files:
+                    files[file] = read_scene_file(SCENES / file)
+                data = files[file]
+                changes = tier_overrides(tier, mine, _h0(merge(data, tier_overrides(tier, mine, None))))
+                scene = scene_from_data(SCENES / file, data, changes, tuple(tier.get("solvers") or solvers), limits)
             except SceneError as exc:
                 col.problems += [f"{path}: tier '{tier_name}': {line}" for line in str(exc).splitlines()]
                 continue
-            if "sph" in solvers:
-                col.problems += [f"{path}: tier '{tier_name}': {file}: {why}" for why in _unrepresented_depths(scene)]
             if scene.front_reference == "swe" and "swe" not in solvers:
                 col.bad("solvers", top["solvers"], f"must include 'swe': {file} compares its fronts with the SWE "
                         "run (reference.front = 'swe')")
@@ -240,7 +230,7 @@ def load_campaign(name_or_path: str | os.PathLike) -> Campaign:
     if col.problems:
         raise CampaignError("\n".join(dict.fromkeys(col.problems)))
     return Campaign(path=path, name=path.stem, about=top["about"], expected_runtime=top["expected_runtime"],
-                    solvers=solvers, tiers=tiers, scene_files=tuple(SCENES / f for f in listed), scenes=scenes)
+                    solvers=solvers, tiers=tiers, scenes=scenes)
 
 
 # --- the cache ------------------------------------------------------------------------------------------------
@@ -267,7 +257,7 @@ def _unfinished(run: Run, why: str) -> RunRecord:
     """The `failed` record that stands in a run's folder until the run replaces it."""
     return RunRecord(scene=run.scene.name, scene_file=str(run.scene.path), scene_digest=run.scene.digest(run.solver),
                      solver=run.solver, status="failed", reason=why, effects=scene_effects(run.scene),
-                     parameters=asdict(getattr(run.scene, run.solver)))
+                     parameters=asdict(REGISTRY[run.solver].settings(run.scene)))
 
 
 # --- execution ------------------------------------------------------------------------------------------------
@@ -283,9 +273,26 @@ def execute(run: Run, out: Path, threads: int, event_key: str) -> RunRecord:
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     folder = run.folder(out)
     folder.mkdir(parents=True, exist_ok=True)
-    options = {"progress": False} if run.solver == "openfoam" else {}
-    with open(folder / "log.txt", "w") as log, contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
-        return run_scene(run.scene, run.solver, Path(out) / run.campaign / run.tier, **options)
+    with run_lock(folder):
+        done = cached(run, out, code_version(run.solver))  # another campaign on this folder may have run it
+        if done:
+            return done
+        with open(folder / "log.txt", "w") as log, contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
+            return run_scene(run.scene, run.solver, Path(out) / run.campaign / run.tier, RunOptions(progress=False))
+
+
+@contextlib.contextmanager
+def run_lock(folder: Path):
+    """An exclusive lock on a run folder (flock on `<folder>/.lock`), held while its run executes: a second
+    campaign on the same --out waits for it and then reuses its result. The kernel releases the lock when the
+    process dies, so a killed run leaves none behind."""
+    import fcntl
+    with open(folder / ".lock", "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def worker_count() -> int:
@@ -322,7 +329,8 @@ def dask_client(jobs: int, scheduler: str | None):
 
 
 @dataclass
-class Outcome:
+class ValidatedRun:
+    """A campaign run after `validate`: its record, and whether it was reused from the cache."""
     run: Run
     record: RunRecord
     cached: bool
@@ -392,17 +400,17 @@ class Progress:
 
 
 def validate(campaign: Campaign, out: str | os.PathLike = "runs", jobs: int = 1, scheduler: str | None = None,
-             progress: bool = True) -> list[Outcome]:
+             progress: bool = True) -> list[ValidatedRun]:
     """Run every run of the campaign that its cache cannot supply; return each run's outcome. (`out` is made
     absolute: openfoam_cases.runner passes the case folder to interFoam from inside that folder.)"""
     out = Path(out).resolve()
     versions = {solver: code_version(solver) for solver in SOLVERS}
-    outcomes: dict[str, Outcome] = {}
+    outcomes: dict[str, ValidatedRun] = {}
     todo = []
     for run in campaign.runs:
         record = cached(run, out, versions[run.solver])
         if record:
-            outcomes[run.label] = Outcome(run, record, True)
+            outcomes[run.label] = ValidatedRun(run, record, True)
         else:
             todo.append(run)
     if not todo:
@@ -416,9 +424,6 @@ def validate(campaign: Campaign, out: str | os.PathLike = "runs", jobs: int = 1,
         keys = {f"{EVENTS}-{r.label}-{uuid.uuid4().hex[:8]}": r for r in todo}
         bar = Progress(keys, workers, progress, {k: w for k, r in keys.items() if (w := _previous_wall(r, out))})
         client.subscribe_topic(EVENTS, lambda event: bar.start(event[1]["key"], event[1]["time"]))
-        for key, run in keys.items():
-            write_run(run.folder(out), _unfinished(run, f"did not finish: queued by campaign '{campaign.name}' "
-                      f"at {time.strftime('%Y-%m-%d %H:%M:%S')} and interrupted, or its worker was lost"), {})
         from distributed import as_completed
         futures = {client.submit(execute, run, out, threads, key, key=key, pure=False): key
                    for key, run in keys.items()}
@@ -430,7 +435,7 @@ def validate(campaign: Campaign, out: str | os.PathLike = "runs", jobs: int = 1,
                 except Exception as exc:  # the worker died or the task could not run: say so in the folder
                     record = _unfinished(run, f"failed in the cluster: {type(exc).__name__}: {exc}")
                     write_run(run.folder(out), record, {})
-                outcomes[run.label] = Outcome(run, record, False)
+                outcomes[run.label] = ValidatedRun(run, record, False)
                 bar.finish(key, record)
         finally:
             bar.close()

@@ -7,11 +7,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
-from comparisons.results import Result
-from comparisons.scene import CHECK_KEYS
+from comparisons.results import Errors, RunResult
 
-QUANTITIES = tuple(k for k in CHECK_KEYS if k != "why")  # each is a field of results.Errors
+# Each bound a scene may declare (comparisons.scene.CHECK_KEYS, less "why") and the error it bounds.
+MEASURES: dict[str, Callable[[Errors], float]] = {
+    "front_speed_rel_error": lambda e: e.front_speed_rel_error,
+    "profile_l1": lambda e: e.profile_l1,
+}
 
 
 @dataclass
@@ -37,14 +41,14 @@ class Check:
         return text + (f" ({self.problem})" if self.problem else "")
 
 
-def checks(results: list[Result]) -> list[Check]:
+def checks(results: list[RunResult]) -> list[Check]:
     """One Check per declared bound (a bound of 0 is not checked) of each run of a solver the scene checks."""
     out = []
     for r in results:
         table = r.run.scene.checks.get(r.run.solver)
         if not table:
             continue
-        for quantity in QUANTITIES:
+        for quantity, measure in MEASURES.items():
             if not table[quantity]:
                 continue
             value, problem = math.nan, ""
@@ -52,10 +56,10 @@ def checks(results: list[Result]) -> list[Check]:
                 problem = f"refused: {r.problem}"
             elif r.status != "ok":
                 problem = f"run {r.status}: {r.record.reason}"
-            elif r.errors is None or not math.isfinite(getattr(r.errors, quantity)):
+            elif r.errors is None or not math.isfinite(measure(r.errors)):
                 problem = "no value: the run or its reference (SWE run or experiment) has no data for it"
             else:
-                value = getattr(r.errors, quantity)
+                value = measure(r.errors)
             out.append(Check(r.run.scene.name, str(r.run.scene.path), r.run.tier, r.run.solver, quantity, value,
                              table[quantity], table["why"], problem))
     return out

@@ -2,11 +2,15 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
+from comparisons.adapters import SOLVERS
+from comparisons.adapters.base import RunOptions
 from comparisons.campaign import CampaignError, ClusterError, worker_count
-from comparisons.scene import SOLVERS, SceneError, load_scene, schema_markdown
+from comparisons.runs import ResumeError
+from comparisons.scene import SceneError, load_scene, schema_markdown
 
 
 def _print_record(record, folder: Path, note: str = "") -> None:
@@ -17,26 +21,22 @@ def _print_record(record, folder: Path, note: str = "") -> None:
 
 def cmd_run(args) -> int:
     from comparisons.runs import run_folder, run_scene
-    scene = load_scene(args.scene)
     solvers = SOLVERS if args.solver == "all" else (args.solver,)
-    options = {}
-    if args.resume:
-        options["resume"] = True
-    if args.ranks:
-        options["ranks"] = args.ranks
+    scene = load_scene(args.scene, solvers=solvers, limits=not args.no_limits)
+    options = RunOptions(resume=args.resume, ranks=args.ranks)
     failed = 0
     for solver in solvers:
-        opts = {k: v for k, v in options.items() if (k == "resume" and solver == "sph") or
-                (k == "ranks" and solver == "openfoam")}
-        record = run_scene(scene, solver, Path(args.out), **opts)
+        record = run_scene(scene, solver, Path(args.out), options)
         _print_record(record, run_folder(scene, solver, Path(args.out)))
         failed += record.status == "failed"
+        if STOP.requested:  # SIGTERM or Ctrl-C: the run was recorded as failed; run no further solver
+            return 130
     return 1 if failed else 0
 
 
-def _validate(name: str, out: str, jobs: int, scheduler: str | None) -> tuple[object, int]:
+def _validate(name: str, out: str, jobs: int, scheduler: str | None, limits: bool = True) -> tuple[object, int]:
     from comparisons.campaign import load_campaign, validate
-    campaign = load_campaign(name)
+    campaign = load_campaign(name, limits=limits)
     where = f"the cluster at {scheduler}" if scheduler else f"{jobs} local worker(s)"
     print(f"campaign {campaign.name}: {len(campaign.runs)} runs on {where} "
           f"(expected: {campaign.expected_runtime or 'not stated'})", file=sys.stderr)
@@ -50,7 +50,7 @@ def _validate(name: str, out: str, jobs: int, scheduler: str | None) -> tuple[ob
 
 
 def cmd_validate(args) -> int:
-    return _validate(args.campaign, args.out, args.jobs, args.scheduler)[1]
+    return _validate(args.campaign, args.out, args.jobs, args.scheduler, not args.no_limits)[1]
 
 
 def cmd_report(args) -> int:
@@ -101,6 +101,32 @@ def cmd_keys(args) -> int:
     return 0
 
 
+class _Stop:
+    """Whether SIGTERM or SIGINT asked the command to stop (it is raised as KeyboardInterrupt, which the runs
+    record as a failed, interrupted run)."""
+    requested = False
+
+    def __call__(self, signum, frame):
+        self.requested = True
+        raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+STOP = _Stop()
+NO_LIMITS = ("run scenes whose estimated CPU time (over 48 h) or memory (over this machine's) would otherwise be "
+             "refused")
+
+
+def _positive(text: str) -> int:
+    """An integer >= 1, for argparse."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
+    return value
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="dambreak", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -108,15 +134,18 @@ def main(argv=None) -> int:
     p.add_argument("scene", help="scene TOML file")
     p.add_argument("--solver", default="all", choices=(*SOLVERS, "all"))
     p.add_argument("--out", default="runs", help="output folder (default runs/)")
-    p.add_argument("--resume", action="store_true", help="sph: continue from the last checkpoint")
-    p.add_argument("--ranks", type=int, default=0, help="openfoam: MPI ranks (overrides the scene)")
+    p.add_argument("--resume", action="store_true", help="sph: continue from the last checkpoint (refused, leaving "
+                   "the folder as it was, when it is missing, corrupt or from another scene; other solvers rerun)")
+    p.add_argument("--ranks", type=_positive, default=0, help="openfoam: MPI ranks (overrides the scene)")
+    p.add_argument("--no-limits", action="store_true", help=NO_LIMITS)
     p.set_defaults(func=cmd_run)
     jobs = worker_count()
     p = sub.add_parser("validate", help="run a campaign (scenes x solvers x tiers), reusing unchanged runs")
     p.add_argument("campaign", help="campaign name (scenes/campaigns/<name>.toml) or file")
-    p.add_argument("--jobs", type=int, default=jobs, help=f"parallel runs on this machine (default {jobs})")
+    p.add_argument("--jobs", type=_positive, default=jobs, help=f"parallel runs on this machine (default {jobs})")
     p.add_argument("--scheduler", help="address of a Dask scheduler to run on instead (e.g. tcp://host:8786)")
     p.add_argument("--out", default="runs", help="runs folder (default runs/)")
+    p.add_argument("--no-limits", action="store_true", help=NO_LIMITS)
     p.set_defaults(func=cmd_validate)
     p = sub.add_parser("report", help="write reports/<campaign>/index.md and index.html from a campaign's runs")
     p.add_argument("campaign")
@@ -130,7 +159,7 @@ def main(argv=None) -> int:
     p = sub.add_parser("demo", help="the main job: run the demo campaign, write its report, print its path")
     p.add_argument("--out", default="runs", help="runs folder (default runs/)")
     p.add_argument("--reports", default="reports", help="reports folder (default reports/)")
-    p.add_argument("--jobs", type=int, default=jobs, help=f"parallel runs (default {jobs})")
+    p.add_argument("--jobs", type=_positive, default=jobs, help=f"parallel runs (default {jobs})")
     p.set_defaults(func=cmd_demo)
     p = sub.add_parser("stability", help="run the stability suite (scenes/stability/) and write its table")
     p.add_argument("scenes", nargs="*", help="hard scenes to (re)run by name (default: the CI-sized ones)")
@@ -141,19 +170,28 @@ def main(argv=None) -> int:
     p = sub.add_parser("keys", help="print the table of scene keys and defaults")
     p.set_defaults(func=cmd_keys)
     args = parser.parse_args(argv)
-    if getattr(args, "jobs", 1) < 1:
-        parser.error(f"--jobs must be >= 1, got {args.jobs}")
+    for name in ("out", "runs", "reports"):
+        folder = Path(getattr(args, name, None) or ".")
+        if folder.exists() and not folder.is_dir():
+            parser.error(f"--{name} {folder}: exists and is not a folder")
+    handlers = {sig: signal.signal(sig, STOP) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
         return args.func(args)
+    except KeyboardInterrupt:
+        print("dambreak: interrupted; each run that was under way is recorded as failed", file=sys.stderr)
+        return 130
     except SceneError as exc:
         print(f"dambreak: bad scene file\n{exc}", file=sys.stderr)
         return 2
     except CampaignError as exc:
         print(f"dambreak: bad campaign file\n{exc}", file=sys.stderr)
         return 2
-    except ClusterError as exc:
+    except (ClusterError, ResumeError) as exc:
         print(f"dambreak: {exc}", file=sys.stderr)
         return 2
+    finally:
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == "__main__":

@@ -19,8 +19,14 @@ import subprocess
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import pandas as pd
+
+from comparisons.adapters import REGISTRY
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 STATUSES = ("ok", "failed", "not-applicable")
 COLUMNS = {
@@ -70,17 +76,16 @@ def code_version(solver: str | None = None) -> str:
 
 # The code that a run's outputs depend on: its solver's package and the harness, less the harness modules that
 # only read runs (campaign, results, metrics, check, report, cli, interface measurements) and less the other
-# solvers' adapters.
-SOLVER_CODE = {"swe": "swe", "sph": "sph", "openfoam": "openfoam_cases"}
+# solvers' adapters (comparisons/adapters/<name>*.py).
 READ_ONLY = ("campaign", "results", "metrics", "check", "report", "cli", "interfaces", "interface_report")
 
 
 def code_paths(solver: str | None = None) -> tuple[str, ...]:
     """Git pathspecs of the code that `solver`'s runs depend on (every solver's when None)."""
-    packages = [SOLVER_CODE[solver]] if solver else list(SOLVER_CODE.values())
-    others = [s for s in SOLVER_CODE if solver and s != solver]
+    packages = [REGISTRY[solver].code_package] if solver else [a.code_package for a in REGISTRY.values()]
+    others = [s for s in REGISTRY if solver and s != solver]
     return (*packages, "comparisons", *(f":(exclude)comparisons/{m}.py" for m in READ_ONLY),
-            *(f":(exclude)comparisons/adapters/{s}.py" for s in others))
+            *(f":(exclude,glob)comparisons/adapters/{s}*.py" for s in others))
 
 
 @dataclass
@@ -100,11 +105,13 @@ class RunRecord:
     steps: int = 0
     dof: int = 0
     notes: dict = field(default_factory=dict)
-    files: dict = field(default_factory=dict)
+    files: dict = field(default_factory=dict)  # contract CSV name -> SHA-256
+    artifacts: dict = field(default_factory=dict)  # solver file the report reads (a frame) -> SHA-256
+    digest: str = ""  # SHA-256 of the rest of the record (`record_digest`): an edited run.json is refused
 
     def __post_init__(self):
         if not self.code_version:
-            self.code_version = code_version(self.solver if self.solver in SOLVER_CODE else None)
+            self.code_version = code_version(self.solver if self.solver in REGISTRY else None)
         if self.status not in STATUSES:
             raise ValueError(f"status must be one of {STATUSES}, got {self.status!r}")
 
@@ -113,17 +120,53 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def record_digest(record: RunRecord) -> str:
+    """SHA-256 of the record's JSON with its `digest` left empty."""
+    content = {**asdict(record), "digest": ""}
+    return hashlib.sha256(json.dumps(content, sort_keys=True, default=float).encode()).hexdigest()
+
+
+# The type of each field of run.json, as read back: a record of another shape is refused, never half-read.
+FIELD_TYPES = {"scene": str, "scene_file": str, "scene_digest": str, "solver": str, "status": str, "reason": str,
+               "solver_version": str, "code_version": str, "parameters": dict, "effects": list,
+               "wall_s": (int, float), "cpu_s": (int, float), "steps": int, "dof": int, "notes": dict, "files": dict,
+               "artifacts": dict, "digest": str}
+
+
+def _record_from_json(data) -> RunRecord:
+    """A RunRecord from run.json's content; ValueError naming the first field of the wrong type."""
+    if not isinstance(data, dict):
+        raise ValueError(f"not a JSON object but {type(data).__name__}")
+    unknown = set(data) - set(FIELD_TYPES)
+    if unknown:
+        raise ValueError(f"unknown fields {sorted(unknown)}")
+    for name, kind in FIELD_TYPES.items():
+        if name in data and (not isinstance(data[name], kind) or isinstance(data[name], bool)):
+            raise ValueError(f"field {name!r} = {data[name]!r} is not {getattr(kind, '__name__', 'a number')}")
+    for name in ("files", "artifacts"):
+        for k, v in data.get(name, {}).items():
+            if not (isinstance(v, str) and len(v) == 64) or Path(k).is_absolute() or ".." in Path(k).parts:
+                raise ValueError(f"{name} entry {k!r}: {v!r} is not a file in the folder with its SHA-256")
+    unknown_tables = {k for k in data.get("files", {}) if k.removesuffix(".csv") not in COLUMNS}
+    if unknown_tables:
+        raise ValueError(f"files lists {sorted(unknown_tables)}, which are not contract tables")
+    return RunRecord(**data)
+
+
 def write_table(folder: Path, name: str, columns: dict[str, np.ndarray]) -> Path:
     """Write one contract CSV; the columns must be exactly the contract's for `name`."""
     if tuple(columns) != COLUMNS[name]:
         raise ValueError(f"{name}.csv needs columns {COLUMNS[name]}, got {tuple(columns)}")
+    import pandas as pd  # here: importing pandas takes 0.3 s, which commands that run nothing need not pay
     path = folder / f"{name}.csv"
     pd.DataFrame(columns).to_csv(path, index=False, float_format="%.9g")
     return path
 
 
-def write_run(folder: Path, record: RunRecord, tables: dict[str, dict[str, np.ndarray]]) -> Path:
-    """Write the data files, then run.json with their checksums (last, so that it marks a complete run)."""
+def write_run(folder: Path, record: RunRecord, tables: dict[str, dict[str, np.ndarray]],
+              artifacts: tuple[str, ...] = ()) -> Path:
+    """Write the data files, then run.json with their checksums and those of the solver's `artifacts` (paths
+    relative to the folder), and the record's own digest (last, so that it marks a complete run)."""
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "run.json").unlink(missing_ok=True)
     for stale in COLUMNS:
@@ -133,6 +176,8 @@ def write_run(folder: Path, record: RunRecord, tables: dict[str, dict[str, np.nd
     for name, cols in tables.items():
         path = write_table(folder, name, cols)
         record.files[path.name] = _sha256(path)
+    record.artifacts = {name: _sha256(folder / name) for name in artifacts}
+    record.digest = record_digest(record)
     tmp = folder / "run.json.tmp"
     tmp.write_text(json.dumps(asdict(record), indent=2, default=float) + "\n")
     tmp.replace(folder / "run.json")
@@ -141,14 +186,17 @@ def write_run(folder: Path, record: RunRecord, tables: dict[str, dict[str, np.nd
 
 def read_run(folder: Path, expect_version: str | None = None) -> tuple[RunRecord, dict[str, pd.DataFrame]]:
     """Read a run folder back, verifying each file's checksum (and the code version when given)."""
+    import pandas as pd
     folder = Path(folder)
     path = folder / "run.json"
     if not path.exists():
         raise OutputError(f"{folder}: no run.json (the run did not finish)")
     try:
-        record = RunRecord(**json.loads(path.read_text()))
-    except (json.JSONDecodeError, TypeError, ValueError) as exc:
+        record = _record_from_json(json.loads(path.read_text()))
+    except (json.JSONDecodeError, UnicodeDecodeError, TypeError, ValueError, RecursionError) as exc:
         raise OutputError(f"{path}: not a valid run record ({exc})") from None
+    if record.digest != record_digest(record):
+        raise OutputError(f"{path}: its content differs from its digest (edited or corrupt)")
     if expect_version is not None and record.code_version != expect_version:
         raise OutputError(f"{folder}: written by code version {record.code_version}, not {expect_version}")
     tables = {}
@@ -159,4 +207,9 @@ def read_run(folder: Path, expect_version: str | None = None) -> tuple[RunRecord
         if _sha256(file) != digest:
             raise OutputError(f"{file}: checksum differs from run.json (corrupt or edited)")
         tables[name.removesuffix(".csv")] = pd.read_csv(file)
+    for name, digest in record.artifacts.items():
+        file = folder / name
+        if not file.is_file() or _sha256(file) != digest:
+            raise OutputError(f"{file}: missing, or its checksum differs from run.json (corrupt, edited or from "
+                              "another run)")
     return record, tables

@@ -1,13 +1,14 @@
 """Effects: what a scene calls for, derived from its keys, and which solver can represent which.
 
-A solver is run only on scenes whose effects it represents; otherwise its run is recorded as
-`not-applicable` with the reason (never faked). Solvers switch on only the effects listed here.
+A solver is run only on scenes whose effects it represents (each adapter lists those it cannot, with the
+reason); otherwise its run is recorded as `not-applicable` with the reason (never faked). Solvers switch on
+only the effects listed here.
 """
 from __future__ import annotations
 
-import math
-
-from comparisons.scene import G, Scene
+from comparisons.adapters import REGISTRY
+from comparisons.adapters.swe import back_wall_time, front_arrival
+from comparisons.scene import Scene
 
 EFFECTS = {
     "wet_bed": "tail water downstream of the gate (h1 > 0)",
@@ -17,30 +18,9 @@ EFFECTS = {
     "back_wall_reflection": "the rarefaction reaches the back wall before the end time",
 }
 
-# What each solver cannot represent, with the reason.
-UNSUPPORTED = {
-    "swe": {
-        "moving_gate": "the analytical solution assumes an instantaneous release",
-    },
-    "sph": {},
-    "openfoam": {
-        "moving_gate": "the generated case has no moving gate (no overset or moving mesh yet)",
-    },
-}
-
-
-def front_arrival(scene: Scene) -> float:
-    """Shallow-water time at which the front reaches the downstream wall."""
-    from swe import DamBreak
-    return (scene.length - scene.gate_x) / DamBreak(scene.h0, scene.h1, scene.gate_x, G).shock_speed
-
-
-def back_wall_time(scene: Scene) -> float:
-    """Time at which the rarefaction head (speed sqrt(g h0)) reaches the back wall."""
-    return scene.gate_x / math.sqrt(G * scene.h0)
-
 
 def scene_effects(scene: Scene) -> list[str]:
+    """The effects `scene` calls for, in the order of EFFECTS."""
     effects = []
     if scene.wet_bed:
         effects.append("wet_bed")
@@ -57,5 +37,6 @@ def scene_effects(scene: Scene) -> list[str]:
 
 def not_applicable_reason(scene: Scene, solver: str) -> str | None:
     """Why `solver` cannot run `scene`, or None when it can."""
-    reasons = [f"{e}: {UNSUPPORTED[solver][e]}" for e in scene_effects(scene) if e in UNSUPPORTED[solver]]
+    unsupported = REGISTRY[solver].unsupported
+    reasons = [f"{e}: {unsupported[e]}" for e in scene_effects(scene) if e in unsupported]
     return "; ".join(reasons) or None

@@ -8,8 +8,6 @@ from importlib.resources import files
 
 import numpy as np
 
-from comparisons.scene import G
-
 
 @dataclass(frozen=True)
 class Experiment:
@@ -28,10 +26,11 @@ EXPERIMENTS = {
 }
 
 
-def front_data(name: str, column_width: float) -> tuple[np.ndarray, np.ndarray]:
-    """Dimensional (t, x_front) of an experiment for a column of the given width (front from the back wall)."""
+def front_data(name: str, column_width: float, g: float) -> tuple[np.ndarray, np.ndarray]:
+    """Dimensional (t, x_front) of an experiment for a column of the given width under gravity g (front from
+    the back wall)."""
     exp = EXPERIMENTS[name]
     path = files("comparisons") / "data" / exp.file
     T, Z = np.loadtxt(str(path), delimiter=",", comments="#", unpack=True)
-    t = T / np.sqrt(exp.time_factor * G / column_width)
+    t = T / np.sqrt(exp.time_factor * g / column_width)
     return t, Z * column_width

@@ -13,10 +13,11 @@ import pandas as pd
 from comparisons.interfaces import (EQUILIBRIUM_TOLERANCE, NORMALISED_BREAK, behind_bore_velocity, equilibrium_time,
                                     grid_at, interface_speed, near_field, normalised_slopes, rows_at, shapes,
                                     uniform_state_window)
-from comparisons.results import Result
-from swe.dambreak import DamBreak
+from comparisons.adapters import REGISTRY
+from comparisons.adapters.swe import solution
+from comparisons.results import RunResult
 
-# Jian et al. (2015) case C (reference/jian2015.md): per h1 (m), the published numbers.
+# Jian et al. (2015) case C (section 5): per h1 (m), the published numbers.
 STUDY_C = {
     2.0: {"deficit": 0.0},
     3.0: {"u_equilibrium": 4.4, "slope_above_deg": 32.0, "slope_below_deg": 20.0},
@@ -25,16 +26,14 @@ STUDY_C = {
     7.0: {"deficit": 0.25},
 }
 STUDY_EQUILIBRIUM_S = 20.0
-STUDY_NORMALISED_DEG = 45.0
-SOLVER_NAMES = {"sph": "SPH", "openfoam": "VOF"}
-STYLE = {"sph": "-", "openfoam": "--"}
+SIMULATED = tuple(name for name, a in REGISTRY.items() if not a.reference)  # the solvers that mix the waters
 
 
-def has_tables(r: Result, *tables: str) -> bool:
+def has_tables(r: RunResult, *tables: str) -> bool:
     return r.status == "ok" and all(t in r.tables for t in tables)
 
 
-def near_field_rows(results: list[Result]) -> pd.DataFrame:
+def near_field_rows(results: list[RunResult]) -> pd.DataFrame:
     """Section 4 at each field time: interface inclination, front, tail share of the front, surface layer."""
     rows = []
     for r in results:
@@ -53,10 +52,10 @@ def near_field_rows(results: list[Result]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def near_field_figure(scene, runs: dict[str, Result], rows: pd.DataFrame, frames: dict[float, dict]):
+def near_field_figure(scene, runs: dict[str, RunResult], rows: pd.DataFrame, frames: dict[float, dict]):
     """Particles coloured by body at each field time (SPH), or the VOF reservoir share; numbers under each."""
     times = scene.field_times
-    solvers = [s for s in ("sph", "openfoam") if s in runs and has_tables(runs[s], "field")]
+    solvers = [s for s in SIMULATED if s in runs and has_tables(runs[s], "field")]
     fig, axes = plt.subplots(len(times), len(solvers), figsize=(10 * len(solvers), 1.9 * len(times) + 0.6),
                              squeeze=False)
     x_hi = min(scene.length, float(rows.front_x_m.max()) + 0.1) if not rows.empty else scene.length
@@ -75,7 +74,7 @@ def near_field_figure(scene, runs: dict[str, Result], rows: pd.DataFrame, frames
             if not m.empty:
                 m = m.iloc[0]
                 ax.axvline(m.front_x_m, color="0.4", lw=0.6, ls=":")
-                ax.set_title(f"{SOLVER_NAMES[solver]} t = {t:g} s: interface {m.inclination_deg:.0f}° ({m.lean}), "
+                ax.set_title(f"{REGISTRY[solver].label} t = {t:g} s: interface {m.inclination_deg:.0f}° ({m.lean}), "
                              f"tail share of the front {m.tail_share_of_front:.2f}, surface layer "
                              f"{m.surface_layer_length_m * 100:.1f} cm long, "
                              f"{m.surface_layer_thickness_m * 1000:.1f} mm thick", fontsize=8, loc="left")
@@ -89,14 +88,14 @@ def near_field_figure(scene, runs: dict[str, Result], rows: pd.DataFrame, frames
     return fig
 
 
-def channel_rows(results: list[Result]) -> pd.DataFrame:
+def channel_rows(results: list[RunResult]) -> pd.DataFrame:
     """Section 5 per run: the case-C quantities (module docstring of comparisons.interfaces) and the study's."""
     rows = []
     for r in results:
         s = r.run.scene
         if not s.name.startswith("sec5_") or not has_tables(r, "interface"):
             continue
-        swe = DamBreak(s.h0, s.h1, x0=s.gate_x)
+        swe = solution(s)
         found = shapes(r.tables["interface"])
         if not found:
             continue
@@ -123,19 +122,19 @@ def channel_rows(results: list[Result]) -> pd.DataFrame:
     return pd.DataFrame(rows).sort_values(["solver", "h1_m"], ignore_index=True) if rows else pd.DataFrame()
 
 
-def _channel_runs(results: list[Result]) -> dict[str, list[Result]]:
-    out: dict[str, list[Result]] = {}
+def _channel_runs(results: list[RunResult]) -> dict[str, list[RunResult]]:
+    out: dict[str, list[RunResult]] = {}
     for r in sorted(results, key=lambda r: r.run.scene.h1):
-        if r.run.scene.name.startswith("sec5_") and r.run.solver in SOLVER_NAMES and has_tables(r, "interface"):
+        if r.run.scene.name.startswith("sec5_") and r.run.solver in SIMULATED and has_tables(r, "interface"):
             out.setdefault(r.run.solver, []).append(r)
     return out
 
 
-def interface_history_figure(scene, runs: dict[str, Result]):
+def interface_history_figure(scene, runs: dict[str, RunResult]):
     """The interface at every output time relative to SWE's contact x0 + u2 t, and its span over time with
     the equilibrium time (Figures 12 and 14)."""
-    swe = DamBreak(scene.h0, scene.h1, x0=scene.gate_x)
-    solvers = [s for s in SOLVER_NAMES if s in runs and has_tables(runs[s], "interface")]
+    swe = solution(scene)
+    solvers = [s for s in SIMULATED if s in runs and has_tables(runs[s], "interface")]
     fig, axes = plt.subplots(len(solvers), 2, figsize=(11, 3.2 * len(solvers)), squeeze=False)
     cmap = plt.get_cmap("viridis")
     for (ax, ax_s), solver in zip(axes, solvers):
@@ -147,7 +146,7 @@ def interface_history_figure(scene, runs: dict[str, Result]):
         ax.axvline(0.0, color="tab:red", ls="--", lw=0.8, label="SWE contact x0 + u2 t")
         ax.set_xlabel("x − (x0 + u2 t) (m)")
         ax.set_ylabel("y (m)")
-        ax.set_title(f"{SOLVER_NAMES[solver]}: interface every output time (colour: t from 0 to "
+        ax.set_title(f"{REGISTRY[solver].label}: interface every output time (colour: t from 0 to "
                      f"{scene.end_time:g} s)", fontsize=9, loc="left")
         ax.legend(fontsize=7)
         t = np.array([f.t for f in found])
@@ -167,7 +166,7 @@ def interface_history_figure(scene, runs: dict[str, Result]):
     return fig
 
 
-def final_interfaces_figure(results: list[Result]):
+def final_interfaces_figure(results: list[RunResult]):
     """Final interfaces of every h1 from their bed points (Figure 15) and normalised by span and mixing-zone
     depth (Figure 17), one row per solver."""
     by_solver = _channel_runs(results)
@@ -185,17 +184,17 @@ def final_interfaces_figure(results: list[Result]):
         ax_n.axhline(NORMALISED_BREAK, color="0.8", lw=0.6)
         ax.set_xlabel("x − x_bed (m)")
         ax.set_ylabel("y (m)")
-        ax.set_title(f"{SOLVER_NAMES[solver]}: interfaces at the last output time", fontsize=9, loc="left")
+        ax.set_title(f"{REGISTRY[solver].label}: interfaces at the last output time", fontsize=9, loc="left")
         ax_n.set_xlabel("(x − x_bed) / span")
         ax_n.set_ylabel("(y − y_bed) / mixing-zone depth")
-        ax_n.set_title(f"{SOLVER_NAMES[solver]}: normalised", fontsize=9, loc="left")
+        ax_n.set_title(f"{REGISTRY[solver].label}: normalised", fontsize=9, loc="left")
         ax.legend(fontsize=7)
         ax_n.legend(fontsize=7)
     fig.tight_layout()
     return fig
 
 
-def velocity_depth_figure(results: list[Result]):
+def velocity_depth_figure(results: list[RunResult]):
     """Horizontal velocity over the depth at the last field time, in the middle of SWE's uniform state, with
     its depth average and Stoker's u2 (Figure 11), one panel per h1."""
     runs = [r for rs in _channel_runs(results).values() for r in rs if "field" in r.tables]
@@ -206,15 +205,15 @@ def velocity_depth_figure(results: list[Result]):
     for ax, h1 in zip(axes[0], depths):
         for r in (r for r in runs if r.run.scene.h1 == h1):
             s = r.run.scene
-            swe = DamBreak(s.h0, s.h1, x0=s.gate_x)
+            swe = solution(s)
             t = s.field_times[-1]
             g = grid_at(r.tables["field"], t)
             x_s = float(np.mean(uniform_state_window(swe, t)))
             col = int(np.argmin(np.abs(g.x - x_s)))
             u = g.u[:, col]
             wet = np.isfinite(u)
-            ax.plot(u[wet], g.y[wet], STYLE[r.run.solver], color="tab:blue" if r.run.solver == "sph" else "k",
-                    label=f"{SOLVER_NAMES[r.run.solver]} (mean {np.mean(u[wet]):.2f})")
+            ax.plot(u[wet], g.y[wet], REGISTRY[r.run.solver].line_style, color=REGISTRY[r.run.solver].colour,
+                    label=f"{REGISTRY[r.run.solver].label} (mean {np.mean(u[wet]):.2f})")
             ax.axvline(swe.u2, color="tab:red", ls=":", lw=1)
         ax.set_title(f"h1 = {h1:g} m, t = {t:g} s, x = {x_s:.0f} m", fontsize=8)
         ax.set_xlabel("u (m/s); red: Stoker u2")
@@ -224,7 +223,7 @@ def velocity_depth_figure(results: list[Result]):
     return fig
 
 
-def mixing_velocity_figure(results: list[Result]):
+def mixing_velocity_figure(results: list[RunResult]):
     """Velocity vectors around the interface at the first field time (Figure 16), reservoir share shaded."""
     runs = [r for rs in _channel_runs(results).values() for r in rs if "field" in r.tables]
     if not runs:
@@ -233,7 +232,7 @@ def mixing_velocity_figure(results: list[Result]):
     for ax, r in zip(axes[:, 0], runs):
         s = r.run.scene
         t = s.field_times[0]
-        swe = DamBreak(s.h0, s.h1, x0=s.gate_x)
+        swe = solution(s)
         x_c = float(swe.contact(t))
         g = grid_at(r.tables["field"], t)
         cols = (g.x > x_c - 40) & (g.x < x_c + 40)
@@ -242,7 +241,7 @@ def mixing_velocity_figure(results: list[Result]):
         step = max(1, int(np.ceil(cols.sum() / 40)))
         ax.quiver(X[:, ::step], Y[:, ::step], g.u[:, cols][:, ::step], g.v[:, cols][:, ::step], scale=150, width=0.002)
         ax.axvline(x_c, color="tab:red", ls="--", lw=0.8)
-        ax.set_title(f"{SOLVER_NAMES[r.run.solver]}, h1 = {s.h1:g} m, t = {t:g} s (red: SWE contact)", fontsize=8,
+        ax.set_title(f"{REGISTRY[r.run.solver].label}, h1 = {s.h1:g} m, t = {t:g} s (red: SWE contact)", fontsize=8,
                      loc="left")
         ax.set_ylim(0, s.h0)
         ax.set_ylabel("y (m)")

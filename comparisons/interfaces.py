@@ -25,11 +25,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
-from swe.dambreak import DamBreak
+if TYPE_CHECKING:
+    from comparisons.adapters.swe import Solution
 
 EQUILIBRIUM_TOLERANCE = 0.1  # of the last span
 SETTLED_SHARE = 0.25  # of the last output time
@@ -125,13 +127,13 @@ def normalised_slopes(s: Shape, y, x, split: float = NORMALISED_BREAK) -> tuple[
                                                                                      xi[zeta >= split])
 
 
-def uniform_state_window(swe: DamBreak, t: float) -> tuple[float, float]:
+def uniform_state_window(swe: Solution, t: float) -> tuple[float, float]:
     """The middle half of SWE's uniform state (h2, u2) at time t: between the fan's edge and the bore."""
     lo, hi = float(swe.rarefaction_tail(t)), float(swe.front(t))
     return lo + 0.25 * (hi - lo), hi - 0.25 * (hi - lo)
 
 
-def behind_bore_velocity(velocity: pd.DataFrame, swe: DamBreak, t: float) -> float:
+def behind_bore_velocity(velocity: pd.DataFrame, swe: Solution, t: float) -> float:
     """Mean depth-averaged velocity over `uniform_state_window` at time t (NaN when no column is there)."""
     d = velocity[np.isclose(velocity.t, t, rtol=0, atol=1e-9)]
     lo, hi = uniform_state_window(swe, t)

@@ -21,7 +21,7 @@ from comparisons.scene import Scene
 def reference_front(scene: Scene, swe_tables: dict | None) -> tuple[np.ndarray, np.ndarray] | None:
     """(t, x_front) of the scene's front reference, or None when the SWE run it names is missing."""
     if scene.front_reference == "experiment":
-        return front_data(scene.experiment, scene.gate_x)
+        return front_data(scene.experiment, scene.gate_x, scene.g)
     if not swe_tables or "fronts" not in swe_tables:
         return None
     f = swe_tables["fronts"]

@@ -30,11 +30,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 from comparisons.campaign import ROOT, Campaign, overrides_text  # noqa: E402
 from comparisons.check import checks  # noqa: E402
 from comparisons.contract import code_version  # noqa: E402
-from comparisons.effects import EFFECTS, UNSUPPORTED, scene_effects  # noqa: E402
+from comparisons.adapters import REGISTRY, SOLVERS  # noqa: E402
+from comparisons.adapters.sph import SPHNotes  # noqa: E402
+from comparisons.effects import EFFECTS, scene_effects  # noqa: E402
 from comparisons.experiments import EXPERIMENTS, front_data  # noqa: E402
 from comparisons.metrics import observed_order, pareto  # noqa: E402
-from comparisons.results import Result, load_results  # noqa: E402
-from comparisons.scene import SOLVER_TABLES, SOLVERS, Scene  # noqa: E402
+from comparisons.results import RunResult, load_results  # noqa: E402
+from comparisons.scene import Scene  # noqa: E402
 
 # Jian et al. (2015) Table 1: physical time (s), CPU hours of WCSPH and of VOF, and the study's grid (m).
 STUDY_TABLE1 = {
@@ -43,9 +45,7 @@ STUDY_TABLE1 = {
     "sec3_wet_bed_h1_4.5": (7.60, 4.96, 17.12),
 }
 STUDY_GRID = 0.1
-NAMES = {"sph": "SPH", "openfoam": "VOF", "swe": "SWE"}
-COLOURS = {"sph": "tab:blue", "openfoam": "black", "swe": "tab:red"}
-DEFAULTS = {name: {f.name: f.default for f in dataclasses.fields(cls)} for name, cls in SOLVER_TABLES.items()}
+DEFAULTS = {name: {f.name: f.default for f in dataclasses.fields(a.settings_class)} for name, a in REGISTRY.items()}
 
 
 # --- provenance -----------------------------------------------------------------------------------------------
@@ -55,20 +55,18 @@ def rel(path) -> str:
 
 
 def solver_label(solver: str, scene: Scene) -> str:
-    if solver == "swe":
-        return "SWE (Ritter)" if scene.h1 == 0 else "SWE (Stoker)"
-    return NAMES[solver]
+    return REGISTRY[solver].display_label(scene)
 
 
-def settings_text(r: Result) -> str:
+def settings_text(r: RunResult) -> str:
     """A run's solver settings that differ from the defaults (every setting is in runs.csv)."""
-    params = r.record.parameters if r.record else dataclasses.asdict(getattr(r.run.scene, r.run.solver))
+    params = r.record.parameters if r.record else dataclasses.asdict(REGISTRY[r.run.solver].settings(r.run.scene))
     diff = [f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}" for k, v in params.items()
             if DEFAULTS[r.run.solver].get(k) != v]
     return f"{r.run.solver}: " + (", ".join(diff) or "defaults")
 
 
-def caption(results: list[Result], version: str, settings: bool = True) -> str:
+def caption(results: list[RunResult], version: str, settings: bool = True) -> str:
     """Scene files, tiers with their overrides, solver settings and code version of a group of runs."""
     files = ", ".join(sorted({rel(r.run.scene.path) for r in results}))
     tiers = "; ".join(sorted({f"tier {r.run.tier} ({overrides_text(r.run)})" for r in results}))
@@ -167,10 +165,12 @@ class Document:
 
 
 # --- figures --------------------------------------------------------------------------------------------------
-def _sph_frames(r: Result) -> dict[float, dict]:
+def _sph_frames(r: RunResult) -> dict[float, dict]:
     """SPH particle frames of a run by output time: x, y, body (0 = reservoir, 1 = tail)."""
     out = {}
-    for name in r.record.notes.get("frames", []):
+    notes = r.notes
+    assert isinstance(notes, SPHNotes)
+    for name in notes.frames:
         with np.load(r.folder / name) as f:
             out[round(float(f["t"]), 9)] = {k: f[k] for k in ("x", "y", "body")}
     return out
@@ -180,19 +180,19 @@ def _at(table: pd.DataFrame, t: float) -> pd.DataFrame:
     return table[np.isclose(table.t, t, rtol=0, atol=1e-9)].sort_values(table.columns[1])
 
 
-def surface_figure(scene: Scene, runs: dict[str, Result]):
+def surface_figure(scene: Scene, runs: dict[str, RunResult]):
     """Free surface at each output time: SPH particles by water body, the VOF surface, the SWE profile and
     the experimental front position (a marker on the bed)."""
     times = scene.figure_times
     fig, axes = plt.subplots(len(times), 1, figsize=(10, 1.9 * len(times) + 0.4), sharex=True, squeeze=False)
     sph = runs.get("sph")
     frames = _sph_frames(sph) if sph and sph.status == "ok" else {}
-    exp = front_data(scene.experiment, scene.gate_x) if scene.experiment else None
+    exp = front_data(scene.experiment, scene.gate_x, scene.g) if scene.experiment else None
     top = min(scene.height, 1.5 * scene.h0)
     for ax, t in zip(axes[:, 0], times):
         frame = frames.get(round(t, 9))
         if frame is not None:
-            dr = sph.record.parameters["dr"] or scene.h0 / 20
+            dr = sph.resolution  # the spacing the solver used
             bbox = ax.get_window_extent().transformed(fig.dpi_scale_trans.inverted())
             # the particle spacing in points, geometric mean of the two axes' scales (they differ: 200 m x 14 m)
             points = dr * np.sqrt(bbox.width * 72 / scene.length * bbox.height * 72 / top)
@@ -207,7 +207,7 @@ def surface_figure(scene: Scene, runs: dict[str, Result]):
             if r and r.status == "ok" and "profiles" in r.tables:
                 p = _at(r.tables["profiles"], t)
                 if not p.empty:
-                    ax.plot(p.x, p.eta, style, color=COLOURS[solver], lw=1.2, label=label)
+                    ax.plot(p.x, p.eta, style, color=REGISTRY[solver].colour, lw=1.2, label=label)
         if exp is not None and exp[0][0] <= t <= exp[0][-1]:
             ax.plot(np.interp(t, *exp), 0.0, "^", color="tab:green", ms=8, clip_on=False,
                     label=f"experimental front ({EXPERIMENTS[scene.experiment].citation.split(',')[0]})")
@@ -230,17 +230,17 @@ def surface_figure(scene: Scene, runs: dict[str, Result]):
     return fig
 
 
-def front_figure(scene: Scene, runs: dict[str, Result]):
+def front_figure(scene: Scene, runs: dict[str, RunResult]):
     """Front position against time for every solver, the SWE reference and the experiment, with the window."""
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for solver in SOLVERS:
         r = runs.get(solver)
         if r and r.status == "ok" and "fronts" in r.tables:
             f = r.tables["fronts"]
-            ax.plot(f.t, f.x_front, "--" if solver == "swe" else "-", color=COLOURS[solver],
+            ax.plot(f.t, f.x_front, REGISTRY[solver].line_style, color=REGISTRY[solver].colour,
                     label=solver_label(solver, scene))
     if scene.experiment:
-        t, x = front_data(scene.experiment, scene.gate_x)
+        t, x = front_data(scene.experiment, scene.gate_x, scene.g)
         ax.plot(t, x, "^", color="tab:green", label=EXPERIMENTS[scene.experiment].citation)
     if scene.window:
         ax.axvspan(*scene.window, color="0.9", label="front-speed window")
@@ -262,7 +262,7 @@ def accuracy_figure(scene: Scene, rows: pd.DataFrame):
             g = g.sort_values("cpu_s")
             order = g.richardson_p.iloc[0]
             extra = f" (Richardson p = {order:.2f})" if np.isfinite(order) else ""
-            ax.plot(g.cpu_s, g[metric], "o-", color=COLOURS[solver], label=NAMES[solver] + extra)
+            ax.plot(g.cpu_s, g[metric], "o-", color=REGISTRY[solver].colour, label=REGISTRY[solver].label + extra)
             for _, row in g.iterrows():
                 ax.annotate(row.tier, (row.cpu_s, row[metric]), fontsize=7, xytext=(3, 3),
                             textcoords="offset points")
@@ -298,7 +298,7 @@ def _decade_limits(setter, values):
 
 
 # --- tables ---------------------------------------------------------------------------------------------------
-def _group(results: list[Result]) -> dict[tuple[str, str], dict[str, Result]]:
+def _group(results: list[RunResult]) -> dict[tuple[str, str], dict[str, RunResult]]:
     """(tier, scene name) -> solver -> result, in campaign order."""
     out: dict = {}
     for r in results:
@@ -306,11 +306,11 @@ def _group(results: list[Result]) -> dict[tuple[str, str], dict[str, Result]]:
     return out
 
 
-def _ok(r: Result | None) -> bool:
+def _ok(r: RunResult | None) -> bool:
     return r is not None and r.status == "ok"
 
 
-def table1(results: list[Result]) -> pd.DataFrame:
+def table1(results: list[RunResult]) -> pd.DataFrame:
     """Table 1 of the study, measured: each section-3 case's physical time, CPU and wall seconds, steps and
     particles/cells per solver, and the CPU hours the study's resolution would take here, extrapolated as
     cost ~ (d_study/d)^-3 x (T_study/T) (degrees of freedom ~ d^-2, steps ~ d^-1), next to the study's hours."""
@@ -326,15 +326,15 @@ def table1(results: list[Result]) -> pd.DataFrame:
         for solver, key in (("sph", "sph"), ("openfoam", "vof"), ("swe", "swe")):
             r = runs.get(solver)
             ok = _ok(r)
-            row[f"{key}_grid_m"] = r.run.resolution() if r else np.nan
+            row[f"{key}_grid_m"] = r.resolution if r else np.nan
             row[f"{key}_dof"] = r.record.dof if ok else np.nan
             row[f"{key}_steps"] = r.record.steps if ok else np.nan
             row[f"{key}_cpu_s"] = r.record.cpu_s if ok else np.nan
             row[f"{key}_wall_s"] = r.record.wall_s if ok else np.nan
             if r and not ok:
-                notes.append(f"{NAMES[solver]} {r.status}")
-            if solver != "swe":
-                factor = (r.run.resolution() / STUDY_GRID) ** 3 * phys / scene.end_time if r else np.nan
+                notes.append(f"{REGISTRY[solver].label} {r.status}")
+            if not REGISTRY[solver].reference:
+                factor = (r.resolution / STUDY_GRID) ** 3 * phys / scene.end_time if r else np.nan
                 row[f"{key}_cpu_h_at_study_grid"] = row[f"{key}_cpu_s"] * factor / 3600
         row["study_sph_cpu_h"], row["study_vof_cpu_h"] = sph_h, vof_h
         row["vof_over_sph_cpu"] = row["vof_cpu_s"] / row["sph_cpu_s"]
@@ -349,7 +349,7 @@ def table1(results: list[Result]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def error_rows(results: list[Result], version: str) -> pd.DataFrame:
+def error_rows(results: list[RunResult], version: str) -> pd.DataFrame:
     """One row per run with errors: front speed, front position, profile L1, cost, the Pareto flags (per
     scene, across solvers and tiers; the reference solver itself excluded) and the Richardson order of the
     front speed from the solver's three finest tiers of the scene."""
@@ -367,8 +367,8 @@ def error_rows(results: list[Result], version: str) -> pd.DataFrame:
             "front_speed_rel_error": np.nan if is_front_ref else e.front_speed_rel_error,
             "threshold": bounds.get("front_speed_rel_error", np.nan),
             "front_position_error": np.nan if is_front_ref else e.front_position_error,
-            "profile_l1": np.nan if r.run.solver == "swe" else e.profile_l1,
-            "resolution_m": r.run.resolution(), "dof": r.record.dof, "steps": r.record.steps,
+            "profile_l1": np.nan if REGISTRY[r.run.solver].reference else e.profile_l1,
+            "resolution_m": r.resolution, "dof": r.record.dof, "steps": r.record.steps,
             "cpu_s": r.record.cpu_s, "wall_s": r.record.wall_s,
             "scene_file": rel(scene.path), "settings": settings_text(r), "code_version": version,
         })
@@ -384,16 +384,16 @@ def error_rows(results: list[Result], version: str) -> pd.DataFrame:
         df.loc[g.index, "pareto_profile"] = pareto(g.cpu_s, g.profile_l1)
         for solver, s in g.groupby("solver"):
             s = s[np.isfinite(s.speed_m_s)].drop_duplicates("resolution_m").nsmallest(3, "resolution_m")
-            if len(s) == 3 and solver != "swe":
+            if len(s) == 3 and not REGISTRY[solver].reference:
                 p, ext = observed_order(list(s.resolution_m), list(s.speed_m_s))
                 df.loc[g.index[g.solver == solver], ["richardson_p", "richardson_speed_m_s"]] = p, ext
     return df
 
 
-def effects_table(campaign: Campaign, results: list[Result]) -> pd.DataFrame:
+def effects_table(campaign: Campaign, results: list[RunResult]) -> pd.DataFrame:
     """For each scene, each effect it calls for and how each solver of the campaign represented it: in all
     its runs, in those that are ok (the others failed or were refused), or not at all (not-applicable)."""
-    runs: dict[str, dict[str, list[Result]]] = {}
+    runs: dict[str, dict[str, list[RunResult]]] = {}
     for r in results:
         runs.setdefault(r.run.scene.name, {}).setdefault(r.run.solver, []).append(r)
     rows = []
@@ -402,26 +402,31 @@ def effects_table(campaign: Campaign, results: list[Result]) -> pd.DataFrame:
         for effect in scene_effects(scene):
             row = {"scene": name, "effect": effect, "meaning": EFFECTS[effect]}
             for solver, mine in by_solver.items():
-                why = UNSUPPORTED[solver].get(effect)
+                why = REGISTRY[solver].unsupported.get(effect)
                 bad = sum(not _ok(r) for r in mine)
-                row[NAMES[solver]] = (f"not-applicable: {why}" if why else "represented" if not bad else
+                row[REGISTRY[solver].label] = (f"not-applicable: {why}" if why else "represented" if not bad else
                                       f"represented in {len(mine) - bad} of {len(mine)} runs (the others failed "
                                       "or were not read)")
             rows.append(row)
-    return pd.DataFrame(rows, columns=["scene", "effect", "meaning", *(NAMES[s] for s in campaign.solvers)])
+    return pd.DataFrame(rows, columns=["scene", "effect", "meaning", *(REGISTRY[s].label for s in campaign.solvers)])
 
 
-def runs_table(results: list[Result], version: str) -> pd.DataFrame:
+def _active_share(r: RunResult) -> float:
+    """The share of particle-steps an SPH run with activity tracking computed (NaN for any other run)."""
+    notes = r.notes
+    return notes.activity.get("active_share_of_steps", np.nan) if isinstance(notes, SPHNotes) else np.nan
+
+
+def runs_table(results: list[RunResult], version: str) -> pd.DataFrame:
     return pd.DataFrame([{
         "tier": r.run.tier, "scene": r.run.scene.name, "solver": r.run.solver, "status": r.status,
         "reason": r.record.reason if r.record else r.problem,
         "wall_s": r.record.wall_s if r.record else np.nan, "cpu_s": r.record.cpu_s if r.record else np.nan,
         "steps": r.record.steps if r.record else np.nan, "dof": r.record.dof if r.record else np.nan,
-        "active_share": (r.record.notes.get("activity", {}).get("active_share_of_steps", np.nan)
-                         if r.record else np.nan),
+        "active_share": _active_share(r),
         "folder": rel(r.folder), "scene_file": rel(r.run.scene.path), "settings": settings_text(r),
         "parameters": json.dumps(r.record.parameters if r.record else
-                                 dataclasses.asdict(getattr(r.run.scene, r.run.solver))),
+                                 dataclasses.asdict(REGISTRY[r.run.solver].settings(r.run.scene))),
         "code_version": r.record.code_version if r.record else version,
     } for r in results])
 
@@ -584,52 +589,27 @@ def _speed_section(doc: Document, folder: Path) -> None:
     read = {k: pd.read_json(p) for k, p in tables.items() if p.exists()}
     written = time.strftime("%Y-%m-%d %H:%M", time.localtime(tables["speed"].stat().st_mtime))
     doc.text(f"From `{rel(folder)}` as `make bench` last wrote it ({written}). The classic collapse (a 1 m x 2 m "
-             "column in a 4 m x 3 m tank, 0.1 s) at three spacings and a million-particle memory case; the target is "
-             "0.2e9 interactions per second on 2 cores and under 500 bytes per particle.")
+             "column in a 4 m x 3 m tank, 0.1 s) at three spacings and a million-particle memory case.")
     doc.table(read["speed"], "bench_speed", "SPH speed per case and thread count (sph.bench).",
               show=["case", "threads", "particles", "steps", "wall_s", "particle_steps_per_s", "interactions_per_s",
                     "peak_bytes_per_particle"])
     if "activity" in read:
         doc.text("Activity tracking (`sph.activity`): the same problem with and without, in one run of the bench. "
                  "The share is of the particle-steps an untracked run computes; tests/test_activity.py shows that the "
-                 "front, the free surface and the interface stay within its bounds. At the study's resolution "
-                 "(dr = 0.2 m, 125,050 steps) the h1 = 3 m and 7 m channels took 53.8 and 66.6 min side by side on "
-                 "one core each, computing 26 % and 25 % of the particle-steps: the six section-5 cases take about "
-                 "2.95 h on 2 cores as a campaign runs them, longest first (target: under 3 h; the other four "
-                 "estimated from their active particle-steps), and the section-3 h1 = 1 m wet bed at dr = 0.1 m "
-                 "took 7.7 min on 2 cores (target 10 min).")
+                 "front, the free surface and the interface stay within its bounds.")
         doc.table(read["activity"], "bench_activity", "Activity tracking, with and without (sph.bench).",
                   show=[c for c in ("case", "activity", "threads", "particles", "steps", "wall_s",
                                     "active_share_of_steps", "wall_ratio_to_untracked") if c in read["activity"]])
     if "profile" in read:
-        doc.text("Where the time goes: a collapse run (dr = 0.015 m) and the tracked section-5 channel (h1 = 3 m, "
-                 "shortened to 600 m, which nothing reaches in 6 s, at dr = 0.3 m with the study's c0 dt / h = 0.3), "
-                 "each on one thread, their wall time split over the kernels of a step, with how often each runs. "
-                 "The pair loop (both force evaluations of the predictor-corrector) dominates. The Verlet list is "
-                 "rebuilt only when nearby particles can have moved a skin relative to each other, which on the "
-                 "full channel lets a list last 10-33 steps instead of about 6 (docs/architecture.md); a build "
-                 "tests about three candidates from nine cells for each pair it keeps (into bit masks, storing "
-                 "only the pairs). Interleaving the gathered fields in one array was slower. Computing each pair once "
-                 "for both particles, in thread-safe stripes that keep the bits, was measured slower (142 against "
-                 "121 ns per particle: scattering each pair's share into the neighbour's sums costs more than the "
-                 "half it saves), and a cell order by columns made the list build twice as slow; what would be next "
-                 "is a GPU for the 300,000-particle channel. A smaller support, h = 1.0 dr (which the study "
-                 "allows), is no way out: with the step scaled by h it was 1.08 x faster per flow-second and failed "
-                 "on the channel at 0.5 m. The study's fixed steps are already 1.5 x the adaptive one for "
-                 "our c0 (c0 dt / h = 0.3). A softer sound speed, 10 sqrt(g h0) with twice the step, ran the channel "
-                 "1.6 x faster but moved its interface by 2.6-5.5 dr (docs/architecture.md). Nor is single "
-                 "precision: float32 pair terms measured 0.97-1.14 x the float64 ones (below).")
+        doc.text("Where the time goes: a collapse run and the tracked section-5 channel, each on one thread, their "
+                 "wall time split over the kernels of a step, with how often each runs. What was tried to make the "
+                 "step faster, with its measurements, is in docs/architecture.md.")
         doc.table(read["profile"], "bench_profile", "Profile of a step (sph.bench).",
                   show=[c for c in ("case", "part", "wall_s", "share", "calls_per_step") if c in read["profile"]])
     if "precision" in read:
-        doc.text("Precision: the pair terms compiled from one loop body in float64 and in float32 (positions in "
-                 "float64, their differences rounded), timed interleaved on one collapse state on one thread, with "
-                 "the solver's own loop beside them; its forces match the float64 body's to rounding, which shows "
-                 "the body is the solver's arithmetic. Single precision changes the forces by about 3e-5 of the "
-                 "largest and gains nothing that outlasts the noise: 0.97-1.02 x the float64 time over three runs of "
-                 "this table on 2026-12-15 (1.07-1.14 x for earlier prototypes). Numba indexes with 64-bit integers, "
-                 "so the neighbour gathers stay four lanes wide, and the conversions are extra work. The solver "
-                 "therefore computes in float64 only.")
+        doc.text("Precision: the pair terms in float64 and in float32, timed interleaved on one collapse state on "
+                 "one thread, with the solver's own loop beside them (ratio_to_float64); max_force_difference is "
+                 "float32's change of the forces, as a share of the largest.")
         doc.table(read["precision"], "bench_precision", "float32 against float64 pair terms (sph.bench).",
                   show=[c for c in ("loop", "particles", "rates_ns_per_particle", "ratio_to_float64",
                                     "max_force_difference") if c in read["precision"]])
@@ -640,7 +620,7 @@ def _speed_section(doc: Document, folder: Path) -> None:
                   show=[c for c in ("terms", "ns_per_particle_step", "ratio_to_all_terms") if c in read["terms"]])
 
 
-def _interface_sections(doc: Document, results: list[Result], read: dict, version: str) -> None:
+def _interface_sections(doc: Document, results: list[RunResult], read: dict, version: str) -> None:
     """Sections 4 and 5 of the study: near-field mixing and the long channel (comparisons.interface_report)."""
     from comparisons import interface_report as ir
     near, channel = ir.near_field_rows(results), ir.channel_rows(results)
@@ -672,7 +652,7 @@ def _interface_sections(doc: Document, results: list[Result], read: dict, versio
                  f"{ir.EQUILIBRIUM_TOLERANCE:.0%} of its last value; interface speed: the mid-depth position's "
                  "speed from then on; velocity deficit: 1 − U/u2 with U the mean depth-averaged velocity over the "
                  "middle half of Stoker's uniform state at the end. The study's columns are its published numbers "
-                 "(reference/jian2015.md, case C); its equilibrium time is about 20 s for every h1.")
+                 "(Jian et al. 2015, section 5, case C); its equilibrium time is about 20 s for every h1.")
         for (tier, name), runs in read.items():
             if name.startswith("sec5_") and any(ir.has_tables(r, "interface") for r in runs.values()):
                 scene = next(iter(runs.values())).run.scene
@@ -699,6 +679,6 @@ def _interface_sections(doc: Document, results: list[Result], read: dict, versio
                         "normalised_slope_above_0.8_deg", "interface_minus_contact_m", "contact_travel_m"])
 
 
-def _flat(results: list[Result], names) -> list[Result]:
+def _flat(results: list[RunResult], names) -> list[RunResult]:
     names = set(names)
     return [r for r in results if r.run.scene.name in names]

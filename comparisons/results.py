@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from comparisons.adapters import REGISTRY
+from comparisons.adapters.base import RunNotes
 from comparisons.campaign import Campaign, Run
 from comparisons.contract import OutputError, RunRecord, code_version, read_run
 from comparisons.metrics import front_position_error, front_speed_error, profile_l1, reference_front
@@ -30,7 +32,8 @@ class Errors:
 
 
 @dataclass
-class Result:
+class RunResult:
+    """A campaign run as the report and the checks read it: its verified record and tables, with its errors."""
     run: Run
     folder: Path
     record: RunRecord | None       # None when the folder was refused
@@ -42,20 +45,32 @@ class Result:
     def status(self) -> str:
         return self.record.status if self.record else "refused"
 
+    @property
+    def notes(self) -> RunNotes:
+        """The record's notes as its solver's typed notes (empty ones when the folder was refused)."""
+        adapter = REGISTRY[self.run.solver]
+        return adapter.notes(self.record.notes if self.record else {})
 
-def read_result(run: Run, out: Path, version: str) -> Result:
+    @property
+    def resolution(self) -> float:
+        """The grid size (m) the solver reported using; the scene's, as the adapter reads it, for a run that
+        reported none (refused, not-applicable, or failed before it started)."""
+        return self.notes.resolution_m or self.run.resolution()
+
+
+def read_result(run: Run, out: Path, version: str) -> RunResult:
     folder = run.folder(out)
     try:
         record, tables = read_run(folder, expect_version=version)
     except OutputError as exc:
-        return Result(run, folder, None, {}, str(exc))
+        return RunResult(run, folder, None, {}, str(exc))
     if record.scene_digest != run.scene.digest(run.solver):
-        return Result(run, folder, None, {}, f"{folder}: made from another version of the scene or its settings "
+        return RunResult(run, folder, None, {}, f"{folder}: made from another version of the scene or its settings "
                       f"(digest {record.scene_digest}, the campaign's is {run.scene.digest(run.solver)})")
-    return Result(run, folder, record, tables)
+    return RunResult(run, folder, record, tables)
 
 
-def errors(result: Result, swe: Result | None) -> Errors | None:
+def errors(result: RunResult, swe: RunResult | None) -> Errors | None:
     """Front-speed, front-position and profile errors of an `ok` run with fronts (None otherwise)."""
     scene = result.run.scene
     if result.status != "ok" or "fronts" not in result.tables:
@@ -76,7 +91,7 @@ def errors(result: Result, swe: Result | None) -> Errors | None:
     return Errors(label, u, speed_ref, rel, pos, l1, by_time)
 
 
-def load_results(campaign: Campaign, out: str | Path = "runs") -> list[Result]:
+def load_results(campaign: Campaign, out: str | Path = "runs") -> list[RunResult]:
     """Every run of the campaign, read back and verified (the current code version of its solver), with its
     errors against the scene's references."""
     versions = {solver: code_version(solver) for solver in {run.solver for run in campaign.runs}}

@@ -1,18 +1,22 @@
 """Run one scene through one solver: not-applicable checks, timing, and the common output files."""
 from __future__ import annotations
 
-import importlib
 import resource
 import time
 import traceback
-from dataclasses import asdict
+from dataclasses import asdict, replace
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
+from comparisons.adapters import REGISTRY, SOLVERS
+from comparisons.adapters.base import RunOptions
 from comparisons.contract import RunRecord, write_run
 from comparisons.effects import not_applicable_reason, scene_effects
-from comparisons.scene import SOLVERS, Scene
+from comparisons.scene import Scene
 
-SOLVER_PACKAGES = {"swe": "swe", "sph": "sph", "openfoam": "openfoam_cases"}
+
+class ResumeError(RuntimeError):
+    """A run asked to resume that cannot (no checkpoint, a corrupt one, or one of another scene)."""
 
 
 def _cpu_seconds() -> float:
@@ -25,48 +29,52 @@ def run_folder(scene: Scene, solver: str, out: Path) -> Path:
     return Path(out) / scene.name / solver
 
 
-def run_scene(scene: Scene, solver: str, out: Path = Path("runs"), **options) -> RunRecord:
+def run_scene(scene: Scene, solver: str, out: Path = Path("runs"), options: RunOptions = RunOptions()) -> RunRecord:
     """Run `scene` with `solver` and write its folder; failures are recorded, never raised."""
-    if solver not in SOLVERS:
+    if solver not in REGISTRY:
         raise ValueError(f"unknown solver {solver!r}; choose from {', '.join(SOLVERS)}")
+    adapter = REGISTRY[solver]
     folder = run_folder(scene, solver, out)
-    settings = getattr(scene, solver)
     record = RunRecord(scene=scene.name, scene_file=str(scene.path), scene_digest=scene.digest(solver),
-                       solver=solver, status="ok", parameters=asdict(settings), effects=scene_effects(scene),
-                       solver_version=_package_version(solver))
+                       solver=solver, status="ok", parameters=asdict(adapter.settings(scene)),
+                       effects=scene_effects(scene), solver_version=_package_version(adapter.code_package))
     reason = not_applicable_reason(scene, solver)
     if reason:
         record.status, record.reason = "not-applicable", reason
         write_run(folder, record, {})
         return record
-    adapter = importlib.import_module(f"comparisons.adapters.{solver}")
+    if options.resume and adapter.resumable and (why := adapter.cannot_resume(scene, folder)):
+        raise ResumeError(f"{folder}: cannot resume: {why}; the folder is left as it was")
+    started = time.strftime("%Y-%m-%d %H:%M:%S")
+    unfinished = replace(record, status="failed", notes={},
+                         reason=f"did not finish: started at {started} and killed, or its machine was lost")
+    write_run(folder, unfinished, {})  # stands until the run ends: a killed run is never read as a result
     wall0, cpu0 = time.perf_counter(), _cpu_seconds()
-    tables = {}
+    tables, artifacts, earlier = {}, (), (0.0, 0.0)
     try:
-        tables, notes, counts = adapter.run(scene, folder, **options)
-        record.solver_version = notes.pop("solver_version", record.solver_version)
-        record.notes.update(notes)
-        record.steps, record.dof = counts["steps"], counts["dof"]
-        if notes.get("failed"):
-            record.status, record.reason = "failed", notes["failed"]
+        output = adapter.run(scene, folder, options)
+        tables, artifacts, earlier = output.tables, output.artifacts, (output.earlier_wall_s, output.earlier_cpu_s)
+        record.solver_version = output.solver_version or record.solver_version
+        record.notes = output.notes.as_dict()
+        record.steps, record.dof = output.steps, output.dof
+        if output.failed:
+            record.status, record.reason = "failed", output.failed
     except KeyboardInterrupt:
         record.status, record.reason = "failed", "interrupted"
-        tables = {}
+        tables, artifacts = {}, ()
     except Exception as exc:  # a solver crash is a result to report, not a crash of the harness
         record.status, record.reason = "failed", f"{type(exc).__name__}: {exc}"
         record.notes["traceback"] = traceback.format_exc()
-        tables = {}
-    record.wall_s = time.perf_counter() - wall0
-    record.cpu_s = _cpu_seconds() - cpu0
-    write_run(folder, record, tables)
+        tables, artifacts = {}, ()
+    record.wall_s = time.perf_counter() - wall0 + earlier[0]  # a resumed run: over all its segments
+    record.cpu_s = _cpu_seconds() - cpu0 + earlier[1]
+    write_run(folder, record, tables, artifacts)
     return record
 
 
-def _package_version(solver: str) -> str:
-    """The distribution's version for our own solvers; an adapter may name an external build instead
-    (notes["solver_version"], e.g. the OpenFOAM build)."""
-    from importlib.metadata import PackageNotFoundError, version
+def _package_version(package: str) -> str:
+    """The distribution's version for our own solvers (an adapter may name an external build instead)."""
     try:
-        return f"{SOLVER_PACKAGES[solver]} {version('dambreak-harness')}"
+        return f"{package} {version('dambreak-harness')}"
     except PackageNotFoundError:
-        return SOLVER_PACKAGES[solver]
+        return package

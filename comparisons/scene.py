@@ -13,19 +13,27 @@ import hashlib
 import json
 import math
 import os
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from openfoam_cases.config import FoamSettings
-from sph.config import SPHSettings
-from swe.config import SWESettings
+from comparisons.adapters import REGISTRY, SOLVERS
+from comparisons.experiments import EXPERIMENTS
 
-from swe.dambreak import G  # gravity, m/s^2, passed to every solver
 QUANTITIES = ("profile", "front", "interface", "velocity")
-SOLVERS = ("swe", "sph", "openfoam")
 REQUIRED = object()
+MAX_OUTPUT_TIMES = 1000  # output times of a scene: each writes a frame and a row of every table
+MAX_FILE_BYTES = 1 << 20  # a scene or campaign file is a few kB; a larger one is not a scene
+FOLDER_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,127}")
+FOLDER_NAME_RULE = ("must be a safe folder name: 1-128 letters, digits, '.', '_' or '-', starting with a letter or "
+                    "digit (it names a folder under --out)")
+
+
+def is_folder_name(name: object) -> bool:
+    """Whether `name` may name a folder under --out: FOLDER_NAME in full (no '/', '..', NUL, newline or space)."""
+    return isinstance(name, str) and FOLDER_NAME.fullmatch(name) is not None
 
 
 class SceneError(ValueError):
@@ -43,7 +51,8 @@ class Key:
 
 SCHEMA: dict[str, dict[str, Key]] = {
     "": {
-        "name": Key(str, REQUIRED, "-", "scene name; names the output folder"),
+        "name": Key(str, REQUIRED, "-", "scene name; names the output folder, so it must be a safe folder name: "
+                    "1-128 letters, digits, '.', '_' or '-', starting with a letter or digit", {"folder_name": True}),
         "source": Key(str, REQUIRED, "-", "experiment or paper section that the scene reproduces"),
         "expected_runtime": Key(str, "", "-", "rough run time of each solver at the scene's resolution"),
     },
@@ -62,14 +71,18 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "output": {
         "end_time": Key(float, REQUIRED, "s", "physical time simulated after release", {"gt": 0.0}),
-        "times": Key(("list", float), REQUIRED, "s", "output times of profiles and frames, increasing"),
+        "times": Key(("list", float), REQUIRED, "s", "output times of profiles and frames, increasing",
+                     {"max_items": MAX_OUTPUT_TIMES}),
         "quantities": Key(("list", str), ["profile", "front"], "-", "any of " + ", ".join(QUANTITIES),
                           {"choices": QUANTITIES}),
-        "front_samples": Key(int, 100, "-", "front positions recorded over the run", {"ge": 2}),
+        "front_samples": Key(int, 100, "-", "front positions recorded over the run", {"ge": 2, "le": 100_000}),
         "field_times": Key(("list", float), [], "s", "output times (each one of output.times) at which "
                            "field.csv holds the water fraction, reservoir share and velocity on a grid"),
         "figure_times": Key(("list", float), [], "s", "output times drawn in the report's snapshot figures "
                             "(each one of output.times); [] = all"),
+    },
+    "physics": {
+        "g": Key(float, 9.81, "m/s^2", "gravitational acceleration, passed to every solver", {"gt": 0.0}),
     },
     "reference": {
         "experiment": Key(str, "", "-", "experimental data set for the front (see comparisons.experiments)"),
@@ -79,7 +92,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
 }
 
-SOLVER_TABLES = {"sph": SPHSettings, "openfoam": FoamSettings, "swe": SWESettings}
+SOLVER_TABLES = {name: adapter.settings_class for name, adapter in REGISTRY.items()}
 
 CHECK_KEYS: dict[str, Key] = {
     "front_speed_rel_error": Key(float, REQUIRED, "-", "largest relative front-speed error against the "
@@ -101,6 +114,7 @@ class Scene:
     gate_x: float
     h0: float
     h1: float
+    g: float
     lift_speed: float | None
     end_time: float
     times: tuple[float, ...]
@@ -112,9 +126,7 @@ class Scene:
     front_reference: str
     window: tuple[float, ...]
     checks: dict[str, dict[str, Any]]
-    sph: SPHSettings
-    openfoam: FoamSettings
-    swe: SWESettings
+    settings: dict[str, Any]  # solver name -> its settings (the adapter's settings_class)
     raw: dict
 
     @property
@@ -147,6 +159,8 @@ def _check_value(value, key: Key) -> tuple[Any, str | None]:
     if isinstance(kind, tuple):
         if not isinstance(value, list):
             return None, f"must be {_kind_name(kind)}"
+        if len(value) > key.limits.get("max_items", math.inf):
+            return None, f"must hold at most {key.limits['max_items']} items, not {len(value)}"
         out = []
         for item in value:
             conv, why = _check_value(item, Key(kind[1], None, key.unit, key.doc, key.limits))
@@ -157,7 +171,10 @@ def _check_value(value, key: Key) -> tuple[Any, str | None]:
     if kind is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             return None, "must be a number"
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:
+            return None, "must be a finite number (this integer is too large for a float)"
         if not math.isfinite(value):
             return None, "must be a finite number"
     elif kind is int:
@@ -170,6 +187,8 @@ def _check_value(value, key: Key) -> tuple[Any, str | None]:
         if not isinstance(value, str):
             return None, "must be a string"
     lim = key.limits
+    if lim.get("folder_name") and not is_folder_name(value):
+        return None, FOLDER_NAME_RULE
     if "choices" in lim and value not in lim["choices"]:
         return None, "must be one of " + ", ".join(repr(c) for c in lim["choices"])
     for op, test, word in (("gt", lambda a, b: a > b, ">"), ("ge", lambda a, b: a >= b, ">="),
@@ -242,10 +261,6 @@ def _machine_memory() -> int:
         return 8 << 30
 
 
-SPH_BYTES_PER_PARTICLE = 2000  # generous: state, predictor copies, cell list, frames
-FOAM_BYTES_PER_CELL = 4000
-
-
 def merge(data: dict, overrides: dict) -> dict:
     """A copy of `data` with `overrides` merged in, table by table (an override's value replaces the key's)."""
     out = copy.deepcopy(data)
@@ -262,21 +277,56 @@ def flat_keys(overrides: dict, prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def load_scene(path: str | os.PathLike, overrides: dict | None = None) -> Scene:
-    """Read and check a scene file, with `overrides` (nested tables of scene keys, e.g.
-    {"sph": {"dr": 0.01}}) merged into it first, so that they pass the same checks; raise SceneError naming
-    every bad key (and the overrides, when a problem may come from them)."""
+def read_toml(path: Path) -> dict:
+    """The tables of a TOML file (a UTF-8 byte-order mark is allowed); raise ValueError saying in one line why
+    it cannot be read: missing, not a regular file (a directory, FIFO, device or broken or looping link),
+    larger than MAX_FILE_BYTES, not UTF-8, not valid TOML, or nested too deeply to parse."""
+    if not path.exists() and not path.is_symlink():
+        raise FileNotFoundError(path)
+    if not path.is_file():
+        raise ValueError("not a regular file (a directory, FIFO, device, or a broken or looping link)")
+    size = path.stat().st_size
+    if size > MAX_FILE_BYTES:
+        raise ValueError(f"{size} bytes; a scene or campaign file is at most {MAX_FILE_BYTES} bytes")
+    try:
+        return tomllib.loads(path.read_bytes().decode("utf-8-sig"))
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"not UTF-8 text: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ValueError("not valid TOML: nested too deeply to parse") from None
+
+
+def read_scene_file(path: str | os.PathLike) -> dict:
+    """The tables of a scene file, unchecked; raise SceneError when it cannot be read as TOML."""
     path = Path(path)
+    try:
+        return read_toml(path)
+    except FileNotFoundError:
+        raise SceneError(f"{path}: no such scene file") from None
+    except (OSError, ValueError) as exc:
+        raise SceneError(f"{path}: {exc}") from None
+
+
+def load_scene(path: str | os.PathLike, overrides: dict | None = None, solvers: tuple[str, ...] = SOLVERS,
+               limits: bool = True) -> Scene:
+    """Read and check a scene file for `solvers` (see `scene_from_data`)."""
+    return scene_from_data(Path(path), read_scene_file(path), overrides, solvers, limits)
+
+
+def scene_from_data(path: Path, raw: dict, overrides: dict | None = None, solvers: tuple[str, ...] = SOLVERS,
+                    limits: bool = True) -> Scene:
+    """Check the tables `raw` of the scene file `path`, with `overrides` (nested tables of scene keys, e.g.
+    {"sph": {"dr": 0.01}}) merged into them first, so that they pass the same checks, and what each of
+    `solvers` refuses to run (with `limits`, also a run estimated beyond this machine's memory or the CPU-hour
+    limit: comparisons.adapters.base.MAX_CPU_HOURS); raise SceneError naming every bad key (and the overrides,
+    when a problem may come from them)."""
     shown = path
     if overrides:
         shown = f"{path} (with " + ", ".join(f"{k} = {v!r}" for k, v in flat_keys(overrides).items()) + ")"
     col = Collector(shown)
-    try:
-        data = merge(tomllib.loads(path.read_text()), overrides or {})
-    except FileNotFoundError:
-        raise SceneError(f"{path}: no such scene file") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise SceneError(f"{path}: not valid TOML: {exc}") from None
+    data = merge(raw, overrides or {})
 
     for k, v in data.items():
         if k not in SCHEMA[""] and k not in SCHEMA and k not in SOLVER_TABLES and k != "checks":
@@ -287,6 +337,7 @@ def load_scene(path: str | os.PathLike, overrides: dict | None = None) -> Scene:
     water = col.table(col.sub(data, "water"), "water", SCHEMA["water"])
     gate = col.table(col.sub(data, "gate"), "gate", SCHEMA["gate"]) if "gate" in data else None
     output = col.table(col.sub(data, "output"), "output", SCHEMA["output"])
+    physics = col.table(col.sub(data, "physics"), "physics", SCHEMA["physics"])
     reference = col.table(col.sub(data, "reference"), "reference", SCHEMA["reference"])
     solver_settings = {name: col.table(col.sub(data, name), name, _settings_schema(cls))
                        for name, cls in SOLVER_TABLES.items()}
@@ -334,44 +385,28 @@ def load_scene(path: str | os.PathLike, overrides: dict | None = None) -> Scene:
             col.bad("reference.window", window, f"must end by output.end_time ({end})")
     if reference.get("front") == "experiment" and not reference.get("experiment"):
         col.bad("reference.front", "experiment", "needs reference.experiment naming the data set")
-    if reference.get("experiment"):
-        from comparisons.experiments import EXPERIMENTS
-        if reference["experiment"] not in EXPERIMENTS:
-            col.bad("reference.experiment", reference["experiment"],
-                    "must be one of " + ", ".join(sorted(EXPERIMENTS)))
-    if L is not None and H is not None and h0 is not None and h1 is not None and xg is not None and xg < L:
-        memory = _machine_memory()
-        area = h0 * xg + h1 * (L - xg)
-        dr = solver_settings["sph"].get("dr")
-        if dr is not None:
-            n = area / (dr or h0 / 20) / (dr or h0 / 20)
-            if n * SPH_BYTES_PER_PARTICLE > memory:
-                col.bad("sph.dr", dr, f"needs about {n:.3g} particles ({n * SPH_BYTES_PER_PARTICLE / 2**30:.1f} "
-                        f"GiB); this machine has {memory / 2**30:.1f} GiB")
-        cell = solver_settings["openfoam"].get("cell")
-        if cell is not None:
-            n = L / (cell or h0 / 20) * H / (cell or h0 / 20)
-            if n * FOAM_BYTES_PER_CELL > memory:
-                col.bad("openfoam.cell", cell, f"needs about {n:.3g} cells "
-                        f"({n * FOAM_BYTES_PER_CELL / 2**30:.1f} GiB); this machine has {memory / 2**30:.1f} GiB")
-        if (solver_settings["sph"].get("dr") or h0 / 20) > h0 / 4:
-            col.bad("sph.dr", solver_settings["sph"].get("dr"), f"must give at least 4 particles across water.h0 ({h0})")
-
+    if reference.get("experiment") and reference["experiment"] not in EXPERIMENTS:
+        col.bad("reference.experiment", reference["experiment"], "must be one of " + ", ".join(sorted(EXPERIMENTS)))
     if col.problems:
         raise SceneError("\n".join(col.problems))
 
-    return Scene(
+    scene = Scene(
         path=path, name=top["name"], source=top["source"], expected_runtime=top["expected_runtime"],
-        length=L, height=H, gate_x=xg, h0=h0, h1=h1,
+        length=L, height=H, gate_x=xg, h0=h0, h1=h1, g=physics["g"],
         lift_speed=gate["lift_speed"] if gate else None,
         end_time=end, times=tuple(times), quantities=tuple(dict.fromkeys(quantities)),
         front_samples=output["front_samples"], field_times=tuple(field_times),
         figure_times=tuple(figure_times or times or ()), experiment=reference["experiment"],
         front_reference=reference["front"], window=tuple(window),
         checks=checks,
-        sph=SPHSettings(**solver_settings["sph"]), openfoam=FoamSettings(**solver_settings["openfoam"]),
-        swe=SWESettings(**solver_settings["swe"]), raw=data,
+        settings={name: cls(**solver_settings[name]) for name, cls in SOLVER_TABLES.items()}, raw=data,
     )
+    for solver in solvers:
+        for key, value, why in REGISTRY[solver].refusals(scene, _machine_memory(), limits):
+            col.bad(key, value, why)
+    if col.problems:
+        raise SceneError("\n".join(col.problems))
+    return scene
 
 
 def schema_markdown() -> str:

@@ -1,12 +1,12 @@
 """The stability suite: hard scenes (scenes/stability/) through every applicable solver, and a table of each
 bound's worst value over the run.
 
-SPH bounds (checked by the solver at every output step, a run that breaks one fails naming it): no NaN, no
-particle outside the tank or through the closed gate, bulk density within `density_bound` of rho0, particle
-count exact, total energy not rising by more than `energy_tolerance` of the initial potential energy, no pair
-closer than `clumping_bound` dr, the time step above `dt_collapse` of its first value.
-VOF bounds (from the run's log and fields): water volume conserved to VOF_VOLUME_TOLERANCE, alpha within
-[0, 1] to VOF_ALPHA_TOLERANCE, the Courant number below the runner's divergence limit, the solver finishing.
+Two layers. The SPH solver's guards stop a run that breaks down (no NaN, no particle outside the tank or
+through the closed gate, the particle count, and the `sph.density_bound`, `energy_tolerance`, `clumping_bound`
+and `dt_collapse` settings): such a run fails naming the bound. The suite's bounds, from each adapter (`bounds`),
+judge a run that finished: each is set from physics or from the hard scenes' measured spread with a stated
+margin (the `why` column), so that a run an order of magnitude worse than today's fails (SPH: energy rise,
+closest pair, bulk density, time-step collapse; VOF: water volume, alpha within [0, 1], the Courant number).
 """
 from __future__ import annotations
 
@@ -14,38 +14,22 @@ from pathlib import Path
 
 import pandas as pd
 
+from comparisons.adapters import REGISTRY
 from comparisons.runs import run_scene
 from comparisons.scene import load_scene
 
+SIMULATED = tuple(name for name, a in REGISTRY.items() if not a.reference)
 STABILITY_SCENES = Path(__file__).resolve().parent.parent / "scenes" / "stability"
-VOF_VOLUME_TOLERANCE = 1e-3
-VOF_ALPHA_TOLERANCE = 1e-5  # MULES bounds alpha iteratively: 1.0e-6 measured on the tall column
 
 
 def bounds_of(record) -> list[dict]:
-    """One row per bound: (bound, worst, limit, ok) from a run record."""
-    n = record.notes
-    rows = []
-    if record.solver == "sph":
-        s, w = record.parameters, n.get("stability", {})
-        rows += [
-            ("energy rise / E_pot0", w.get("energy_rise"), s["energy_tolerance"], "max"),
-            ("closest pair / dr", w.get("min_pair_over_dr"), s["clumping_bound"], "min"),
-            ("max |rho/rho0 - 1| (bulk)", w.get("max_density_deviation"), s["density_bound"], "max"),
-            ("min dt / first dt", w.get("min_dt_over_first"), s["dt_collapse"], "min"),
-        ]
-    elif record.solver == "openfoam":
-        rows += [
-            ("volume error", n.get("volume_rel_error"), VOF_VOLUME_TOLERANCE, "max"),
-            ("alpha below 0", -(n.get("alpha_min") or 0.0), VOF_ALPHA_TOLERANCE, "max"),
-            ("alpha above 1", (n.get("alpha_max") or 1.0) - 1.0, VOF_ALPHA_TOLERANCE, "max"),
-            ("max Courant / maxCo", (n.get("max_courant") or 0.0) / record.parameters["max_co"], 20.0, "max"),
-        ]
-    out = []
-    for bound, worst, limit, kind in rows:
-        ok = worst is not None and (worst <= limit if kind == "max" else worst >= limit)
-        out.append({"bound": bound, "worst": worst, "limit": limit, "ok": bool(ok) and record.status == "ok"})
-    out.append({"bound": "run finished", "worst": record.status, "limit": "ok", "ok": record.status == "ok"})
+    """One row per bound of a run record (bound, worst, limit, ok), from its solver's adapter, and whether the
+    run finished."""
+    adapter = REGISTRY[record.solver]
+    out = [{"bound": b.name, "worst": b.worst, "limit": b.limit, "ok": b.ok and record.status == "ok", "why": b.why}
+           for b in adapter.bounds(record.parameters, adapter.notes(record.notes))]
+    out.append({"bound": "run finished", "worst": record.status, "limit": "ok", "ok": record.status == "ok",
+                "why": "a guard stops a run that breaks down (its reason says which)"})
     return out
 
 
@@ -82,8 +66,9 @@ def write_table(table: pd.DataFrame, folder: Path) -> Path:
     return path
 
 
-def run_suite(scene_paths, solvers=("sph", "openfoam"), out: Path = Path("runs/stability")) -> pd.DataFrame:
-    """Run each scene with each solver that applies and tabulate the bounds (not-applicable runs are listed
+def run_suite(scene_paths, solvers: tuple[str, ...] = SIMULATED, out: Path = Path("runs/stability")) -> pd.DataFrame:
+    """Run each scene with each of `solvers` (by default every simulating one: the registry's, less the
+    analytical reference) that applies and tabulate the bounds (not-applicable runs are listed
     with their reason)."""
     rows = []
     for path in scene_paths:

@@ -32,14 +32,13 @@ from pathlib import Path
 import numpy as np
 from foamlib import DimensionSet, FoamFile
 
-from openfoam_cases.config import FoamSettings
+from openfoam_cases.config import MIN_CELLS_H0, FoamSettings
 
 # Fluid properties (SI): water and air at 20 C, as in OpenFOAM's damBreak tutorial.
 WATER = {"nu": 1e-6, "rho": 1000.0}
 AIR = {"nu": 1.48e-5, "rho": 1.0}
 SIGMA = 0.07  # N/m, water-air surface tension
 TRACERS = ("tracer.reservoir", "tracer.tail")
-MIN_CELLS_H0 = 4  # cells across the reservoir depth, the least that resolves the collapse at all
 
 
 class CaseError(ValueError):
@@ -111,7 +110,7 @@ class DamBreakCase:
     @property
     def cell(self) -> float:
         """The requested cell size: settings.cell, or h0/20 when it is 0."""
-        return self.settings.cell or self.h0 / 20
+        return self.settings.cell_size(self.h0)
 
     @property
     def nx(self) -> int:

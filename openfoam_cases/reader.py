@@ -22,7 +22,7 @@ DRY = 1e-6  # of a cell height: columns holding less water than this are dry
 
 
 @dataclass(frozen=True)
-class Grid:
+class CellCentres:
     """Cell centres x (nx,), y (ny,), spacing, and each OpenFOAM cell's (row, column)."""
     x: np.ndarray
     y: np.ndarray
@@ -63,7 +63,7 @@ class Frame:
             return np.where(total > 1e-12, res / total, np.nan)
 
 
-class Results:
+class CaseFields:
     """The written times of a case folder (after reconstructPar for parallel runs)."""
 
     def __init__(self, folder: str | Path):
@@ -87,7 +87,7 @@ class Results:
                      v=g.to_grid(U[:, 1]), tracers=tracers)
 
 
-def _grid(folder: Path) -> Grid:
+def _grid(folder: Path) -> CellCentres:
     """The structured grid from the cell centres in 0/C (written by postProcess -func writeCellCentres)."""
     zero = FoamlibCase(folder)[0]
     path = folder / "0" / "C"
@@ -101,7 +101,7 @@ def _grid(folder: Path) -> Grid:
     if not (filled == 1).all() or np.abs(C[:, 0] - x[col]).max() > 1e-3 * dx or \
             np.abs(C[:, 1] - y[row]).max() > 1e-3 * dy:
         raise ValueError(f"{path}: the cell centres are not a uniform structured grid")
-    return Grid(x=x, y=y, dx=float(dx), dy=float(dy), row=row, col=col)
+    return CellCentres(x=x, y=y, dx=float(dx), dy=float(dy), row=row, col=col)
 
 
 def _axis(values: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:

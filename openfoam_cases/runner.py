@@ -69,7 +69,7 @@ def find_tool(name: str, env: dict) -> str:
 
 
 @dataclass
-class RunResult:
+class FoamRun:
     """What a run did. status: 'ok' or 'failed' (then `reason` says why, from the log); build: the
     solver's "Build" line (OpenFOAM version and patch)."""
     status: str
@@ -96,7 +96,7 @@ class _Failure(Exception):
 class _SolverLog:
     """Parse the solver's log lines as they arrive; raise _Failure on divergence."""
 
-    def __init__(self, case: DamBreakCase, result: RunResult, bar: tqdm):
+    def __init__(self, case: DamBreakCase, result: FoamRun, bar: tqdm):
         self.case, self.result, self.bar = case, result, bar
         self.co_limit = COURANT_BLOWUP * case.settings.max_co
 
@@ -212,7 +212,7 @@ def _execute(args: list[str], folder: Path, log: Path, env: dict, *, stall_s: fl
 
 
 def run_case(case: DamBreakCase, folder: str | os.PathLike, *, ranks: int | None = None, env: dict | None = None,
-             progress: bool = True, stall_s: float = 600.0, timeout_s: float | None = None) -> RunResult:
+             progress: bool = True, stall_s: float = 600.0, timeout_s: float | None = None) -> FoamRun:
     """Write `case` into `folder` and run it to case.end_time (serial, or `ranks` MPI ranks; default the
     case's settings.ranks). Raises FoamNotFound before anything runs when a tool is missing; every other
     failure is returned as status 'failed' with the reason. CPU seconds are those of the child processes."""
@@ -228,7 +228,7 @@ def run_case(case: DamBreakCase, folder: str | os.PathLike, *, ranks: int | None
         case = replace(case, settings=replace(case.settings, ranks=ranks))
     write_case(case, folder)
 
-    result = RunResult(status="ok", cells=case.cells, ranks=ranks)
+    result = FoamRun(status="ok", cells=case.cells, ranks=ranks)
     deadline = math.inf if timeout_s is None else time.monotonic() + timeout_s
     wall0 = time.perf_counter()
     kids0 = resource.getrusage(resource.RUSAGE_CHILDREN)

@@ -29,7 +29,7 @@ class SPHSettings:
     tensile_eps_negative: float = _f(0.01, "-", "tensile term coefficient where a pressure is negative (Monaghan "
                                      "2000 uses 0.2; measured here it adds 2 % energy and 18 % density spread on a "
                                      "wet bed, so the study's 0.01 is kept)", ge=0.0)
-    tensile_n: int = _f(4, "-", "tensile term exponent n in (W_ij/W(dr))^n", ge=1)
+    tensile_n: int = _f(4, "-", "tensile term exponent n in (W_ij/W(dr))^n (unrolled at compile time)", ge=1, le=16)
     density_diffusion: float = _f(0.0, "-", "delta of the delta-SPH density diffusion term (Molteni & Colagrossi "
                                   "2009, hydrostatic part removed as in Fourtakas et al. 2019); 0 = off, as in the "
                                   "study; 0.1 is the usual value", ge=0.0, le=1.0)
@@ -58,7 +58,7 @@ class SPHSettings:
                                "column)", gt=0.0)
     activity_margin: float = _f(1.0, "h0", "activity: the long-wave reach from the gate and the extent of the moving "
                                 "water are widened by this", ge=0.0)
-    threads: int = _f(0, "-", "Numba threads; 0 = all available", ge=0)
+    threads: int = _f(0, "-", "Numba threads; 0 = all available", ge=0, le=4096)
     checkpoint_every_s: float = _f(300.0, "s (wall)", "checkpoint interval in wall-clock seconds; 0 = none", ge=0.0)
     vtk: bool = _f(True, "-", "write VTK frames with a .pvd index beside the .npz frames")
 

@@ -10,11 +10,14 @@ from typing import Callable
 
 from numba import config as numba_config, set_num_threads
 
-from sph.problem import RHO0, Problem, Resolution, RunFailed, resolution
+from sph.problem import RHO0, Problem, Resolution, RunFailed, fingerprint, resolution
+from sph.problem import stops as problem_stops
+from sph.output import CheckpointError
 from sph.record import Recorder
 from sph.solver import Solver
 
-__all__ = ["RHO0", "Problem", "Resolution", "RunFailed", "SimulationResult", "Solver", "resolution", "simulate"]
+__all__ = ["RHO0", "CheckpointError", "Problem", "Resolution", "RunFailed", "SimulationResult", "Solver",
+           "check_resume", "resolution", "simulate"]
 
 
 @dataclass
@@ -39,7 +42,11 @@ class SimulationResult:
     worst: dict = field(default_factory=dict)  # worst value of each stability bound over the output steps
     interactions: int = 0  # pairs within 2h, summed over particles and force evaluations
     represented: dict = field(default_factory=dict)
-    wall_s: float = 0.0
+    wall_s: float = 0.0  # of this segment (the whole run, unless it was resumed)
+    earlier_wall_s: float = 0.0  # of a resumed run's earlier segments, up to the checkpoint it resumed from
+    earlier_cpu_s: float = 0.0  # their CPU seconds
+    segments: int = 1  # 1, plus one per resume
+    resumed_at: list = field(default_factory=list)  # the simulated times at which it resumed
     activity: dict = field(default_factory=dict)  # with activity tracking: the active share at the end and of all steps
 
 
@@ -49,9 +56,8 @@ def simulate(problem: Problem, folder: Path, sampler: Callable[[float, dict], di
     s = problem.settings
     if s.threads:
         set_num_threads(min(s.threads, numba_config.NUMBA_NUM_THREADS))
-    wall0 = time.perf_counter()
     solver = Solver(problem)
-    record = Recorder(folder, s.vtk)
+    record = Recorder(folder, s.vtk, fingerprint(problem), problem_stops(problem))
     if resume:
         record.restore(solver)
     else:
@@ -75,8 +81,20 @@ def simulate(problem: Problem, folder: Path, sampler: Callable[[float, dict], di
         dt_mode="fixed" if s.dt > 0 else "adaptive", c0=solver.c0, dr=res.dr, h=res.h,
         particle_mass=res.particle_mass, samples=record.samples, frames=record.frame_paths(), settle=record.settle,
         max_density_deviation=solver.guards.max_dev, worst=dict(solver.guards.worst),
-        interactions=solver.interactions, represented=solver.represented, wall_s=time.perf_counter() - wall0,
+        interactions=solver.interactions, represented=solver.represented,
+        wall_s=time.perf_counter() - record.clock.wall0, earlier_wall_s=record.earlier.wall_s,
+        earlier_cpu_s=record.earlier.cpu_s, segments=record.earlier.count + 1, resumed_at=record.earlier.resumed_at,
         activity=solver.activity.summary(clock.step))
+
+
+def check_resume(problem: Problem, folder: Path) -> str:
+    """Why the run of `problem` in `folder` cannot be resumed ("" when its checkpoint is intact and was made
+    for this problem)."""
+    try:
+        Recorder(folder, problem.settings.vtk, fingerprint(problem), problem_stops(problem)).read_checkpoint()
+    except CheckpointError as exc:
+        return str(exc)
+    return ""
 
 
 def _run(solver: Solver, record: Recorder, sampler: Callable[[float, dict], dict] | None, resume: bool,
@@ -85,7 +103,7 @@ def _run(solver: Solver, record: Recorder, sampler: Callable[[float, dict], dict
     frames written at each, and a checkpoint every checkpoint_every_s of wall time."""
     problem, clock, st = solver.problem, solver.time, solver.state
     s = problem.settings
-    stops = sorted(set(problem.output_times) | set(problem.sample_times) | {problem.end_time})
+    stops = problem_stops(problem)
     bar = None
     if progress:
         from tqdm import tqdm

@@ -16,7 +16,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 G = 9.81
 
@@ -113,5 +112,6 @@ def intermediate_depth(h0: float, h1: float, g: float = G) -> float:
         return 2.0 * (1.0 - z) - math.sqrt(z2 * (z2 + r) / (2.0 * r)) * (1.0 - r / z2)
 
     lo, hi = math.sqrt(r), 1.0
+    from scipy.optimize import brentq  # here: importing scipy.optimize takes 0.3 s
     z = brentq(residual, lo, hi, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=500)
     return h0 * z * z

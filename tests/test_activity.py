@@ -16,7 +16,7 @@ import pytest
 from comparisons.adapters.sph import problem
 from comparisons.contract import read_run
 from comparisons.runs import run_folder, run_scene
-from comparisons.scene import G, load_scene
+from comparisons.scene import load_scene
 from swe.dambreak import DamBreak
 from sph.activity import ACTIVE, STILL, column_counts, dependence_bounds, spread_activity
 from sph.geometry import build_particles
@@ -94,7 +94,7 @@ def pair(request, tmp_path_factory):
 
 def test_tracking_leaves_the_front_the_surface_and_the_interface_unchanged(pair):
     scene, ref, tracked, meta, *_ = pair
-    dr, swe = scene.sph.dr, DamBreak(scene.h0, scene.h1, x0=scene.gate_x)
+    dr, swe = scene.settings["sph"].dr, DamBreak(scene.h0, scene.h1, x0=scene.gate_x)
     fa, fb = ref["fronts"], tracked["fronts"]
     assert np.array_equal(fa.t, fb.t)
     late = fa.t.values >= scene.window[0]
@@ -134,7 +134,7 @@ def test_particles_left_still_are_still_without_tracking(pair):
     """The particles the tracked run never activated, looked up by id in the untracked run at the end: the lattice
     has rearranged there (start-up noise) but the water has not flowed."""
     scene, _, _, _, ref_folder, tracked_folder = pair
-    dr = scene.sph.dr
+    dr = scene.settings["sph"].dr
     with np.load(sorted((tracked_folder / "frames").glob("frame_*.npz"))[-1]) as f:
         ids = f["id"][f["active"] == STILL]
     assert ids.size > 0
@@ -142,15 +142,15 @@ def test_particles_left_still_are_still_without_tracking(pair):
     with np.load(sorted((ref_folder / "frames").glob("frame_*.npz"))[-1]) as f:
         where = np.argsort(f["id"])[ids]
         moved = np.hypot(f["x"][where] - start.x[ids], f["y"][where] - start.y[ids]) / dr
-        speed = np.hypot(f["u"][where], f["v"][where]) / math.sqrt(G * scene.h0)
-        column = (f["x"][where] // (2.2 * scene.sph.h_factor * dr)).astype(int)  # the solver's cell width
+        speed = np.hypot(f["u"][where], f["v"][where]) / math.sqrt(scene.g * scene.h0)
+        column = (f["x"][where] // (2.2 * scene.settings["sph"].h_factor * dr)).astype(int)  # the solver's cell width
         u_mean = np.abs(np.bincount(column, f["u"][where]) / np.maximum(np.bincount(column), 1))
-    u_mean /= math.sqrt(G * scene.h0)
+    u_mean /= math.sqrt(scene.g * scene.h0)
     print(f"{scene.name}: {ids.size} still particles; untracked: moved max {moved.max():.3f} dr, mean "
           f"{moved.mean():.3f} dr, speed max {speed.max():.4f} mean {speed.mean():.4f}, column-mean |u| max "
           f"{u_mean.max():.4f} sqrt(g h0)")
     assert moved.mean() <= STILL_MEAN and moved.max() <= STILL_MAX
-    assert u_mean.max() <= scene.sph.activity_speed  # the threshold lies above the noise of a column
+    assert u_mean.max() <= scene.settings["sph"].activity_speed  # the threshold lies above the noise of a column
     with np.load(sorted((tracked_folder / "frames").glob("frame_*.npz"))[-1]) as f:
         where = np.argsort(f["id"])[ids]
         assert np.array_equal(f["x"][where], start.x[ids]) and np.array_equal(f["y"][where], start.y[ids])

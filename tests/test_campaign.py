@@ -60,9 +60,9 @@ def test_shipped_campaigns_load():
     assert [r.label for r in smoke.runs if r.solver == "sph"] == ["h0_20/exp_koshizuka_oka/sph",
                                                                   "h0_20/sec3_wet_bed_h1_4.5/sph"]
     wet = next(r.scene for r in smoke.runs if r.scene.name == "sec3_wet_bed_h1_4.5")
-    assert (wet.sph.dr, wet.openfoam.cell, wet.sph.dt, wet.end_time) == (0.5, 0.5, 0.0, 7.6)
+    assert (wet.settings["sph"].dr, wet.settings["openfoam"].cell, wet.settings["sph"].dt, wet.end_time) == (0.5, 0.5, 0.0, 7.6)
     assert {t: len(s) for t, s in demo.scenes.items()} == {"h0_10": 1, "h0_20": 2, "h0_40": 1}
-    assert {(s.sph.dr, s.sph.dt, s.openfoam.cell) for s, _ in paper.scenes["study"]} == {(0.1, 0.0002, 0.1)}
+    assert {(s.settings["sph"].dr, s.settings["sph"].dt, s.settings["openfoam"].cell) for s, _ in paper.scenes["study"]} == {(0.1, 0.0002, 0.1)}
     assert len(conv.runs) == 3 * (3 * 4 + 3 * 3)  # experiments at 4 tiers, section 3 at 3, every solver
 
 
@@ -115,7 +115,7 @@ def test_overrides_pass_the_scene_checks_and_enter_the_digest():
     path = SCENES / "sec3_wet_bed_h1_4.5.toml"
     base = load_scene(path)
     finer = load_scene(path, overrides={"sph": {"dr": 0.05}})
-    assert finer.sph.dr == 0.05 and finer.openfoam == base.openfoam
+    assert finer.settings["sph"].dr == 0.05 and finer.settings["openfoam"] == base.settings["openfoam"]
     assert finer.digest("sph") != base.digest("sph") and finer.digest("swe") == base.digest("swe")
     with pytest.raises(SceneError, match=r"\(with sph.dr = -1.0\): key 'sph.dr' = -1.0: must be >= 0"):
         load_scene(path, overrides={"sph": {"dr": -1.0}})
@@ -129,7 +129,7 @@ def test_campaign_overrides_of_one_scene_apply_in_every_tier(tmp_path):
                           '[tiers.b]\nper_h0 = 40\n')
     campaign = load_campaign(path)
     scenes = {t: s[0][0] for t, s in campaign.scenes.items()}
-    assert {t: (s.end_time, s.sph.dr, s.openfoam.cell) for t, s in scenes.items()} == {
+    assert {t: (s.end_time, s.settings["sph"].dr, s.settings["openfoam"].cell) for t, s in scenes.items()} == {
         "a": (0.2, pytest.approx(0.01), pytest.approx(0.01)), "b": (0.2, pytest.approx(0.005), pytest.approx(0.005))}
 
 

@@ -4,8 +4,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from comparisons.extract import (depth_averaged_velocity, eta_from_fraction, fraction_grid, front_from_profile,
-                                 front_speed, interface_from_fraction)
+from comparisons.adapters.sph_particles import (depth_averaged_velocity, eta_from_fraction, fraction_grid,
+                                            interface_from_fraction)
+from comparisons.extract import front_from_profile, front_speed
 from comparisons.metrics import front_position_error, front_speed_error, observed_order, pareto, profile_l1
 
 RHO = 1000.0

@@ -14,7 +14,7 @@ import pytest
 from comparisons.campaign import Run
 from comparisons.contract import RunRecord
 from comparisons.interface_report import channel_rows
-from comparisons.results import Result
+from comparisons.results import RunResult
 from comparisons.scene import load_scene
 from swe.dambreak import DamBreak
 
@@ -40,7 +40,7 @@ def exact_result():
     run = Run(campaign="exact", tier="exact", scene=scene, solver="sph", overrides={})
     tables = {"interface": pd.DataFrame(rows), "velocity": velocity}
     span = (ys[-1] - mid) / math.tan(math.radians(ABOVE)) + (mid - ys[0]) / math.tan(math.radians(BELOW))
-    return Result(run=run, folder=Path("."), record=record, tables=tables), swe, span, ys[-1] - ys[0]
+    return RunResult(run=run, folder=Path("."), record=record, tables=tables), swe, span, ys[-1] - ys[0]
 
 
 def test_channel_row_of_exact_data():

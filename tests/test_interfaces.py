@@ -7,7 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from comparisons.extract import field_table, fraction_grid, interface_from_fraction
+from comparisons.adapters.sph_particles import fraction_grid, interface_from_fraction
+from comparisons.extract import field_table
 from comparisons.interfaces import (behind_bore_velocity, equilibrium_time, grid_at, inclination_deg,
                                     interface_speed, near_field, normalised_slopes, shape, shapes, surface_layer,
                                     uniform_state_window)

@@ -17,11 +17,13 @@ import pytest
 
 from comparisons.contract import COLUMNS, read_run
 from comparisons.extract import front_from_profile
+from comparisons.adapters.base import RunOptions
 from comparisons.runs import run_scene
 from comparisons.scene import load_scene
-from openfoam_cases import (CaseError, DamBreakCase, FoamNotFound, FoamSettings, Results, depth, foam_environment,
-                            run_case, water_volume, write_case)
-from openfoam_cases.case import TRACERS
+from openfoam_cases.case import TRACERS, CaseError, DamBreakCase, write_case
+from openfoam_cases.config import FoamSettings
+from openfoam_cases.reader import CaseFields, depth, water_volume
+from openfoam_cases.runner import FoamNotFound, foam_environment, run_case
 from conftest import HAVE_FOAM, NO_FOAM
 from swe import DamBreak
 
@@ -48,7 +50,7 @@ def swe_front(h1: float, t: float) -> float:
     return front_from_profile(x, DamBreak(H0, h1, GATE).depth(x, t), H0, h1)
 
 
-def fronts(res: Results, h1: float) -> np.ndarray:
+def fronts(res: CaseFields, h1: float) -> np.ndarray:
     return np.array([front_from_profile(res.grid.x, depth(res.frame(t).alpha, res.grid.dy), H0, h1)
                      for t in res.times])
 
@@ -97,7 +99,7 @@ def test_mesh_passes_checkmesh_and_holds_the_exact_initial_water(tmp_path):
             assert "Mesh OK." in out.stdout
             assert f"cells:            {case.cells}" in out.stdout
     assert (tmp_path / "case.foam").exists()
-    res = Results(tmp_path)
+    res = CaseFields(tmp_path)
     g, f = res.grid, res.frame(0.0)
     assert g.shape == (30, 80) and g.dx == pytest.approx(CELL) and g.dy == pytest.approx(CELL)
     assert water_volume(f.alpha, g.dx, g.dy) == pytest.approx(h0 * gate + h1 * (L - gate), rel=1e-12)
@@ -121,7 +123,7 @@ def dry_runs(tmp_path_factory):
     case = small_case(output_times=(0.2, 0.4))  # two segments: the second restarts from 0.2 s
     serial = run_case(case, root / "serial", progress=False)
     parallel = run_case(case, root / "ranks2", ranks=2, progress=False)
-    return case, (serial, Results(root / "serial")), (parallel, Results(root / "ranks2"))
+    return case, (serial, CaseFields(root / "serial")), (parallel, CaseFields(root / "ranks2"))
 
 
 @foam
@@ -188,7 +190,7 @@ def wet_run(tmp_path_factory):
     root = tmp_path_factory.mktemp("wet")
     (root / "small_wet.toml").write_text(WET_SCENE)
     scene = load_scene(root / "small_wet.toml")
-    record = run_scene(scene, "openfoam", root / "out", progress=False)
+    record = run_scene(scene, "openfoam", root / "out", RunOptions(progress=False))
     return scene, record, root / "out" / scene.name / "openfoam"
 
 
@@ -220,7 +222,7 @@ def test_wet_bed_scene_writes_the_contract(wet_run):
 @foam
 def test_wet_bed_tracers_mark_the_two_bodies(wet_run):
     scene, record, folder = wet_run
-    res = Results(folder / "case")
+    res = CaseFields(folder / "case")
     g = res.grid
     v_res, v_tail = 1.0 * 1.0, 0.1 * 3.0
     for t in res.times:
@@ -267,7 +269,7 @@ def test_missing_openfoam_is_a_clear_error(tmp_path, monkeypatch):
     scene_file = tmp_path / "small_wet.toml"
     scene_file.write_text(WET_SCENE)
     monkeypatch.setenv("PATH", "/nonexistent")
-    record = run_scene(load_scene(scene_file), "openfoam", tmp_path / "out", progress=False)
+    record = run_scene(load_scene(scene_file), "openfoam", tmp_path / "out", RunOptions(progress=False))
     assert record.status == "failed" and "interFoam not found" in record.reason
 
 
@@ -315,7 +317,8 @@ def test_a_killed_harness_leaves_no_solver_running(tmp_path):
     """The process that runs the case (a campaign worker, `dambreak run`) is killed with SIGKILL, which it cannot
     handle: its interFoam must end too (the runner asks Linux to signal the tool when its parent dies)."""
     folder = tmp_path / "case"
-    code = (f"from openfoam_cases import DamBreakCase, FoamSettings, run_case\n"
+    code = (f"from openfoam_cases.case import DamBreakCase\nfrom openfoam_cases.config import FoamSettings\n"
+            f"from openfoam_cases.runner import run_case\n"
             f"run_case(DamBreakCase({L}, {H}, {GATE}, {H0}, 0.0, 3.0, samples=60, "
             f"settings=FoamSettings(cell={CELL})), {str(folder)!r}, progress=False)")
     harness = subprocess.Popen([sys.executable, "-c", code])
@@ -358,5 +361,5 @@ def test_a_run_past_its_time_limit_is_stopped(tmp_path):
 def test_multiphase_scene_fails_with_a_clear_message(tmp_path):
     scene_file = tmp_path / "small_wet.toml"
     scene_file.write_text(WET_SCENE + 'interface = "multiphase"\n')
-    record = run_scene(load_scene(scene_file), "openfoam", tmp_path / "out", progress=False)
+    record = run_scene(load_scene(scene_file), "openfoam", tmp_path / "out", RunOptions(progress=False))
     assert record.status == "failed" and "multiphaseInterFoam case is not built" in record.reason

@@ -49,7 +49,7 @@ def test_shipped_scenes_load():
 def test_good_scene_and_its_effects(tmp_path):
     s = load_scene(write(tmp_path, GOOD))
     assert (s.h0, s.h1, s.gate_x, s.lift_speed) == (1.0, 0.1, 1.0, None)
-    assert s.sph.dr == 0.05 and s.sph.alpha == 0.02 and s.sph.shepard_every == 40
+    assert s.settings["sph"].dr == 0.05 and s.settings["sph"].alpha == 0.02 and s.settings["sph"].shepard_every == 40
     assert scene_effects(s) == ["wet_bed", "two_bodies", "far_wall_impact", "back_wall_reflection"]
     assert not_applicable_reason(s, "swe") is None
 

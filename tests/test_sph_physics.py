@@ -1,4 +1,5 @@
 """The WCSPH solver against still water, experiment, the Stoker solution, conservation laws and itself."""
+import json
 import math
 import os
 import signal
@@ -90,14 +91,14 @@ def test_dry_bed_collapse_against_koshizuka_oka(ko_run):
     scene, folder, _ = ko_run
     _, tables = read_run(folder)
     f = tables["fronts"]
-    t_exp, x_exp = front_data("koshizuka_oka_1996", scene.gate_x)
+    t_exp, x_exp = front_data("koshizuka_oka_1996", scene.gate_x, scene.g)
     keep = (t_exp > 0) & (t_exp <= f.t.max())
     assert keep.sum() >= 7
     x_sph = np.interp(t_exp[keep], f.t, f.x_front)
     rel = (x_sph - x_exp[keep]) / x_exp[keep]
     assert np.abs(rel).max() < 0.20, rel
     ritter = scene.gate_x + 2 * math.sqrt(G * scene.h0) * f.t
-    assert (f.x_front <= ritter + 0.5 * scene.sph.dr).all()
+    assert (f.x_front <= ritter + 0.5 * scene.settings["sph"].dr).all()
     # the late front speed lies between the experiment's and Ritter's
     late = t_exp[keep] > 0.1
     v_exp = np.polyfit(t_exp[keep][late], x_exp[keep][late], 1)[0]
@@ -113,7 +114,7 @@ def test_mass_count_and_energy(ko_run):
     frames = sorted((folder / "frames").glob("frame_*.npz"))
     assert len(frames) == 2
     n0 = record.notes["particles"]
-    dr = scene.sph.dr
+    dr = scene.settings["sph"].dr
     m = RHO0 * dr * dr
     c0 = record.notes["c0"]
     b = c0**2 * RHO0 / GAMMA
@@ -123,7 +124,7 @@ def test_mass_count_and_energy(ko_run):
         return m * (0.5 * (u**2 + v**2) + G * y + elastic).sum()
 
     geo = Geometry(scene.length, scene.height, scene.gate_x, scene.h0, scene.h1)
-    s0 = Solver(Problem(geo, scene.sph, scene.end_time, scene.times)).state
+    s0 = Solver(Problem(geo, scene.settings["sph"], scene.end_time, scene.times)).state
     e0 = energy(s0.x, s0.y, s0.u, s0.v, s0.rho)
     released = m * G * (s0.y.sum() - 0.25 * scene.h0 * s0.x.size)  # pe of the column minus a spread layer
     for path in frames:
@@ -171,7 +172,7 @@ def test_wet_bed_against_stoker(tmp_path):
     i = tables["interface"]
     mid = i[(i.t == t_end) & (i.y > 0.2 * sol.h2) & (i.y < 0.8 * sol.h2)]
     assert mid.x_interface.notna().all() and len(mid) >= 4
-    assert abs(mid.x_interface.mean() - float(sol.contact(t_end))) < 5 * scene.sph.dr
+    assert abs(mid.x_interface.mean() - float(sol.contact(t_end))) < 5 * scene.settings["sph"].dr
     v = tables["velocity"]
     v = v[(v.t == t_end) & (v.x > tail + 0.1 * (bore - tail)) & (v.x < bore - 0.2 * (bore - tail))]
     assert v.u.mean() == pytest.approx(sol.u2, rel=0.15)
@@ -246,7 +247,8 @@ def test_killed_run_resumes_to_the_same_bits(tmp_path):
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert ckpt.exists()
-    assert not (tmp_path / "cut" / "ko" / "sph" / "run.json").exists()
+    killed = json.loads((tmp_path / "cut" / "ko" / "sph" / "run.json").read_text())
+    assert killed["status"] == "failed" and "did not finish" in killed["reason"] and killed["files"] == {}
     with np.load(ckpt) as c:
         t_cut = float(c["scalars"][0])
     assert 0 < t_cut < 0.1

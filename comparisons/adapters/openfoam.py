@@ -1,95 +1,181 @@
-"""Run a scene through interFoam (VOF, water + air) and reduce its written fields to the common outputs.
-
-The case is written and run in `<folder>/case` (openfoam_cases). Fronts are taken at every written time
-(about scene.front_samples of them), profiles, interface and velocity at the scene's output times, which
-the case writes exactly. Walls and bed are slip (the study's frictionless bed).
-"""
+"""interFoam (VOF, water + air) as the harness sees it: a scene as a generated case, and its written fields
+reduced to the common outputs."""
 from __future__ import annotations
 
+import math
 import sys
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from comparisons.adapters.base import Adapter, Bound, Estimate, RunNotes, RunOptions, RunOutput, flow_work
 from comparisons.extract import field_table, front_from_profile, interface_in_rows
-from comparisons.scene import G, Scene
-from openfoam_cases.case import CaseError, DamBreakCase
-from openfoam_cases.reader import Results, depth, mean_velocity, water_volume
-from openfoam_cases.runner import FoamNotFound, run_case
+from openfoam_cases.config import MIN_CELLS_H0, FoamSettings
+
+if TYPE_CHECKING:
+    from comparisons.scene import Scene
+    from openfoam_cases.case import DamBreakCase
+
+BYTES_PER_CELL = 4000
+SECONDS_PER_CELL_STEP = 5e-6  # interFoam with tracers, one core, measured roughly on the smoke cases
+# The stability suite's bounds on a VOF run (reports/stability has the hard scenes' worst values).
+VOLUME_TOLERANCE = 1e-5  # water volume conserved to this share
+ALPHA_TOLERANCE = 5e-6  # alpha within [0, 1] to this
+ALPHA_WHY = "MULES bounds alpha iteratively, to 1.4e-6 at worst on the hard scenes: a margin of 3.6"
+COURANT_LIMIT = 2.0  # largest Courant number over maxCo
+
+
+@dataclass
+class FoamNotes(RunNotes):
+    case: str = ""
+    cells: int = 0
+    nx: int = 0
+    ny: int = 0
+    dx: float = math.nan  # the cell size used, along x and y
+    dy: float = math.nan
+    ranks: int = 1
+    walls: str = "slip (bed and both end walls)"
+    solver_wall_s: float = math.nan
+    solver_cpu_s: float = math.nan
+    max_courant: float | None = None
+    max_interface_courant: float | None = None
+    min_dt: float | None = None
+    alpha_min: float | None = None
+    alpha_max: float | None = None
+    writes: int = 0
+    volume_rel_error: float | None = None
+    interface_method: str = ""
+    reservoir_volume_rel_error: float | None = None
+    output_time_error_s: float | None = None
 
 
 def make_case(scene: Scene) -> DamBreakCase:
     """The interFoam case of a scene (tracers only when the scene asks for the interface)."""
+    from openfoam_cases.case import DamBreakCase
     return DamBreakCase(length=scene.length, height=scene.height, gate_x=scene.gate_x, h0=scene.h0, h1=scene.h1,
                         end_time=scene.end_time, output_times=scene.times, samples=scene.front_samples,
-                        tracer=scene.wants("interface"), settings=scene.openfoam, g=G)
+                        tracer=scene.wants("interface"), settings=scene.settings["openfoam"], g=scene.g)
 
 
-def run(scene: Scene, folder, ranks: int | None = None, progress: bool | None = None) -> tuple[dict, dict, dict]:
-    """Return (tables, notes, counts); a failed run has notes["failed"] and no tables."""
-    try:
-        case = make_case(scene)
-        progress = sys.stderr.isatty() if progress is None else progress
-        result = run_case(case, Path(folder) / "case", ranks=ranks, progress=progress)
-    except (CaseError, FoamNotFound) as exc:
-        return {}, {"failed": str(exc)}, {"steps": 0, "dof": 0}
-    notes = {
-        "case": str(Path(folder) / "case"), "solver_version": f"OpenFOAM {result.build}", "cells": case.cells,
-        "nx": case.nx, "ny": case.ny, "dx": case.dx, "dy": case.dy, "ranks": result.ranks,
-        "walls": "slip (bed and both end walls)",
-        "solver_wall_s": result.wall_s, "solver_cpu_s": result.cpu_s, "max_courant": result.max_courant,
-        "max_interface_courant": result.max_interface_courant, "min_dt": result.min_dt,
-        "alpha_min": result.alpha_min, "alpha_max": result.alpha_max,
-    }
-    # a run that failed before its first step has no dt, Courant or alpha bounds: None, not inf, in run.json
-    notes = {k: v if not isinstance(v, float) or np.isfinite(v) else None for k, v in notes.items()}
-    counts = {"steps": result.steps, "dof": case.cells}
-    if result.status != "ok":
-        notes["failed"] = result.reason
-        return {}, notes, counts
+def _finite(v: float) -> float | None:
+    """None for a bound a run that failed before its first step never measured (inf, NaN)."""
+    return float(v) if np.isfinite(v) else None
 
-    res = Results(Path(folder) / "case")
-    g = res.grid
-    v0 = scene.h0 * scene.gate_x + scene.h1 * (scene.length - scene.gate_x)
-    fronts, volumes, body_errors = [], [], []
-    for t in res.times:
-        f = res.frame(t)
-        eta = depth(f.alpha, g.dy)
-        fronts.append(front_from_profile(g.x, eta, scene.h0, scene.h1))
-        volumes.append(water_volume(f.alpha, g.dx, g.dy))
-        if f.label is not None:
-            c = np.nan_to_num(f.label)
-            body_errors.append(abs(water_volume(f.alpha * c, g.dx, g.dy) / (scene.h0 * scene.gate_x) - 1))
-    notes["writes"] = int(res.times.size)
-    notes["volume_rel_error"] = float(np.max(np.abs(np.array(volumes) / v0 - 1)))
-    if body_errors:
-        notes["interface_method"] = "tracer"
-        notes["reservoir_volume_rel_error"] = float(max(body_errors))
-    tables = {"fronts": {"t": res.times, "x_front": np.array(fronts)}}
 
-    frames = [res.frame(t) for t in scene.times]
-    notes["output_time_error_s"] = float(max(abs(f.time - t) for f, t in zip(frames, scene.times)))
-    tt = np.repeat(scene.times, g.x.size)
-    xx = np.tile(g.x, len(scene.times))
-    if scene.wants("profile"):
-        tables["profiles"] = {"t": tt, "x": xx, "eta": np.concatenate([depth(f.alpha, g.dy) for f in frames])}
-    if scene.wants("velocity"):
-        tables["velocity"] = {"t": tt, "x": xx,
-                              "u": np.concatenate([mean_velocity(f.alpha, f.u, g.dy) for f in frames])}
-    if scene.wants("interface"):
-        ti, yi, xi = [], [], []
+class OpenFOAMAdapter(Adapter):
+    name = "openfoam"
+    label = "VOF"
+    colour = "black"
+    settings_class = FoamSettings
+    resolution_key = "openfoam.cell"
+    code_package = "openfoam_cases"
+    notes_class = FoamNotes
+    unsupported = {"moving_gate": "the generated case has no moving gate (no overset or moving mesh yet)"}
+
+    def resolution(self, scene: Scene) -> float:
+        return self.settings(scene).cell_size(scene.h0)
+
+    def work(self, scene: Scene) -> float:
+        return flow_work(scene.length * scene.height, self.resolution(scene), scene)
+
+    def estimate(self, scene: Scene) -> Estimate:
+        """Cells x steps at SECONDS_PER_CELL_STEP; steps = end_time / dt with dt = min(max_dt, maxCo cell /
+        (2 sqrt(g h0))), the adjustable step at Ritter's front speed (the fastest water)."""
+        s, cell = self.settings(scene), self.resolution(scene)
+        cells = scene.length * scene.height / cell ** 2
+        steps = scene.end_time / min(s.max_dt, s.max_co * cell / (2.0 * math.sqrt(scene.g * scene.h0)))
+        return Estimate(cells * steps * SECONDS_PER_CELL_STEP, cells * BYTES_PER_CELL,
+                        f"{cells:.3g} cells x {steps:.3g} steps")
+
+    def setting_refusals(self, scene: Scene) -> list[tuple[str, Any, str]]:
+        """At least MIN_CELLS_H0 cells across the reservoir depth."""
+        out = []
+        if scene.h0 / self.resolution(scene) < MIN_CELLS_H0:
+            out.append(("openfoam.cell", self.settings(scene).cell, f"must give at least {MIN_CELLS_H0} cells "
+                        f"across water.h0 ({scene.h0})"))
+        return out
+
+    def bounds(self, parameters: dict[str, Any], notes: RunNotes) -> list[Bound]:
+        assert isinstance(notes, FoamNotes)
+        return [Bound("volume error", notes.volume_rel_error, VOLUME_TOLERANCE, "max",
+                      "the hard scenes lose at most 2.5e-6 of the water: a margin of 4"),
+                Bound("alpha below 0", -(notes.alpha_min or 0.0), ALPHA_TOLERANCE, "max", ALPHA_WHY),
+                Bound("alpha above 1", (notes.alpha_max or 1.0) - 1.0, ALPHA_TOLERANCE, "max", ALPHA_WHY),
+                Bound("max Courant / maxCo", (notes.max_courant or 0.0) / parameters["max_co"], COURANT_LIMIT,
+                      "max", "the adjustable step overshoots maxCo by 1.35 at worst; at twice maxCo the step no "
+                      "longer follows the flow")]
+
+    def run(self, scene: Scene, folder: Path, options: RunOptions) -> RunOutput:
+        """The case is written and run in `<folder>/case`. Fronts are taken at every written time (about
+        scene.front_samples of them), profiles, interface and velocity at the scene's output times, which the
+        case writes exactly. Walls and bed are slip (the study's frictionless bed)."""
+        from openfoam_cases.case import CaseError
+        from openfoam_cases.runner import FoamNotFound, run_case
+        try:
+            case = make_case(scene)
+            progress = sys.stderr.isatty() if options.progress is None else options.progress
+            result = run_case(case, Path(folder) / "case", ranks=options.ranks or None, progress=progress)
+        except (CaseError, FoamNotFound) as exc:
+            return RunOutput({}, FoamNotes(), steps=0, dof=0, failed=str(exc))
+        notes = FoamNotes(
+            resolution_m=case.dx, case=str(Path(folder) / "case"), cells=case.cells, nx=case.nx, ny=case.ny,
+            dx=case.dx, dy=case.dy, ranks=result.ranks, solver_wall_s=result.wall_s, solver_cpu_s=result.cpu_s,
+            max_courant=_finite(result.max_courant), max_interface_courant=_finite(result.max_interface_courant),
+            min_dt=_finite(result.min_dt), alpha_min=_finite(result.alpha_min), alpha_max=_finite(result.alpha_max))
+        version = f"OpenFOAM {result.build}"
+        if result.status != "ok":
+            return RunOutput({}, notes, steps=result.steps, dof=case.cells, failed=result.reason,
+                             solver_version=version)
+        tables = self._tables(scene, Path(folder) / "case", notes)
+        return RunOutput(tables, notes, steps=result.steps, dof=case.cells, solver_version=version)
+
+    def _tables(self, scene: Scene, case_folder: Path, notes: FoamNotes) -> dict[str, dict[str, np.ndarray]]:
+        """The contract tables from the written fields; fills the notes' volume and output-time errors."""
+        from openfoam_cases.reader import CaseFields, depth, mean_velocity, water_volume
+        res = CaseFields(case_folder)
+        g = res.grid
+        v0 = scene.h0 * scene.gate_x + scene.h1 * (scene.length - scene.gate_x)
+        fronts, volumes, body_errors = [], [], []
+        for t in res.times:
+            f = res.frame(t)
+            eta = depth(f.alpha, g.dy)
+            fronts.append(front_from_profile(g.x, eta, scene.h0, scene.h1))
+            volumes.append(water_volume(f.alpha, g.dx, g.dy))
+            if f.label is not None:
+                c = np.nan_to_num(f.label)
+                body_errors.append(abs(water_volume(f.alpha * c, g.dx, g.dy) / (scene.h0 * scene.gate_x) - 1))
+        notes.writes = int(res.times.size)
+        notes.volume_rel_error = float(np.max(np.abs(np.array(volumes) / v0 - 1)))
+        if body_errors:
+            notes.interface_method = "tracer"
+            notes.reservoir_volume_rel_error = float(max(body_errors))
+        tables = {"fronts": {"t": res.times, "x_front": np.array(fronts)}}
+
+        frames = [res.frame(t) for t in scene.times]
+        notes.output_time_error_s = float(max(abs(f.time - t) for f, t in zip(frames, scene.times)))
+        tt = np.repeat(scene.times, g.x.size)
+        xx = np.tile(g.x, len(scene.times))
+        if scene.wants("profile"):
+            tables["profiles"] = {"t": tt, "x": xx, "eta": np.concatenate([depth(f.alpha, g.dy) for f in frames])}
+        if scene.wants("velocity"):
+            tables["velocity"] = {"t": tt, "x": xx,
+                                  "u": np.concatenate([mean_velocity(f.alpha, f.u, g.dy) for f in frames])}
+        if scene.wants("interface"):
+            ti, yi, xi = [], [], []
+            for t, f in zip(scene.times, frames):
+                x_int = interface_in_rows(np.where(f.alpha > 0.5, f.label, np.nan), g.x)
+                keep = np.isfinite(x_int)
+                ti.append(np.full(keep.sum(), t))
+                yi.append(g.y[keep])
+                xi.append(x_int[keep])
+            tables["interface"] = {"t": np.concatenate(ti), "y": np.concatenate(yi), "x_interface": np.concatenate(xi)}
+        field = []
         for t, f in zip(scene.times, frames):
-            x_int = interface_in_rows(np.where(f.alpha > 0.5, f.label, np.nan), g.x)
-            keep = np.isfinite(x_int)
-            ti.append(np.full(keep.sum(), t))
-            yi.append(g.y[keep])
-            xi.append(x_int[keep])
-        tables["interface"] = {"t": np.concatenate(ti), "y": np.concatenate(yi), "x_interface": np.concatenate(xi)}
-    field = []
-    for t, f in zip(scene.times, frames):
-        if scene.is_field_time(t):  # cell centres; psi: the normalised label
-            psi = f.label if f.label is not None else np.full_like(f.alpha, np.nan)
-            field.append(field_table(t, g.x, g.y, f.alpha, psi, f.u, f.v))
-    if field:
-        tables["field"] = {c: np.concatenate([r[c] for r in field]) for c in field[0]}
-    return tables, notes, counts
+            if scene.is_field_time(t):  # cell centres; psi: the normalised label
+                psi = f.label if f.label is not None else np.full_like(f.alpha, np.nan)
+                field.append(field_table(t, g.x, g.y, f.alpha, psi, f.u, f.v))
+        if field:
+            tables["field"] = {c: np.concatenate([r[c] for r in field]) for c in field[0]}
+        return tables

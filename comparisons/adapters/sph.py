@@ -1,82 +1,176 @@
-"""Run the WCSPH solver for a scene and reduce its particles to the common outputs."""
+"""Our WCSPH solver (sph) as the harness sees it: a scene as an `sph.simulate.Problem`, and its particles
+reduced to the common outputs on a grid of spacing dr/2 (comparisons.adapters.sph_particles)."""
 from __future__ import annotations
 
+import math
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from comparisons.extract import (depth_averaged_velocity, eta_from_fraction, field_table, fraction_grid,
-                                 front_from_profile, interface_from_fraction)
-from comparisons.scene import G, Scene
-from sph.geometry import Geometry
-from sph.simulate import RHO0, Problem, simulate
+from comparisons.adapters.base import Adapter, Bound, Estimate, RunNotes, RunOptions, RunOutput, flow_work
+from sph.config import SPHSettings
+
+if TYPE_CHECKING:
+    from comparisons.scene import Scene
+    from sph.simulate import Problem
+
+BYTES_PER_PARTICLE = 2000  # generous: state, predictor copies, cell list, frames
+SECONDS_PER_PARTICLE_STEP = 4e-7  # one core; make bench measures 2.5-3 e-7 (sph.json, 1 thread)
+
+
+@dataclass
+class SPHNotes(RunNotes):
+    dr: float = math.nan  # particle spacing, smoothing length and particle mass (kg per m) the solver used
+    h: float = math.nan
+    particle_mass: float = math.nan
+    particles: int = 0
+    c0: float = math.nan
+    dt_mode: str = ""
+    dt_first: float = math.nan
+    dt_min: float = math.nan
+    max_density_deviation: float = math.nan
+    stability: dict = field(default_factory=dict)  # worst value of each solver bound over the run
+    settle: dict = field(default_factory=dict)
+    interactions: int = 0
+    represented: dict = field(default_factory=dict)  # the depths the lattice holds
+    t_reached: float = 0.0
+    frames: list = field(default_factory=list)  # particle frames, relative to the run folder
+    activity: dict = field(default_factory=dict)  # with activity tracking: the active shares
+    segments: int = 1  # 1, plus one per resume (the record's wall and CPU seconds are over all of them)
+    resumed_at: list = field(default_factory=list)  # the simulated times at which it resumed
+
+
+# The stability suite's bounds on an SPH run's worst values (`SPHNotes.stability`): bound name, limit, kind and why.
+STABILITY = {
+    "energy_rise": ("energy rise / E_pot0", 2e-4, "max", "the scheme only dissipates, so a rise is the time "
+                    "integration's error; the hard scenes reach 4.5e-5 at most (reports/stability): a margin of 4"),
+    "min_pair_over_dr": ("closest pair / dr", 0.01, "min", "two bulk particles a hundredth of a spacing apart "
+                         "have clumped (the pairing instability); the gate scene reaches 0.015"),
+    "max_density_deviation": ("max |rho/rho0 - 1| (bulk)", 0.12, "max", "weak compressibility: c0 = 20 sqrt(g "
+                              "h0) keeps the flow's density within about 1 %, a wall impact's pulse within 10 %; the "
+                              "tall column reaches 8.9 %"),
+    "min_dt_over_first": ("min dt / first dt", 0.25, "min", "the adaptive step falls when accelerations blow up; "
+                          "the hard scenes keep at least 0.54 of the first step: a margin of 2"),
+}
+MIN_STEP = 1e-3  # a fixed step below this share of h / c0 gains no accuracy (the error is the space discretisation's)
+DEPTH_TOL = 1e-6  # relative: a depth is a whole number of spacings when h/dr is this close to an integer
+
+
+def unrepresented_depths(h0: float, h1: float, dr: float) -> list[str]:
+    """Why the SPH lattice of spacing dr cannot hold water.h0 or water.h1 as whole layers of particles."""
+    out = []
+    for key, h in (("water.h0", h0), ("water.h1", h1)):
+        n = h / dr
+        if h > 0 and abs(n - round(n)) > DEPTH_TOL * max(n, 1.0):
+            out.append(f"{key} = {h} is {n:.4g} spacings of sph.dr = {dr:.6g} (the lattice would hold "
+                       f"{max(round(n), 1) * dr:.6g} m)")
+    return out
 
 
 def problem(scene: Scene) -> Problem:
+    """The solver's problem of a scene: geometry, settings, output and front-sample times, gate, g."""
+    from sph.geometry import Geometry
+    from sph.simulate import Problem
     tf = tuple(float(t) for t in np.linspace(0.0, scene.end_time, scene.front_samples))
     return Problem(geometry=Geometry(scene.length, scene.height, scene.gate_x, scene.h0, scene.h1),
-                   settings=scene.sph, end_time=scene.end_time, output_times=scene.times, sample_times=tf,
-                   lift_speed=scene.lift_speed, g=G)
+                   settings=scene.settings["sph"], end_time=scene.end_time, output_times=scene.times,
+                   sample_times=tf,
+                   lift_speed=scene.lift_speed, g=scene.g)
 
 
-class Reducer:
-    """Particles -> free surface, front, interface and depth-averaged velocity, on a grid of spacing dr/2."""
+class SPHAdapter(Adapter):
+    name = "sph"
+    label = "SPH"
+    colour = "tab:blue"
+    settings_class = SPHSettings
+    resolution_key = "sph.dr"
+    code_package = "sph"
+    notes_class = SPHNotes
+    resumable = True
+    unsupported: dict[str, str] = {}
 
-    def __init__(self, scene: Scene, dr: float, h: float):
-        self.scene, self.dr, self.h = scene, dr, h
-        self.mass = RHO0 * dr * dr
+    def resolution(self, scene: Scene) -> float:
+        return self.settings(scene).spacing(scene.h0)
 
-    def grid(self, state):
-        top = min(float(np.max(state["y"])) + 2 * self.h + self.dr, 2 * self.scene.height)
-        return fraction_grid(state["x"], state["y"], state["rho"], state["body"], self.mass, self.h,
-                             self.scene.length, top, 0.5 * self.dr, state.get("u"), state.get("v"))
+    def _area(self, scene: Scene) -> float:
+        return scene.h0 * scene.gate_x + scene.h1 * (scene.length - scene.gate_x)
 
-    def front(self, t, state) -> dict:
-        g = self.grid(state)
-        return {"x_front": np.array(front_from_profile(g.x, eta_from_fraction(g), self.scene.h0, self.scene.h1))}
+    def work(self, scene: Scene) -> float:
+        return flow_work(self._area(scene), self.resolution(scene), scene)
 
+    def estimate(self, scene: Scene) -> Estimate:
+        """Particles x steps at SECONDS_PER_PARTICLE_STEP (every particle active: an upper bound with activity
+        tracking); steps = end_time / dt, dt the fixed one or cfl h / c0 (the adaptive step's acoustic limit)."""
+        s = self.settings(scene)
+        dr = self.resolution(scene)
+        particles = self._area(scene) / dr ** 2
+        dt = s.dt or s.cfl * self._acoustic_step(scene)
+        steps = (scene.end_time + self._settle_time(scene)) / dt
+        return Estimate(particles * steps * SECONDS_PER_PARTICLE_STEP, particles * BYTES_PER_PARTICLE,
+                        f"{particles:.3g} particles x {steps:.3g} steps")
 
-def run(scene: Scene, folder: Path, resume: bool = False) -> tuple[dict, dict, dict]:
-    prob = problem(scene)
-    dr = scene.sph.dr or scene.h0 / 20
-    red = Reducer(scene, dr, scene.sph.h_factor * dr)
-    result = simulate(prob, folder, sampler=red.front, resume=resume, progress=sys.stderr.isatty())
-    notes = {"particles": result.particles, "c0": result.c0,
-             "dt_mode": result.dt_mode, "dt_first": result.dt_first, "dt_min": result.dt_min,
-             "max_density_deviation": result.max_density_deviation, "stability": result.worst,
-             "settle": result.settle,
-             "interactions": result.interactions, "represented": result.represented, "t_reached": result.t,
-             "frames": [str(Path(f).relative_to(folder)) for f in result.frames]}
-    if result.activity:
-        notes["activity"] = result.activity
-    if result.status != "ok":
-        notes["failed"] = result.reason
-    tables = {}
-    if result.samples:
-        tables["fronts"] = {"t": np.array([t for t, _ in result.samples]),
-                            "x_front": np.array([float(d["x_front"]) for _, d in result.samples])}
-    profiles, interface, velocity, field = [], [], [], []
-    for path in result.frames:
-        with np.load(path) as f:
-            state = {k: f[k] for k in ("x", "y", "u", "v", "rho", "body")}
-            t = float(f["t"])
-        g = red.grid(state)
-        eta = eta_from_fraction(g)
-        profiles.append((np.full(g.x.size, t), g.x, eta))
-        if scene.wants("interface"):
-            heights = np.arange(dr, max(float(eta.max()), dr) + 1e-9, dr)  # from one particle size above the bed
-            interface.append((np.full(heights.size, t), heights, interface_from_fraction(g, heights)))
-        if scene.wants("velocity"):
-            cols = np.arange(0.5 * dr, scene.length, dr)
-            velocity.append((np.full(cols.size, t), cols, depth_averaged_velocity(state["x"], state["u"], cols)))
-        if scene.is_field_time(t):  # on a grid of spacing dr
-            psi = g.psi if scene.wants("interface") else np.full_like(g.psi, np.nan)
-            field.append(field_table(t, g.x[::2], g.y[::2], *(a[::2, ::2] for a in (g.phi, psi, g.u, g.v))))
-    for name, rows, cols in (("profiles", profiles, ("t", "x", "eta")), ("interface", interface,
-                             ("t", "y", "x_interface")), ("velocity", velocity, ("t", "x", "u"))):
-        if rows and (name != "profiles" or scene.wants("profile")):
-            tables[name] = {c: np.concatenate([r[i] for r in rows]) for i, c in enumerate(cols)}
-    if field:
-        tables["field"] = {c: np.concatenate([r[c] for r in field]) for c in field[0]}
-    return tables, notes, {"steps": result.steps, "dof": result.particles}
+    def _acoustic_step(self, scene: Scene) -> float:
+        """h / c0: the acoustic limit of the step, c0 = c0_factor sqrt(g h0)."""
+        s = self.settings(scene)
+        return s.h_factor * self.resolution(scene) / (s.c0_factor * math.sqrt(scene.g * scene.h0))
+
+    def _settle_time(self, scene: Scene) -> float:
+        """The longest settling phase (sph.simulate: settle_max_time, or 3 h0 / sqrt(g h0)); 0 without one."""
+        s = self.settings(scene)
+        return (s.settle_max_time or 3.0 * math.sqrt(scene.h0 / scene.g)) if s.settle else 0.0
+
+    def setting_refusals(self, scene: Scene) -> list[tuple[str, Any, str]]:
+        """At least 4 particles across h0, at least one particle column in the reservoir
+        and in the tail water, and depths that are whole numbers of layers (the lattice holds whole layers, so
+        it would simulate another depth)."""
+        dr, value = self.resolution(scene), self.settings(scene).dr
+        out = []
+        if dr > scene.h0 / 4:
+            out.append(("sph.dr", value, f"must give at least 4 particles across water.h0 ({scene.h0})"))
+        if dr > scene.gate_x or dr > scene.length - scene.gate_x:
+            out.append(("sph.dr", value, f"must fit a particle column between the back wall and the gate "
+                        f"(tank.gate_x = {scene.gate_x}) and between the gate and the far wall"))
+        out += [("sph.dr", value, why) for why in unrepresented_depths(scene.h0, scene.h1, dr)]
+        dt, limit = self.settings(scene).dt, self._acoustic_step(scene)
+        if dt and not MIN_STEP * limit <= dt <= limit:
+            out.append(("sph.dt", dt, f"must lie between {MIN_STEP:g} x and 1 x the acoustic limit h / c0 = "
+                        f"{limit:.3g} s: above it the scheme is unstable, below it a step only costs time"))
+        return out
+
+    def bounds(self, parameters: dict[str, Any], notes: RunNotes) -> list[Bound]:
+        """The stability suite's bounds (`STABILITY`), tighter than the solver's own guards, which stop a run."""
+        assert isinstance(notes, SPHNotes)
+        w = notes.stability
+        return [Bound(name, w.get(key), limit, kind, why) for key, (name, limit, kind, why) in STABILITY.items()]
+
+    def run(self, scene: Scene, folder: Path, options: RunOptions) -> RunOutput:
+        from comparisons.adapters.sph_particles import Reducer  # numba: loaded only when a run needs it
+        from sph.simulate import resolution, simulate
+        prob = problem(scene)
+        used = resolution(prob)
+        red = Reducer(scene, used.dr, used.h, used.particle_mass)
+        progress = sys.stderr.isatty() if options.progress is None else options.progress
+        result = simulate(prob, folder, sampler=red.front, resume=options.resume, progress=progress)
+        notes = SPHNotes(resolution_m=result.dr, dr=result.dr, h=result.h, particle_mass=result.particle_mass,
+                         particles=result.particles, c0=result.c0, dt_mode=result.dt_mode,
+                         dt_first=result.dt_first, dt_min=result.dt_min,
+                         max_density_deviation=result.max_density_deviation, stability=result.worst,
+                         settle=result.settle, interactions=result.interactions, represented=result.represented,
+                         t_reached=result.t, frames=[str(Path(f).relative_to(folder)) for f in result.frames],
+                         activity=result.activity, segments=result.segments, resumed_at=result.resumed_at)
+        tables = {}
+        if result.samples:
+            tables["fronts"] = {"t": np.array([t for t, _ in result.samples]),
+                                "x_front": np.array([float(d["x_front"]) for _, d in result.samples])}
+        tables.update(red.frame_tables(result.frames))
+        failed = result.reason if result.status != "ok" else ""
+        return RunOutput(tables, notes, steps=result.steps, dof=result.particles, failed=failed,
+                         artifacts=tuple(notes.frames), earlier_wall_s=result.earlier_wall_s,
+                         earlier_cpu_s=result.earlier_cpu_s)
+
+    def cannot_resume(self, scene: Scene, folder: Path) -> str:
+        from sph.simulate import check_resume
+        return check_resume(problem(scene), folder)
