@@ -8,7 +8,7 @@ from pathlib import Path
 
 from comparisons.adapters import SOLVERS
 from comparisons.adapters.base import RunOptions
-from comparisons.campaign import CampaignError, ClusterError, worker_count
+from comparisons.campaign import Campaign, CampaignError, ClusterError, worker_count
 from comparisons.runs import ResumeError
 from comparisons.scene import SceneError, load_scene, schema_markdown
 
@@ -34,7 +34,7 @@ def cmd_run(args) -> int:
     return 1 if failed else 0
 
 
-def _validate(name: str, out: str, jobs: int, scheduler: str | None, limits: bool = True) -> tuple[object, int]:
+def _validate(name: str, out: str, jobs: int, scheduler: str | None, limits: bool = True) -> tuple[Campaign, int]:
     from comparisons.campaign import load_campaign, validate
     campaign = load_campaign(name, limits=limits)
     where = f"the cluster at {scheduler}" if scheduler else f"{jobs} local worker(s)"

@@ -127,7 +127,7 @@ def record_digest(record: RunRecord) -> str:
 
 
 # The type of each field of run.json, as read back: a record of another shape is refused, never half-read.
-FIELD_TYPES = {"scene": str, "scene_file": str, "scene_digest": str, "solver": str, "status": str, "reason": str,
+FIELD_TYPES: dict[str, type | tuple[type, ...]] = {"scene": str, "scene_file": str, "scene_digest": str, "solver": str, "status": str, "reason": str,
                "solver_version": str, "code_version": str, "parameters": dict, "effects": list,
                "wall_s": (int, float), "cpu_s": (int, float), "steps": int, "dof": int, "notes": dict, "files": dict,
                "artifacts": dict, "digest": str}

@@ -50,7 +50,9 @@ def run_scene(scene: Scene, solver: str, out: Path = Path("runs"), options: RunO
                          reason=f"did not finish: started at {started} and killed, or its machine was lost")
     write_run(folder, unfinished, {})  # stands until the run ends: a killed run is never read as a result
     wall0, cpu0 = time.perf_counter(), _cpu_seconds()
-    tables, artifacts, earlier = {}, (), (0.0, 0.0)
+    tables: dict = {}
+    artifacts: tuple[str, ...] = ()
+    earlier = (0.0, 0.0)
     try:
         output = adapter.run(scene, folder, options)
         tables, artifacts, earlier = output.tables, output.artifacts, (output.earlier_wall_s, output.earlier_cpu_s)

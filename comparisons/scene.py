@@ -322,7 +322,7 @@ def scene_from_data(path: Path, raw: dict, overrides: dict | None = None, solver
     `solvers` refuses to run (with `limits`, also a run estimated beyond this machine's memory or the CPU-hour
     limit: comparisons.adapters.base.MAX_CPU_HOURS); raise SceneError naming every bad key (and the overrides,
     when a problem may come from them)."""
-    shown = path
+    shown = str(path)
     if overrides:
         shown = f"{path} (with " + ", ".join(f"{k} = {v!r}" for k, v in flat_keys(overrides).items()) + ")"
     col = Collector(shown)
@@ -392,12 +392,12 @@ def scene_from_data(path: Path, raw: dict, overrides: dict | None = None, solver
 
     scene = Scene(
         path=path, name=top["name"], source=top["source"], expected_runtime=top["expected_runtime"],
-        length=L, height=H, gate_x=xg, h0=h0, h1=h1, g=physics["g"],
-        lift_speed=gate["lift_speed"] if gate else None,
-        end_time=end, times=tuple(times), quantities=tuple(dict.fromkeys(quantities)),
+        length=tank["length"], height=tank["height"], gate_x=tank["gate_x"], h0=water["h0"], h1=water["h1"],
+        g=physics["g"], lift_speed=gate["lift_speed"] if gate else None,
+        end_time=output["end_time"], times=tuple(output["times"]), quantities=tuple(dict.fromkeys(quantities)),
         front_samples=output["front_samples"], field_times=tuple(field_times),
-        figure_times=tuple(figure_times or times or ()), experiment=reference["experiment"],
-        front_reference=reference["front"], window=tuple(window),
+        figure_times=tuple(figure_times or output["times"]), experiment=reference["experiment"],
+        front_reference=reference["front"], window=tuple(reference["window"]),
         checks=checks,
         settings={name: cls(**solver_settings[name]) for name, cls in SOLVER_TABLES.items()}, raw=data,
     )

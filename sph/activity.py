@@ -10,8 +10,8 @@ bound, widened by a margin m, reaches it:
   is still ahead of the rarefaction head x = gate_x - sqrt(g h0) t);
 - kinematic: the x-extent of the columns whose depth-averaged |u| exceeds a threshold speed (the mean of u over
   the particles of a column of the cell width). This follows the bore, which outruns sqrt(g h1). A column mean,
-  not a particle's speed: the start-up noise of the hydrostatic lattice moves single particles at up to
-  0.18 sqrt(g h0) (dr = h0/40; more at finer spacings), incoherently, so it averages out over a column, while a
+  not a particle's speed: the start-up noise of the hydrostatic lattice moves single particles faster than the
+  threshold (the more so at finer spacings), incoherently, so it averages out over a column, while a
   long wave or a bore moves the whole column. The margin keeps the still water away from the pressure field that
   runs ahead of the moving water (about a depth): a still particle next to moving water acts as a wall.
 """

@@ -11,7 +11,7 @@
   (`sph.activity`), in one run of the bench, as ratios.
 - sph_profile.json: the wall time of a collapse run and of a tracked section-5 channel split over the kernels of a
   step, with how often each runs (where the time goes).
-The float32 measurement (reports/bench/sph_precision.json: float32 pair terms 0.97-1.02x the float64 time, so the
+The float32 measurement (reports/bench/sph_precision.json: float32 pair terms no faster than float64, so the
 solver has no float32 switch) is kept as a record; its hand-written copy of the pair loop is no longer benched.
 Each case runs in its own process, so that its thread count and peak memory are its own.
 """

@@ -53,3 +53,19 @@ def test_tensile_term_and_shepard_filter_earn_their_place(tmp_path):
 def test_long_hard_scenes_within_bounds(tmp_path, name):
     solvers = ("sph", "openfoam") if HAS_FOAM else ("sph",)
     _assert_all_bounds_hold(run_suite([STABILITY_SCENES / f"{name}.toml"], solvers=solvers, out=tmp_path))
+
+
+def test_a_run_degraded_on_purpose_fails_the_bounds_it_should(tmp_path):
+    """The collapse with the tensile term, the Shepard filter, XSPH and the viscosity all off at a coarse
+    spacing, the solver's clumping guard off so that it runs to the end. Judged by its own guard settings (the
+    suite's old limits: energy rise 1 % of E_pot0, closest pair sph.clumping_bound = 0) it passed; the suite's
+    bounds fail its energy rise and its clumped pairs, and pass its density and time step."""
+    text = (STABILITY_SCENES / "terms_off.toml").read_text().replace("dr = 0.0073", "dr = 0.0146")
+    path = tmp_path / "degraded.toml"
+    path.write_text(text + "xsph_eps = 0.0\nalpha = 0.0\nclumping_bound = 0.0\n")
+    table = run_suite([path], solvers=("sph",), out=tmp_path).set_index("bound")
+    assert table.loc["run finished", "ok"]
+    worst = table.worst.astype(float, errors="ignore")
+    assert float(worst["energy rise / E_pot0"]) < 0.01 and float(worst["closest pair / dr"]) > 0.0  # old limits
+    assert not table.loc["energy rise / E_pot0", "ok"] and not table.loc["closest pair / dr", "ok"]
+    assert table.loc["max |rho/rho0 - 1| (bulk)", "ok"] and table.loc["min dt / first dt", "ok"]

@@ -90,7 +90,6 @@ class SPHAdapter(Adapter):
     code_package = "sph"
     notes_class = SPHNotes
     resumable = True
-    unsupported: dict[str, str] = {}
 
     def resolution(self, scene: Scene) -> float:
         return self.settings(scene).spacing(scene.h0)
