@@ -7,6 +7,7 @@ STAMP  := $(VENV)/.installed-stamp
 THREADS ?= 2
 JOBS   ?= $(shell nproc 2>/dev/null || echo 2)
 CAMPAIGN ?= demo
+BUDGET ?= 150m
 
 .PHONY: demo test validate report paper bench openfoam clean
 
@@ -33,30 +34,36 @@ openfoam:
 demo: $(STAMP) openfoam
 	NUMBA_NUM_THREADS=$(THREADS) $(DAMBREAK) demo --jobs $(JOBS)
 
-# pytest, then the smoke campaign and its CI check (a front beyond its scene's threshold fails here).
+# pytest, then the smoke campaign run afresh into a scratch store, its CI checks (a front beyond its scene's
+# threshold fails here) and its agreement with the smoke results committed in results/.
 test: $(STAMP) openfoam
 	NUMBA_NUM_THREADS=$(THREADS) $(PY) -m pytest -q
 	@if command -v interFoam >/dev/null 2>&1; then \
-	  status=0; $(DAMBREAK) validate smoke --jobs $(JOBS) || status=1; $(DAMBREAK) check smoke || status=1; \
+	  status=0; $(DAMBREAK) validate smoke --jobs $(JOBS) --store runs/smoke-fresh --fresh || status=1; \
+	  $(DAMBREAK) check smoke --store runs/smoke-fresh --against results || status=1; \
 	  exit $$status; \
 	else echo "interFoam is missing: the smoke campaign and its check are skipped (make openfoam installs it)"; fi
 
-# Long validation: the tests marked slow, the whole stability suite (reports/stability/), then the convergence campaign (2-4 hours on 2 cores), its check and report.
+# Long validation: the tests marked slow, the whole stability suite (reports/stability/), then as much of the
+# convergence campaign as fits BUDGET (default 150m) into results/, its check and its report from the store.
+# Call it again in later sittings until `dambreak status convergence` shows every entry current.
 validate: $(STAMP) openfoam
 	NUMBA_NUM_THREADS=$(THREADS) $(PY) -m pytest -q -m slow
 	NUMBA_NUM_THREADS=$(THREADS) $(DAMBREAK) stability --all
-	$(DAMBREAK) validate convergence --jobs $(JOBS)
+	$(DAMBREAK) validate convergence --jobs $(JOBS) --budget $(BUDGET)
+	$(DAMBREAK) status convergence
 	$(DAMBREAK) check convergence
 	$(DAMBREAK) report convergence
 
-# The report of a campaign already run (make report CAMPAIGN=smoke); reports/<campaign>/index.html.
+# The report of a campaign from the results store (make report CAMPAIGN=smoke); reports/<campaign>/index.html.
 report: $(STAMP)
 	$(DAMBREAK) report $(CAMPAIGN)
 
-# The study's section 3 at the study's resolution. This takes HOURS (several hours per SPH and per VOF run).
+# The study's section 3 at the study's resolution: hours per VOF run, so it fills results/ over several calls of
+# BUDGET each (default 150m); the report is written from the store after each.
 paper: $(STAMP) openfoam
-	@echo "make paper: the study's resolution (dr = 0.1 m, 0.1 m cells); this takes hours on 2 cores"
-	$(DAMBREAK) validate paper --jobs $(JOBS)
+	$(DAMBREAK) validate paper --jobs $(JOBS) --budget $(BUDGET)
+	$(DAMBREAK) status paper
 	$(DAMBREAK) report paper
 
 bench: $(STAMP)

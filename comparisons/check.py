@@ -54,6 +54,8 @@ def checks(results: list[RunResult]) -> list[Check]:
             value, problem = math.nan, ""
             if r.record is None:
                 problem = f"refused: {r.problem}"
+            elif r.stale:
+                problem = f"stale: {r.stale}"
             elif r.status != "ok":
                 problem = f"run {r.status}: {r.record.reason}"
             elif r.errors is None or not math.isfinite(measure(r.errors)):
@@ -62,4 +64,39 @@ def checks(results: list[RunResult]) -> list[Check]:
                 value = measure(r.errors)
             out.append(Check(r.run.scene.name, str(r.run.scene.path), r.run.tier, r.run.solver, quantity, value,
                              table[quantity], table["why"], problem))
+    return out
+
+
+AGREEMENT_SPACINGS = 0.25  # two runs of the same code agree when their positions differ by at most this many grid sizes
+AGREEMENT_POSITIONS = {"fronts": "x_front", "profiles": "eta", "interface": "x_interface"}
+
+
+def agreement(results: list[RunResult], reference: list[RunResult]) -> list[Check]:
+    """One check per run that is current and ok in both: its fronts, free surface and interface agree with the
+    reference entry's (another store, or a fresh run of the same code) within AGREEMENT_SPACINGS grid sizes at
+    every shared sample. The same code on another machine may round differently (its vector width), so not bit
+    for bit."""
+    ref = {r.run.label: r for r in reference}
+    out = []
+    for r in results:
+        other = ref.get(r.run.label)
+        if r.status != "ok" or other is None or other.status != "ok":
+            continue
+        bound = AGREEMENT_SPACINGS * r.resolution
+        worst, problem = 0.0, ""
+        for table, column in AGREEMENT_POSITIONS.items():
+            if (table in r.tables) != (table in other.tables):
+                problem = f"{table}.csv in one entry only"
+            elif table in r.tables:
+                keys = [c for c in r.tables[table].columns if c != column]
+                both = r.tables[table].merge(other.tables[table], on=keys, suffixes=("", "_ref"))
+                if len(both) != len(r.tables[table]):
+                    problem = f"{table}.csv samples differ"
+                if (both[column].isna() != both[f"{column}_ref"].isna()).any():
+                    problem = f"{table}.csv: a value missing in one entry only"
+                diff = (both[column] - both[f"{column}_ref"]).abs()
+                worst = max(worst, float(diff.max()) if diff.notna().any() else 0.0)
+        out.append(Check(r.run.scene.name, str(r.run.scene.path), r.run.tier, r.run.solver, "agreement_m", worst,
+                         bound, f"the same code agrees with the reference store to {AGREEMENT_SPACINGS} grid "
+                         "sizes", problem))
     return out

@@ -8,13 +8,14 @@ from pathlib import Path
 
 from comparisons.adapters import SOLVERS
 from comparisons.adapters.base import RunOptions
-from comparisons.campaign import Campaign, CampaignError, ClusterError, worker_count
+from comparisons.campaign import Campaign, CampaignError
+from comparisons.execution import ClusterError, worker_count
 from comparisons.runs import ResumeError
 from comparisons.scene import SceneError, load_scene, schema_markdown
 
 
-def _print_record(record, folder: Path, note: str = "") -> None:
-    extra = f" ({record.reason})" if record.reason else ""
+def _print_record(record, folder: Path, note: str = "", problem: str = "") -> None:
+    extra = "".join(f" ({t})" for t in (record.reason, problem) if t)
     print(f"{record.scene:32s} {record.solver:9s} {record.status:15s} {record.wall_s:8.2f} s {note:6s} "
           f"{folder}{extra}")
 
@@ -34,49 +35,80 @@ def cmd_run(args) -> int:
     return 1 if failed else 0
 
 
-def _validate(name: str, out: str, jobs: int, scheduler: str | None, limits: bool = True) -> tuple[Campaign, int]:
-    from comparisons.campaign import load_campaign, validate
-    campaign = load_campaign(name, limits=limits)
-    where = f"the cluster at {scheduler}" if scheduler else f"{jobs} local worker(s)"
-    print(f"campaign {campaign.name}: {len(campaign.runs)} runs on {where} "
-          f"(expected: {campaign.expected_runtime or 'not stated'})", file=sys.stderr)
-    outcomes = validate(campaign, out=out, jobs=jobs, scheduler=scheduler, progress=True)
+def _validate(name: str, args, store: str) -> tuple[Campaign, int]:
+    from comparisons.campaign import load_campaign
+    from comparisons.execution import validate
+    campaign = load_campaign(name, limits=not getattr(args, "no_limits", False))
+    where = f"the cluster at {args.scheduler}" if getattr(args, "scheduler", None) else f"{args.jobs} local worker(s)"
+    budget = getattr(args, "budget", None)
+    print(f"campaign {campaign.name}: {len(campaign.runs)} runs on {where}, store {store}"
+          + (f", budget {budget / 60:.4g} min" if budget else ""), file=sys.stderr)
+    outcomes = validate(campaign, out=args.out, store=store, jobs=args.jobs, scheduler=getattr(args, "scheduler", None),
+                        progress=True, budget_s=budget, fresh=getattr(args, "fresh", False))
     for o in outcomes:
-        _print_record(o.record, o.run.folder(Path(out)), "cached" if o.cached else "")
-    failed = sum(o.record.status == "failed" for o in outcomes)
-    ran = sum(not o.cached for o in outcomes)
-    print(f"\n{len(outcomes)} runs: {ran} run, {len(outcomes) - ran} reused from the cache, {failed} failed")
-    return campaign, 1 if failed else 0
+        if o.record is None:
+            why = o.store_problem or f"deferred: about {o.estimate_s:.0f} CPU s, beyond the budget"
+            print(f"{o.run.scene.name:32s} {o.run.solver:9s} {'not run':15s} {'':8s}   {'':6s} ({why})")
+        else:
+            _print_record(o.record, o.run.folder(Path(store)), "stored" if not o.cached else "reused",
+                          o.store_problem)
+    failed = sum(o.record is not None and o.record.status == "failed" for o in outcomes)
+    ran = sum(o.record is not None and not o.cached for o in outcomes)
+    left = sum(o.record is None for o in outcomes)
+    unstored = sum(bool(o.store_problem) for o in outcomes)
+    print(f"\n{len(outcomes)} runs: {ran} run, {sum(o.cached for o in outcomes)} reused from the store, {failed} "
+          f"failed, {left} left for a later call, {unstored} not stored")
+    return campaign, 1 if failed or unstored else 0
 
 
 def cmd_validate(args) -> int:
-    return _validate(args.campaign, args.out, args.jobs, args.scheduler, not args.no_limits)[1]
+    return _validate(args.campaign, args, args.store)[1]
+
+
+def cmd_status(args) -> int:
+    from comparisons.campaign import load_campaign
+    from comparisons.execution import CostModel, status
+    from comparisons.machine import calibration_seconds
+    campaign = load_campaign(args.campaign, limits=False)
+    model = CostModel.fitted(Path(args.store), calibration_seconds())
+    rows = status(campaign, Path(args.store), model)
+    for r in rows:
+        cost = f"{r.estimate_s:10.0f} CPU s" if r.state != "current" else " " * 16
+        print(f"{r.run.label:60s} {r.state:15s} {cost}  {r.detail}")
+    need = [r for r in rows if r.state not in ("current", "not-applicable")]
+    basis = "; ".join(f"{s}: {model.basis(s)}" for s in sorted({r.run.solver for r in need}))
+    print(f"\n{campaign.name}: {len(rows)} entries, {len(rows) - len(need)} current, {len(need)} to run, about "
+          f"{sum(r.estimate_s for r in need) / 3600:.3g} CPU hours on this machine ({basis or 'nothing to run'})")
+    return 0
 
 
 def cmd_report(args) -> int:
     from comparisons.campaign import load_campaign
     from comparisons.report import write_report
-    print(write_report(load_campaign(args.campaign), out=args.runs, reports=args.out))
+    print(write_report(load_campaign(args.campaign, limits=False), store=args.store, reports=args.out))
     return 0
 
 
 def cmd_check(args) -> int:
     from comparisons.campaign import load_campaign
-    from comparisons.check import checks
+    from comparisons.check import agreement, checks
     from comparisons.results import load_results
-    campaign = load_campaign(args.campaign)
-    results = checks(load_results(campaign, args.runs))
-    for c in results:
+    campaign = load_campaign(args.campaign, limits=False)
+    results = load_results(campaign, args.store)
+    found = checks(results)
+    if args.against:
+        found += agreement(results, load_results(campaign, args.against))
+    for c in found:
         print(c.line())
-    failed = [c for c in results if not c.passed]
-    print(f"check {campaign.name}: {len(results)} checks, {len(failed)} failed", file=sys.stderr)
+    failed = [c for c in found if not c.passed]
+    print(f"check {campaign.name}: {len(found)} checks, {len(failed)} failed", file=sys.stderr)
     return 1 if failed else 0
 
 
 def cmd_demo(args) -> int:
     from comparisons.report import write_report
-    campaign, status = _validate("demo", args.out, args.jobs, None)
-    print(write_report(campaign, out=args.out, reports=args.reports))
+    campaign, status = _validate("demo", args, args.store)
+    print(write_report(campaign, store=args.store, reports=args.reports))
     return status
 
 
@@ -112,6 +144,30 @@ class _Stop:
 
 
 STOP = _Stop()
+STORE_HELP = "results store (default results/)"
+
+
+def _campaign_run_options(p, jobs: int):
+    p.add_argument("--jobs", type=_positive, default=jobs, help=f"parallel runs on this machine (default {jobs})")
+    p.add_argument("--out", default="runs", help="runs folder: checkpoints, frames, cases (default runs/)")
+    p.add_argument("--store", default="results", help=STORE_HELP)
+    p.add_argument("--fresh", action="store_true", help="rerun every run, also those the store holds current")
+    p.add_argument("--no-limits", action="store_true", help=NO_LIMITS)
+
+
+def _duration(text: str) -> float:
+    """'150m', '2h', '90s' or '90' (seconds) -> seconds, for argparse."""
+    units = {"s": 1, "m": 60, "h": 3600}
+    number, unit = (text[:-1], text[-1]) if text and text[-1] in units else (text, "s")
+    try:
+        value = float(number) * units[unit]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a duration such as 150m, 2h or 90s, got {text!r}") from None
+    if not (value > 0 and value < 1e8):
+        raise argparse.ArgumentTypeError(f"must be a positive duration, got {text!r}")
+    return value
+
+
 NO_LIMITS = ("run scenes whose estimated CPU time (over 48 h) or memory (over this machine's) would otherwise be "
              "refused")
 
@@ -140,26 +196,31 @@ def main(argv=None) -> int:
     p.add_argument("--no-limits", action="store_true", help=NO_LIMITS)
     p.set_defaults(func=cmd_run)
     jobs = worker_count()
-    p = sub.add_parser("validate", help="run a campaign (scenes x solvers x tiers), reusing unchanged runs")
+    p = sub.add_parser("validate", help="run a campaign's missing and stale runs into the results store")
     p.add_argument("campaign", help="campaign name (scenes/campaigns/<name>.toml) or file")
-    p.add_argument("--jobs", type=_positive, default=jobs, help=f"parallel runs on this machine (default {jobs})")
+    _campaign_run_options(p, jobs)
     p.add_argument("--scheduler", help="address of a Dask scheduler to run on instead (e.g. tcp://host:8786)")
-    p.add_argument("--out", default="runs", help="runs folder (default runs/)")
-    p.add_argument("--no-limits", action="store_true", help=NO_LIMITS)
+    p.add_argument("--budget", type=_duration, help="wall time to stay within, e.g. 150m, 2h, 90s: the runs that "
+                   "fit it, longest first; the rest are left for a later call")
     p.set_defaults(func=cmd_validate)
-    p = sub.add_parser("report", help="write reports/<campaign>/index.md and index.html from a campaign's runs")
+    p = sub.add_parser("status", help="each entry of a campaign in the store: current, stale, missing or failed, "
+                       "and the expected cost of each run it needs")
+    p.add_argument("campaign")
+    p.add_argument("--store", default="results", help=STORE_HELP)
+    p.set_defaults(func=cmd_status)
+    p = sub.add_parser("report", help="write reports/<campaign>/index.md and index.html from the results store")
     p.add_argument("campaign")
     p.add_argument("--out", default="reports", help="reports folder (default reports/)")
-    p.add_argument("--runs", default="runs", help="runs folder (default runs/)")
+    p.add_argument("--store", default="results", help=STORE_HELP + " (or a runs folder)")
     p.set_defaults(func=cmd_report)
-    p = sub.add_parser("check", help="evaluate the scenes' declared thresholds on a campaign's runs (CI)")
+    p = sub.add_parser("check", help="evaluate the scenes' declared thresholds on a campaign's entries (CI)")
     p.add_argument("campaign")
-    p.add_argument("--runs", default="runs", help="runs folder (default runs/)")
+    p.add_argument("--store", default="results", help=STORE_HELP + " (or a runs folder)")
+    p.add_argument("--against", help="another store: also check that its entries agree with these")
     p.set_defaults(func=cmd_check)
-    p = sub.add_parser("demo", help="the main job: run the demo campaign, write its report, print its path")
-    p.add_argument("--out", default="runs", help="runs folder (default runs/)")
+    p = sub.add_parser("demo", help="the main job: validate the demo campaign, write its report, print its path")
+    _campaign_run_options(p, jobs)
     p.add_argument("--reports", default="reports", help="reports folder (default reports/)")
-    p.add_argument("--jobs", type=_positive, default=jobs, help=f"parallel runs (default {jobs})")
     p.set_defaults(func=cmd_demo)
     p = sub.add_parser("stability", help="run the stability suite (scenes/stability/) and write its table")
     p.add_argument("scenes", nargs="*", help="hard scenes to (re)run by name (default: the CI-sized ones)")
@@ -170,7 +231,7 @@ def main(argv=None) -> int:
     p = sub.add_parser("keys", help="print the table of scene keys and defaults")
     p.set_defaults(func=cmd_keys)
     args = parser.parse_args(argv)
-    for name in ("out", "runs", "reports"):
+    for name in ("out", "store", "against", "reports"):
         folder = Path(getattr(args, name, None) or ".")
         if folder.exists() and not folder.is_dir():
             parser.error(f"--{name} {folder}: exists and is not a folder")

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import subprocess
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -42,50 +41,72 @@ class OutputError(RuntimeError):
     """An output folder that must not be read as data (missing, corrupt, or from another code version)."""
 
 
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = ("comparisons", *(a.code_package for a in REGISTRY.values()))  # the project's code
+
+
 def code_version(solver: str | None = None) -> str:
-    """Package version plus a content hash of the code that a solver's runs depend on (`code_paths`): every
-    file there that git tracks or would track (untracked but not ignored), as it is in the working tree.
-    Checkouts whose solver and harness code agree have the same version whatever else differs (committing docs
-    or the report, or changing another solver, does not invalidate a run); any change to that code, committed
-    or not, gives another. Without a solver: the hash of all of it. Outside a git checkout: the package
-    version alone."""
+    """Package version plus a content hash of the code a run of `solver` executes (`code_files`), as it is in
+    the working tree. A change to any of those files, committed or not, gives another version; a change
+    anywhere else (the report, a metric, a benchmark or another backend that the run does not import, another
+    solver) keeps it. Without a solver: the hash of all the project's code."""
     from importlib.metadata import PackageNotFoundError, version
     try:
         v = version("dambreak-harness")
     except PackageNotFoundError:
         v = "0+unknown"
-    root = Path(__file__).resolve().parent.parent
-
-    def git(*args) -> bytes:
-        out = subprocess.run(["git", "-C", str(root), *args], capture_output=True, timeout=10)
-        if out.returncode:
-            raise OSError(out.stderr.decode(errors="replace"))
-        return out.stdout
-
-    try:
-        names = git("ls-files", "-z", "--cached", "--others", "--exclude-standard", "--",
-                    *code_paths(solver)).split(b"\0")
-    except (OSError, subprocess.SubprocessError):
-        return v
+    files = code_files(solver) if solver else sorted(p for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py"))
     content = hashlib.sha256()
-    for name in sorted(set(names)):
-        if name and (root / name.decode()).is_file():
-            content.update(name + b"\0" + (root / name.decode()).read_bytes())
+    for path in files:
+        content.update(str(path.relative_to(ROOT)).encode() + b"\0" + path.read_bytes())
     return f"{v}+{solver or 'code'}-{content.hexdigest()[:12]}"
 
 
-# The code that a run's outputs depend on: its solver's package and the harness, less the harness modules that
-# only read runs (campaign, results, metrics, check, report, cli, interface measurements) and less the other
-# solvers' adapters (comparisons/adapters/<name>*.py).
-READ_ONLY = ("campaign", "results", "metrics", "check", "report", "cli", "interfaces", "interface_report")
+def code_files(solver: str) -> list[Path]:
+    """The project's modules a run of `solver` executes: the import closure (every import statement, in
+    functions too, and the packages' __init__ files) of `comparisons.runs` and the solver's adapter, less the
+    other solvers' adapters (the registry imports them all; a run uses its own)."""
+    mine = f"comparisons.adapters.{solver}"
+    others = tuple(f"comparisons.adapters.{s}" for s in REGISTRY if s != solver)
+    todo, seen = ["comparisons.runs", mine], set()
+    while todo:
+        name = todo.pop()
+        path = _module_file(name)
+        if name in seen or path is None or (name.startswith(others) and not name.startswith(mine)):
+            continue
+        seen.add(name)
+        parts = name.split(".")
+        todo += [".".join(parts[:i]) for i in range(1, len(parts))]  # the packages' __init__
+        todo += _imports(path, name)
+    return sorted({p for p in map(_module_file, seen) if p is not None})
 
 
-def code_paths(solver: str | None = None) -> tuple[str, ...]:
-    """Git pathspecs of the code that `solver`'s runs depend on (every solver's when None)."""
-    packages = [REGISTRY[solver].code_package] if solver else [a.code_package for a in REGISTRY.values()]
-    others = [s for s in REGISTRY if solver and s != solver]
-    return (*packages, "comparisons", *(f":(exclude)comparisons/{m}.py" for m in READ_ONLY),
-            *(f":(exclude,glob)comparisons/adapters/{s}*.py" for s in others))
+def _module_file(name: str) -> Path | None:
+    """The file of a project module (a package's __init__.py), or None for any other module."""
+    if name.split(".")[0] not in PACKAGES:
+        return None
+    base = ROOT.joinpath(*name.split("."))
+    for path in (base.with_suffix(".py"), base / "__init__.py"):
+        if path.is_file():
+            return path
+    return None
+
+
+def _imports(path: Path, name: str) -> list[str]:
+    """The modules a file imports (for `from a import b`, both a and a.b: b may be a submodule)."""
+    import ast
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            out += [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                up = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join(up + ([base] if base else []))
+            out += [base] + [f"{base}.{a.name}" for a in node.names]
+    return out
 
 
 @dataclass
@@ -102,6 +123,7 @@ class RunRecord:
     effects: list = field(default_factory=list)
     wall_s: float = 0.0
     cpu_s: float = 0.0
+    machine: dict = field(default_factory=dict)  # CPU model, cores, threads, calibration_s (comparisons.machine)
     steps: int = 0
     dof: int = 0
     notes: dict = field(default_factory=dict)
@@ -116,8 +138,13 @@ class RunRecord:
             raise ValueError(f"status must be one of {STATUSES}, got {self.status!r}")
 
 
-def _sha256(path: Path) -> str:
+def sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def table_name(file: str) -> str:
+    """fronts.csv or fronts.csv.gz -> fronts."""
+    return file.removesuffix(".gz").removesuffix(".csv")
 
 
 def record_digest(record: RunRecord) -> str:
@@ -127,10 +154,11 @@ def record_digest(record: RunRecord) -> str:
 
 
 # The type of each field of run.json, as read back: a record of another shape is refused, never half-read.
-FIELD_TYPES: dict[str, type | tuple[type, ...]] = {"scene": str, "scene_file": str, "scene_digest": str, "solver": str, "status": str, "reason": str,
-               "solver_version": str, "code_version": str, "parameters": dict, "effects": list,
-               "wall_s": (int, float), "cpu_s": (int, float), "steps": int, "dof": int, "notes": dict, "files": dict,
-               "artifacts": dict, "digest": str}
+FIELD_TYPES: dict[str, type | tuple[type, ...]] = {
+    "scene": str, "scene_file": str, "scene_digest": str, "solver": str, "status": str, "reason": str,
+    "solver_version": str, "code_version": str, "parameters": dict, "effects": list, "wall_s": (int, float),
+    "cpu_s": (int, float), "machine": dict, "steps": int, "dof": int, "notes": dict, "files": dict,
+    "artifacts": dict, "digest": str}
 
 
 def _record_from_json(data) -> RunRecord:
@@ -147,7 +175,7 @@ def _record_from_json(data) -> RunRecord:
         for k, v in data.get(name, {}).items():
             if not (isinstance(v, str) and len(v) == 64) or Path(k).is_absolute() or ".." in Path(k).parts:
                 raise ValueError(f"{name} entry {k!r}: {v!r} is not a file in the folder with its SHA-256")
-    unknown_tables = {k for k in data.get("files", {}) if k.removesuffix(".csv") not in COLUMNS}
+    unknown_tables = {k for k in data.get("files", {}) if table_name(k) not in COLUMNS}
     if unknown_tables:
         raise ValueError(f"files lists {sorted(unknown_tables)}, which are not contract tables")
     return RunRecord(**data)
@@ -175,8 +203,8 @@ def write_run(folder: Path, record: RunRecord, tables: dict[str, dict[str, np.nd
     record.files = {}
     for name, cols in tables.items():
         path = write_table(folder, name, cols)
-        record.files[path.name] = _sha256(path)
-    record.artifacts = {name: _sha256(folder / name) for name in artifacts}
+        record.files[path.name] = sha256(path)
+    record.artifacts = {name: sha256(folder / name) for name in artifacts}
     record.digest = record_digest(record)
     tmp = folder / "run.json.tmp"
     tmp.write_text(json.dumps(asdict(record), indent=2, default=float) + "\n")
@@ -204,12 +232,12 @@ def read_run(folder: Path, expect_version: str | None = None) -> tuple[RunRecord
         file = folder / name
         if not file.exists():
             raise OutputError(f"{file}: listed in run.json but missing")
-        if _sha256(file) != digest:
+        if sha256(file) != digest:
             raise OutputError(f"{file}: checksum differs from run.json (corrupt or edited)")
-        tables[name.removesuffix(".csv")] = pd.read_csv(file)
+        tables[table_name(name)] = pd.read_csv(file)  # a stored table may be gzip-compressed (name.csv.gz)
     for name, digest in record.artifacts.items():
         file = folder / name
-        if not file.is_file() or _sha256(file) != digest:
+        if not file.is_file() or sha256(file) != digest:
             raise OutputError(f"{file}: missing, or its checksum differs from run.json (corrupt, edited or from "
                               "another run)")
     return record, tables

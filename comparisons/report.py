@@ -45,6 +45,7 @@ STUDY_TABLE1 = {
     "sec3_wet_bed_h1_4.5": (7.60, 4.96, 17.12),
 }
 STUDY_GRID = 0.1
+DATE_LINE = "Written "  # the report's one line that changes from one regeneration to the next
 DEFAULTS = {name: {f.name: f.default for f in dataclasses.fields(a.settings_class)} for name, a in REGISTRY.items()}
 
 
@@ -166,14 +167,10 @@ class Document:
 
 # --- figures --------------------------------------------------------------------------------------------------
 def _sph_frames(r: RunResult) -> dict[float, dict]:
-    """SPH particle frames of a run by output time: x, y, body (0 = reservoir, 1 = tail)."""
-    out = {}
-    notes = r.notes
-    assert isinstance(notes, SPHNotes)
-    for name in notes.frames:
-        with np.load(r.folder / name) as f:
-            out[round(float(f["t"]), 9)] = {k: f[k] for k in ("x", "y", "body")}
-    return out
+    """SPH particles of a run by output time (its figure and field times): x, y, body (0 reservoir, 1 tail)."""
+    from comparisons.adapters.sph_particles import FIGURE_PARTICLES, read_figure_particles
+    path = r.folder / FIGURE_PARTICLES
+    return read_figure_particles(path) if FIGURE_PARTICLES in r.record.artifacts else {}
 
 
 def _at(table: pd.DataFrame, t: float) -> pd.DataFrame:
@@ -355,7 +352,7 @@ def error_rows(results: list[RunResult], version: str) -> pd.DataFrame:
     front speed from the solver's three finest tiers of the scene."""
     rows = []
     for r in results:
-        if r.errors is None:
+        if r.errors is None or r.stale:
             continue
         e, scene = r.errors, r.run.scene
         is_front_ref = r.run.solver == "swe" and scene.front_reference == "swe"
@@ -370,7 +367,7 @@ def error_rows(results: list[RunResult], version: str) -> pd.DataFrame:
             "profile_l1": np.nan if REGISTRY[r.run.solver].reference else e.profile_l1,
             "resolution_m": r.resolution, "dof": r.record.dof, "steps": r.record.steps,
             "cpu_s": r.record.cpu_s, "wall_s": r.record.wall_s,
-            "scene_file": rel(scene.path), "settings": settings_text(r), "code_version": version,
+            "scene_file": rel(scene.path), "settings": settings_text(r), "code_version": r.record.code_version,
         })
     df = pd.DataFrame(rows)
     if df.empty:
@@ -417,13 +414,39 @@ def _active_share(r: RunResult) -> float:
     return notes.activity.get("active_share_of_steps", np.nan) if isinstance(notes, SPHNotes) else np.nan
 
 
+def _calibrated(record) -> float:
+    """CPU seconds over the machine's calibration (comparisons.machine): cost comparable across machines."""
+    cal = record.machine.get("calibration_s")
+    return record.cpu_s / cal if cal else np.nan
+
+
+def history_table(results: list[RunResult]) -> pd.DataFrame:
+    """For each entry with a history (comparisons.store), its current result and its earlier ones by other code
+    versions, newest first: cost in seconds and calibrated units, and the errors its checks bound."""
+    from comparisons.store import headline, read_history
+    rows = []
+    for r in results:
+        earlier = read_history(r.folder)
+        if r.record is None or not earlier:
+            continue
+        for i, h in enumerate([headline(r.record, r.errors), *earlier]):
+            rows.append({"scene": r.run.scene.name, "tier": r.run.tier, "solver": r.run.solver,
+                         "result": "current" if i == 0 and not r.stale else "earlier" if i else "stale",
+                         **{k: h.get(k) for k in ("code_version", "stored", "cpu", "cpu_s", "calibrated_cost",
+                                                  "front_speed_rel_error", "front_position_error",
+                                                  "profile_l1")}})
+    return pd.DataFrame(rows)
+
+
 def runs_table(results: list[RunResult], version: str) -> pd.DataFrame:
     return pd.DataFrame([{
         "tier": r.run.tier, "scene": r.run.scene.name, "solver": r.run.solver, "status": r.status,
-        "reason": r.record.reason if r.record else r.problem,
+        "reason": _why(r),
         "wall_s": r.record.wall_s if r.record else np.nan, "cpu_s": r.record.cpu_s if r.record else np.nan,
         "steps": r.record.steps if r.record else np.nan, "dof": r.record.dof if r.record else np.nan,
         "active_share": _active_share(r),
+        "machine": r.record.machine.get("cpu", "") if r.record else "",
+        "calibrated_cost": _calibrated(r.record) if r.record else np.nan,
         "folder": rel(r.folder), "scene_file": rel(r.run.scene.path), "settings": settings_text(r),
         "parameters": json.dumps(r.record.parameters if r.record else
                                  dataclasses.asdict(REGISTRY[r.run.solver].settings(r.run.scene))),
@@ -441,9 +464,12 @@ def _figure_per_scene(doc, read, unread, version, make_figure, prefix: str, what
     doc.bullets(unread)
 
 
-def write_report(campaign: Campaign, out: str | Path = "runs", reports: str | Path = "reports") -> Path:
-    """Write reports/<campaign>/index.md and index.html (with PNG figures and CSV tables); return index.html."""
+def write_report(campaign: Campaign, store: str | Path = "results", reports: str | Path = "reports") -> Path:
+    """Write reports/<campaign>/index.md and index.html (with PNG figures and CSV tables) from the campaign's
+    entries in `store` (or a runs folder: the same layout) alone; return index.html. Written twice from the same
+    store, the report differs only in its date line (`DATE_LINE`)."""
     version = code_version()
+    out = Path(store)
     results = load_results(campaign, out)
     folder = Path(reports) / campaign.name
     folder.mkdir(parents=True, exist_ok=True)
@@ -453,17 +479,24 @@ def write_report(campaign: Campaign, out: str | Path = "runs", reports: str | Pa
     by_status = pd.Series([r.status for r in results]).value_counts().to_dict()
     all_checks = checks(results)
     failed_checks = [c for c in all_checks if not c.passed]
-    doc.text(f"{campaign.about}. Campaign file `{rel(campaign.path)}`; runs under `{rel(Path(out))}/{campaign.name}/`; "
-             f"code version `{version}`; written {time.strftime('%Y-%m-%d %H:%M:%S')}. "
-             f"Regenerate with `dambreak validate {campaign.name}` and `dambreak report {campaign.name}`.")
+    doc.text(f"{campaign.about}. Campaign file `{rel(campaign.path)}`; entries under `{rel(out)}/{campaign.name}/`; "
+             f"code version `{version}`. Regenerate with `dambreak validate {campaign.name}` and "
+             f"`dambreak report {campaign.name}`.")
+    doc.text(DATE_LINE + time.strftime("%Y-%m-%d %H:%M:%S"))
     doc.bullets([f"runs: {len(results)} (" + ", ".join(f"{v} {k}" for k, v in by_status.items()) + ")",
                  f"checks: {len(all_checks)} declared, {len(failed_checks)} failed"])
     refused = [r for r in results if r.record is None]
     if refused:
         doc.heading("Folders not read")
-        doc.text("These run folders were refused (missing, unfinished, corrupt, from another code version or "
-                 "from another version of the scene) and are left out of every figure and table:")
+        doc.text("These entries were refused (missing, unfinished, edited or corrupt) and are left out of every "
+                 "figure and table:")
         doc.bullets([f"`{r.run.label}`: {r.problem}" for r in refused])
+    stale = [r for r in results if r.stale]
+    if stale:
+        doc.heading("Stale entries")
+        doc.text("These entries were made by other solver code than the working tree's, or from another version "
+                 "of the scene; they are left out of every figure and table (`dambreak validate` reruns them):")
+        doc.bullets([f"`{r.run.label}`: {r.stale}" for r in stale])
 
     doc.heading("Table 1 of the study, measured here")
     t1 = table1(results)
@@ -532,7 +565,7 @@ def write_report(campaign: Campaign, out: str | Path = "runs", reports: str | Pa
              "that cannot represent an effect is recorded as not-applicable with the reason, never run.")
     doc.table(effects_table(campaign, results), "effects", caption(results, version, settings=False))
     others = [r for r in results if r.status != "ok"]
-    doc.bullets([f"`{r.run.label}` **{r.status}**: {r.record.reason if r.record else r.problem}" for r in others])
+    doc.bullets([f"`{r.run.label}` **{r.status}**: {_why(r)}" for r in others])
 
     doc.heading("Checks")
     doc.text(f"The bounds declared in each scene's [checks] tables, as `dambreak check {campaign.name}` "
@@ -547,12 +580,21 @@ def write_report(campaign: Campaign, out: str | Path = "runs", reports: str | Pa
     _stability_section(doc, Path(reports) / "stability" / "stability.csv")
     _speed_section(doc, Path(reports) / "bench")
 
+    history = history_table(results)
+    if not history.empty:
+        doc.heading("History")
+        doc.text("How each entry's accuracy and cost moved across solver code versions: its current result and "
+                 "the earlier ones the store kept (newest first). Cost in CPU seconds and in calibrated units "
+                 "(CPU seconds over the time of a fixed reference kernel on the same machine, "
+                 "comparisons.machine), which compares machines of different speed.")
+        doc.table(history, "history", "Earlier results of each entry (comparisons.store).")
+
     doc.heading("Runs")
     doc.table(runs_table(results, version), "runs", "Every run of the campaign; runs.csv also lists every "
               "solver setting (parameters). active_share: the share of the particle-steps an SPH run with activity "
               "tracking computed (sph.activity). " + caption(results, version),
-              show=["tier", "scene", "solver", "status", "wall_s", "cpu_s", "steps", "dof", "active_share", "settings",
-                    "reason"])
+              show=["tier", "scene", "solver", "status", "wall_s", "cpu_s", "calibrated_cost", "steps", "dof",
+                    "active_share", "machine", "code_version", "settings", "reason"])
     (folder / "index.md").write_text(doc.markdown())
     (folder / "index.html").write_text(doc.html())
     return (folder / "index.html").resolve()
@@ -567,9 +609,8 @@ def _stability_section(doc: Document, table: Path) -> None:
         return
     rows = pd.read_csv(table)
     failed = int((~rows.ok.astype(bool)).sum())
-    written = time.strftime("%Y-%m-%d %H:%M", time.localtime(table.stat().st_mtime))
     doc.text(f"The worst value of each bound over each hard scene's run (scenes/stability/), from `{rel(table)}` "
-             f"as `dambreak stability` last wrote it ({written}); "
+             f"as `dambreak stability` last wrote it; "
              f"{len(rows)} bounds, {failed} failed. SPH bounds are checked at every output step and a run that "
              "breaks one fails naming it; VOF bounds come from the log and the fields.")
     doc.table(rows, "stability", "Stability bounds (comparisons.stability).",
@@ -587,8 +628,7 @@ def _speed_section(doc: Document, folder: Path) -> None:
         doc.text("Not run yet: `make bench` writes reports/bench/sph*.json.")
         return
     read = {k: pd.read_json(p) for k, p in tables.items() if p.exists()}
-    written = time.strftime("%Y-%m-%d %H:%M", time.localtime(tables["speed"].stat().st_mtime))
-    doc.text(f"From `{rel(folder)}` as `make bench` last wrote it ({written}). The classic collapse (a 1 m x 2 m "
+    doc.text(f"From `{rel(folder)}` as `make bench` last wrote it. The classic collapse (a 1 m x 2 m "
              "column in a 4 m x 3 m tank, 0.1 s) at three spacings and a million-particle memory case.")
     doc.table(read["speed"], "bench_speed", "SPH speed per case and thread count (sph.bench).",
               show=["case", "threads", "particles", "steps", "wall_s", "particle_steps_per_s", "interactions_per_s",
@@ -677,6 +717,13 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                         "study_slope_below_deg", "slope_above_deg", "study_slope_above_deg", "equilibrium_time_s",
                         "study_equilibrium_time_s", "span_m", "normalised_slope_below_0.8_deg",
                         "normalised_slope_above_0.8_deg", "interface_minus_contact_m", "contact_travel_m"])
+
+
+def _why(r: RunResult) -> str:
+    """Why a run is not a current ok result: refused, stale (with both code versions) or its record's reason."""
+    if r.record is None:
+        return r.problem
+    return r.stale or r.record.reason
 
 
 def _flat(results: list[RunResult], names) -> list[RunResult]:

@@ -1,8 +1,9 @@
 """A campaign's results as the report and the checks read them: every run's record, verified, with its errors.
 
-A folder is read only through `contract.read_run` with the current code version, and only when its record was
-made from the campaign's scene and settings (the same scene digest); any other folder is refused and listed
-with the reason, never read as data.
+An entry of the store (or a run folder: the same layout) is read through `contract.read_run`, which refuses one
+that is missing, unfinished, edited or corrupt. An entry made by other code than the working tree's or from
+another version of the scene is read but marked stale (with both versions) and is never counted as a current
+result: the report lists it apart and a check on it fails.
 """
 from __future__ import annotations
 
@@ -40,10 +41,14 @@ class RunResult:
     tables: dict[str, pd.DataFrame]
     problem: str = ""              # why the folder was refused
     errors: Errors | None = None
+    stale: str = ""                # why the entry is not current ("" when it is)
 
     @property
     def status(self) -> str:
-        return self.record.status if self.record else "refused"
+        """ok, failed or not-applicable for a current entry; stale, or refused (unreadable)."""
+        if self.record is None:
+            return "refused"
+        return "stale" if self.stale else self.record.status
 
     @property
     def notes(self) -> RunNotes:
@@ -58,24 +63,30 @@ class RunResult:
         return self.notes.resolution_m or self.run.resolution()
 
 
-def read_result(run: Run, out: Path, version: str) -> RunResult:
-    folder = run.folder(out)
+def read_result(run: Run, root: Path, version: str) -> RunResult:
+    """The run's entry under `root` (a store or a runs folder), read and verified; stale when it was made by
+    another code version than `version` or from another version of the scene."""
+    folder = run.folder(root)
     try:
-        record, tables = read_run(folder, expect_version=version)
+        record, tables = read_run(folder)
     except OutputError as exc:
         return RunResult(run, folder, None, {}, str(exc))
-    if record.scene_digest != run.scene.digest(run.solver):
-        return RunResult(run, folder, None, {}, f"{folder}: made from another version of the scene or its settings "
-                      f"(digest {record.scene_digest}, the campaign's is {run.scene.digest(run.solver)})")
-    return RunResult(run, folder, record, tables)
+    stale = ""
+    if record.code_version != version:
+        stale = f"made by code {record.code_version}; the code is now {version}"
+    elif record.scene_digest != run.scene.digest(run.solver):
+        stale = (f"made from another version of the scene or its settings (digest {record.scene_digest}, the "
+                 f"campaign's is {run.scene.digest(run.solver)})")
+    return RunResult(run, folder, record, tables, stale=stale)
 
 
 def errors(result: RunResult, swe: RunResult | None) -> Errors | None:
     """Front-speed, front-position and profile errors of an `ok` run with fronts (None otherwise)."""
     scene = result.run.scene
-    if result.status != "ok" or "fronts" not in result.tables:
+    if result.record is None or result.record.status != "ok" or "fronts" not in result.tables:
         return None
-    swe_tables = swe.tables if swe is not None and swe.status == "ok" else None
+    swe_ok = swe is not None and swe.record is not None and swe.record.status == "ok"
+    swe_tables = swe.tables if swe_ok and swe is not None else None
     ref = reference_front(scene, swe_tables)
     label = f"experiment {scene.experiment}" if scene.front_reference == "experiment" else "SWE run"
     f = result.tables["fronts"]
@@ -91,11 +102,12 @@ def errors(result: RunResult, swe: RunResult | None) -> Errors | None:
     return Errors(label, u, speed_ref, rel, pos, l1, by_time)
 
 
-def load_results(campaign: Campaign, out: str | Path = "runs") -> list[RunResult]:
-    """Every run of the campaign, read back and verified (the current code version of its solver), with its
-    errors against the scene's references."""
+def load_results(campaign: Campaign, root: str | Path) -> list[RunResult]:
+    """Every run of the campaign in `root` (the store, or a runs folder), read back and verified, marked stale
+    where its code version or scene digest is not the working tree's, with its errors against the scene's
+    references."""
     versions = {solver: code_version(solver) for solver in {run.solver for run in campaign.runs}}
-    results = [read_result(run, Path(out), versions[run.solver]) for run in campaign.runs]
+    results = [read_result(run, Path(root), versions[run.solver]) for run in campaign.runs]
     swe = {(r.run.tier, r.run.scene.name): r for r in results if r.run.solver == "swe"}
     for r in results:
         r.errors = errors(r, swe.get((r.run.tier, r.run.scene.name)))

@@ -49,6 +49,8 @@ def run_scene(scene: Scene, solver: str, out: Path = Path("runs"), options: RunO
     unfinished = replace(record, status="failed", notes={},
                          reason=f"did not finish: started at {started} and killed, or its machine was lost")
     write_run(folder, unfinished, {})  # stands until the run ends: a killed run is never read as a result
+    from comparisons.machine import machine  # here: its reference kernel loads numba
+    record.machine = machine()
     wall0, cpu0 = time.perf_counter(), _cpu_seconds()
     tables: dict = {}
     artifacts: tuple[str, ...] = ()

@@ -16,7 +16,8 @@ def smoke(tmp_path_factory):
         pytest.skip("the smoke campaign runs interFoam, which is not on PATH (make openfoam installs it)")
     from distributed import LocalCluster
 
-    from comparisons.campaign import load_campaign, validate
+    from comparisons.campaign import load_campaign
+    from comparisons.execution import validate
     out = tmp_path_factory.mktemp("smoke") / "runs"
     campaign = load_campaign("smoke")
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,

@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from comparisons.campaign import CampaignError, Run, load_campaign, validate
+from comparisons.campaign import CampaignError, Run, load_campaign
+from comparisons.execution import validate
 from comparisons.check import checks
 from comparisons.cli import main
 from comparisons.contract import RunRecord, read_run, write_run
@@ -147,8 +148,8 @@ def test_an_unchanged_run_is_reused_and_a_changed_setting_reruns(tmp_path):
     record, tables = read_run(folder)
     assert record.scene_digest != first[0].record.scene_digest
     assert np.diff(tables["profiles"].x.unique()[:2])[0] == pytest.approx(0.02)  # the new setting took effect
-    # a corrupt cached result is not reused
-    (folder / "fronts.csv").write_text("t,x_front\n0,0\n")
+    # a corrupt stored result is not reused
+    (first[0].run.folder(out / "store") / "fronts.csv").write_text("t,x_front\n0,0\n")
     assert [o.cached for o in validate(load_campaign(tmp_path / "camp.toml"), out, progress=False)] == [False]
 
 
@@ -169,7 +170,7 @@ def test_a_failed_run_is_recorded_reported_and_fails_its_check(tmp_path):
     assert "`a/tiny/sph` **failed**" in text and "density" in text
     runs = (html.parent / "runs.csv").read_text()
     assert "failed" in runs
-    assert main(["check", str(path), "--runs", str(out)]) == 1
+    assert main(["check", str(path), "--store", str(out)]) == 1
     again = validate(load_campaign(path), out, jobs=1, progress=False)
     assert {o.run.solver: o.cached for o in again} == {"swe": True, "sph": False}
 
@@ -221,7 +222,7 @@ def test_check_fails_beyond_its_threshold_and_passes_within(tmp_path, factor, pa
     """Threshold 0.05 on the front speed: a front 3 % fast or slow passes, 8 % fast or 10 % slow fails, with
     one line naming the scene, solver, quantity, value and threshold."""
     path, out = synthetic_sph(tmp_path, factor)
-    assert main(["check", str(path), "--runs", str(out)]) == (0 if passes else 1)
+    assert main(["check", str(path), "--store", str(out)]) == (0 if passes else 1)
     [line] = capsys.readouterr().out.splitlines()
     assert line.startswith("PASS" if passes else "FAIL")
     assert f"scene=tiny tier=a solver=sph quantity=front_speed_rel_error value={abs(factor - 1):.4g} " \
@@ -242,7 +243,7 @@ def test_smoke_campaign_end_to_end_through_a_local_cluster(smoke):
     # every declared check of the smoke campaign passes (`make test` runs the same through `dambreak check`)
     found = checks(list(results.values()))
     assert len(found) >= 4 and all(c.passed for c in found), [c.line() for c in found if not c.passed]
-    assert main(["check", "smoke", "--runs", str(out)]) == 0
+    assert main(["check", "smoke", "--store", str(out)]) == 0
     # and a second campaign run reuses all six
     assert all(o.cached for o in validate(campaign, out, progress=False))
 

@@ -65,23 +65,24 @@ def test_gate_scene_recorded_not_applicable_for_swe(tmp_path):
     assert sorted(p.name for p in (tmp_path / scene.name / "swe").iterdir()) == ["run.json"]
 
 
-def test_code_version_follows_the_solver_code_only():
-    """A new file in the swe package changes swe's code version and the whole code's (uncommitted, untracked)
-    but not sph's; a change to the report (it reads runs, it does not make them) changes none."""
+def test_code_version_follows_the_code_a_run_executes(tmp_path, monkeypatch):
+    """A new module in the swe package that no run imports changes the whole code's version but no solver's; a
+    change to a module swe runs import changes swe's and not sph's; a change to the report (it reads runs, it
+    does not make them) changes none."""
+    import shutil
+
     from comparisons import contract
+    for package in contract.PACKAGES:
+        shutil.copytree(contract.ROOT / package, tmp_path / package, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(contract, "ROOT", tmp_path)
     before = {s: contract.code_version(s) for s in (None, "swe", "sph")}
-    probe = Path(contract.__file__).resolve().parent.parent / "swe" / "_probe_version_test.py"
-    try:
-        probe.write_text("# probe\n")
-        assert contract.code_version("swe") != before["swe"] and contract.code_version() != before[None]
-        assert contract.code_version("sph") == before["sph"]
-    finally:
-        probe.unlink()
-    assert contract.code_version("swe") == before["swe"]
-    report = Path(contract.__file__).with_name("report.py")
-    text = report.read_text()
-    try:
-        report.write_text(text + "\n# probe\n")
-        assert {s: contract.code_version(s) for s in (None, "swe", "sph")} == before
-    finally:
-        report.write_text(text)
+    (tmp_path / "swe" / "_probe_version_test.py").write_text("# probe\n")
+    assert contract.code_version() != before[None]
+    assert {s: contract.code_version(s) for s in ("swe", "sph")} == {s: before[s] for s in ("swe", "sph")}
+    with open(tmp_path / "swe" / "dambreak.py", "a") as f:
+        f.write("# probe\n")
+    assert contract.code_version("swe") != before["swe"] and contract.code_version("sph") == before["sph"]
+    swe_now = contract.code_version("swe")
+    with open(tmp_path / "comparisons" / "report.py", "a") as f:
+        f.write("# probe\n")
+    assert (contract.code_version("swe"), contract.code_version("sph")) == (swe_now, before["sph"])

@@ -1,6 +1,6 @@
 """Hostile input and failures: nothing is written outside --out, nothing finished is lost, every bad input is
 refused in one line (exit 2, no traceback), a kill or SIGTERM leaves a failed record, a resumed run says so,
-an edited or corrupt record or frame is refused, and two campaigns on one --out do each run once."""
+an edited or corrupt record or figure file is refused, and two campaigns on one --out do each run once."""
 import contextlib
 import io
 import json
@@ -257,23 +257,26 @@ def test_sigterm_leaves_a_failed_record_and_a_resumed_run_says_so(tmp_path):
     assert record.wall_s > 0.5 * first_wall  # the earlier segment's time up to its checkpoint is counted
 
 
-def test_a_corrupt_or_foreign_frame_is_refused_and_the_report_says_so(tmp_path):
+def test_corrupt_or_foreign_figure_data_is_refused(tmp_path):
+    """The SPH particles a report draws (particles.npz, checksummed in run.json): truncated, or taken from
+    another run, the folder is refused; restored, it reads again."""
     scene = tmp_path / "ko.toml"
     scene.write_text(KO)
     out = tmp_path / "out"
     assert run_sph(scene, out).returncode == 0
     folder = out / "ko" / "sph"
-    frame = folder / "frames" / "frame_0001.npz"
-    good = frame.read_bytes()
-    frame.write_bytes(good[: len(good) // 2])
-    with pytest.raises(OutputError, match="frame_0001.npz"):
+    data = folder / "particles.npz"
+    good = data.read_bytes()
+    data.write_bytes(good[: len(good) // 2])
+    with pytest.raises(OutputError, match="particles.npz"):
         read_run(folder)
-    other = tmp_path / "other"
-    assert run_sph(scene.with_name("ko.toml"), other).returncode == 0
-    frame.write_bytes((other / "ko" / "sph" / "frames" / "frame_0000.npz").read_bytes())
+    other = tmp_path / "other.toml"
+    other.write_text(KO.replace("times = [0.05, 0.1]", "times = [0.1]"))
+    assert run_sph(other, tmp_path / "other").returncode == 0
+    data.write_bytes((tmp_path / "other" / "ko" / "sph" / "particles.npz").read_bytes())
     with pytest.raises(OutputError, match="checksum"):
         read_run(folder)
-    frame.write_bytes(good)
+    data.write_bytes(good)
     read_run(folder)
 
 

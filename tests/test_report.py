@@ -7,7 +7,8 @@ import pandas as pd
 import pytest
 from matplotlib.image import imread
 
-from comparisons.campaign import load_campaign, validate
+from comparisons.campaign import load_campaign
+from comparisons.execution import validate
 from comparisons.check import checks
 from comparisons.contract import RunRecord, code_version, read_run, write_run
 from comparisons.report import write_report

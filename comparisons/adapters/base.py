@@ -77,9 +77,11 @@ OVERRIDE = " (--no-limits runs it anyway)"
 
 @dataclass(frozen=True)
 class Estimate:
-    """A run's cost, roughly: CPU seconds, peak bytes, and what they were counted from."""
+    """A run's cost, roughly: CPU seconds and peak bytes from its degrees of freedom and steps."""
     cpu_s: float
     bytes: float
+    dof: float
+    steps: float
     what: str
 
 
@@ -138,7 +140,7 @@ class Adapter(ABC):
         try:
             need = self.estimate(scene)
         except (OverflowError, ZeroDivisionError):
-            need = Estimate(math.inf, math.inf, "beyond any machine")
+            need = Estimate(math.inf, math.inf, math.inf, math.inf, "beyond any machine")
         key = self.resolution_key
         value = getattr(self.settings(scene), key.split(".")[1])
         where = f"{self.label} at {self.resolution(scene):.3g} m"

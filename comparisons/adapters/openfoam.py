@@ -86,7 +86,7 @@ class OpenFOAMAdapter(Adapter):
         s, cell = self.settings(scene), self.resolution(scene)
         cells = scene.length * scene.height / cell ** 2
         steps = scene.end_time / min(s.max_dt, s.max_co * cell / (2.0 * math.sqrt(scene.g * scene.h0)))
-        return Estimate(cells * steps * SECONDS_PER_CELL_STEP, cells * BYTES_PER_CELL,
+        return Estimate(cells * steps * SECONDS_PER_CELL_STEP, cells * BYTES_PER_CELL, cells, steps,
                         f"{cells:.3g} cells x {steps:.3g} steps")
 
     def setting_refusals(self, scene: Scene) -> list[tuple[str, Any, str]]:

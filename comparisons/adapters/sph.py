@@ -18,7 +18,8 @@ if TYPE_CHECKING:
     from sph.simulate import Problem
 
 BYTES_PER_PARTICLE = 2000  # generous: state, predictor copies, cell list, frames
-SECONDS_PER_PARTICLE_STEP = 4e-7  # one core; make bench measures 2.5-3 e-7 (sph.json, 1 thread)
+SECONDS_PER_PARTICLE_STEP = 4e-7  # one core, above what make bench measures (sph.json, 1 thread)
+SECONDS_PER_STEP = 1e-3  # the fixed cost of a step (Python, list upkeep, guards), which dominates small runs
 
 
 @dataclass
@@ -101,14 +102,16 @@ class SPHAdapter(Adapter):
         return flow_work(self._area(scene), self.resolution(scene), scene)
 
     def estimate(self, scene: Scene) -> Estimate:
-        """Particles x steps at SECONDS_PER_PARTICLE_STEP (every particle active: an upper bound with activity
-        tracking); steps = end_time / dt, dt the fixed one or cfl h / c0 (the adaptive step's acoustic limit)."""
+        """Steps x (particles x SECONDS_PER_PARTICLE_STEP + SECONDS_PER_STEP), every particle active (an upper
+        bound with activity tracking); steps = end_time / dt, dt the fixed one or cfl h / c0 (the adaptive step's
+        acoustic limit)."""
         s = self.settings(scene)
         dr = self.resolution(scene)
         particles = self._area(scene) / dr ** 2
         dt = s.dt or s.cfl * self._acoustic_step(scene)
         steps = (scene.end_time + self._settle_time(scene)) / dt
-        return Estimate(particles * steps * SECONDS_PER_PARTICLE_STEP, particles * BYTES_PER_PARTICLE,
+        cpu = steps * (particles * SECONDS_PER_PARTICLE_STEP + SECONDS_PER_STEP)
+        return Estimate(cpu, particles * BYTES_PER_PARTICLE, particles, steps,
                         f"{particles:.3g} particles x {steps:.3g} steps")
 
     def _acoustic_step(self, scene: Scene) -> float:
@@ -146,7 +149,8 @@ class SPHAdapter(Adapter):
         return [Bound(name, w.get(key), limit, kind, why) for key, (name, limit, kind, why) in STABILITY.items()]
 
     def run(self, scene: Scene, folder: Path, options: RunOptions) -> RunOutput:
-        from comparisons.adapters.sph_particles import Reducer  # numba: loaded only when a run needs it
+        # numba: loaded only when a run needs it
+        from comparisons.adapters.sph_particles import FIGURE_PARTICLES, Reducer, write_figure_particles
         from sph.simulate import resolution, simulate
         prob = problem(scene)
         used = resolution(prob)
@@ -165,9 +169,11 @@ class SPHAdapter(Adapter):
             tables["fronts"] = {"t": np.array([t for t, _ in result.samples]),
                                 "x_front": np.array([float(d["x_front"]) for _, d in result.samples])}
         tables.update(red.frame_tables(result.frames))
+        write_figure_particles(folder / FIGURE_PARTICLES, result.frames, scene.figure_times + scene.field_times,
+                               scene.length, scene.height)
         failed = result.reason if result.status != "ok" else ""
         return RunOutput(tables, notes, steps=result.steps, dof=result.particles, failed=failed,
-                         artifacts=tuple(notes.frames), earlier_wall_s=result.earlier_wall_s,
+                         artifacts=(FIGURE_PARTICLES,), earlier_wall_s=result.earlier_wall_s,
                          earlier_cpu_s=result.earlier_cpu_s)
 
     def cannot_resume(self, scene: Scene, folder: Path) -> str:

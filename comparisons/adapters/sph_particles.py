@@ -4,6 +4,7 @@ solver's own kernel (sph.kernel), so it sits with the adapters, the only path fr
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -154,3 +155,37 @@ class Reducer:
         if fields:
             tables["field"] = {c: np.concatenate([r[c] for r in fields]) for c in fields[0]}
         return tables
+
+
+FIGURE_PARTICLES = "particles.npz"
+QUANTUM = 65535  # positions are stored as uint16 steps of the tank length and of twice its height
+
+
+def write_figure_particles(path: Path, frames: list[str], times: tuple[float, ...], length: float,
+                           height: float) -> Path:
+    """The particles the report draws (x, y and body at each of `times` that a frame holds), quantised to
+    uint16 over [0, length] x [0, 2 height] (finer than 1e-4 of the tank) and compressed: the figure data of
+    a stored run, without its frames."""
+    arrays: dict[str, np.ndarray] = {"extent": np.array([length, 2.0 * height])}
+    kept = []
+    for name in frames:
+        with np.load(name) as f:
+            t = float(f["t"])
+            if not any(abs(t - s) <= 1e-9 for s in times):
+                continue
+            i = len(kept)
+            arrays[f"x_{i}"] = np.round(np.clip(f["x"] / length, 0.0, 1.0) * QUANTUM).astype(np.uint16)
+            arrays[f"y_{i}"] = np.round(np.clip(f["y"] / (2.0 * height), 0.0, 1.0) * QUANTUM).astype(np.uint16)
+            arrays[f"body_{i}"] = f["body"].astype(np.uint8)
+            kept.append(t)
+    arrays["t"] = np.array(kept)
+    np.savez_compressed(path, **arrays)
+    return path
+
+
+def read_figure_particles(path: Path) -> dict[float, dict[str, np.ndarray]]:
+    """`write_figure_particles`'s file back: output time -> x, y (m) and body."""
+    with np.load(path) as f:
+        length, top = f["extent"]
+        return {round(float(t), 9): {"x": f[f"x_{i}"] * (length / QUANTUM), "y": f[f"y_{i}"] * (top / QUANTUM),
+                                     "body": f[f"body_{i}"]} for i, t in enumerate(f["t"])}

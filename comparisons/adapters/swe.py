@@ -79,7 +79,7 @@ class SWEAdapter(Adapter):
         """Profile samples x (front samples + output times), at SECONDS_PER_SAMPLE; the tables in memory."""
         samples = scene.length / self.resolution(scene)
         evaluations = samples * (scene.front_samples + len(scene.times))
-        return Estimate(evaluations * SECONDS_PER_SAMPLE, samples * len(scene.times) * BYTES_PER_SAMPLE,
+        return Estimate(evaluations * SECONDS_PER_SAMPLE, samples * len(scene.times) * BYTES_PER_SAMPLE, samples, 0,
                         f"{samples:.3g} samples x {scene.front_samples + len(scene.times)} times")
 
     def run(self, scene: Scene, folder: Path, options: RunOptions) -> RunOutput:

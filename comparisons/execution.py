@@ -1,0 +1,385 @@
+"""Running a campaign into the results store: what is current, what a missing run will cost, and budgeted runs.
+
+`validate` runs every run whose store entry is missing or stale (another code version or scene digest), in
+worker processes of a Dask cluster (a LocalCluster of `jobs` workers by default, or the cluster of
+`scheduler`, whose workers must see the same folders and have the project installed). A run executes in its
+runs folder (`<out>/<campaign>/<tier>/<scene>/<solver>/`: its checkpoints, frames and cases) and, the moment it
+ends, its entry is stored (`comparisons.store`), by the worker. A worker holds the run folder's lock while it
+runs: a second campaign on the same folders waits and then reuses the stored entry.
+
+With a budget, the runs are chosen longest first so that, by the cost model (`CostModel`, fitted to the
+store's entries in calibrated units), they fit the budget on the workers; the others are deferred to a later
+call. At the budget's end whatever still runs is stopped (the local cluster's workers are closed): it leaves
+no entry, and an SPH run continues from its checkpoint when the same machine calls again.
+"""
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import sys
+import time
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from comparisons.adapters import REGISTRY, SOLVERS
+from comparisons.adapters.base import RunOptions
+from comparisons.campaign import Campaign, Run
+from comparisons.contract import OutputError, RunRecord, code_version, read_run, record_digest, write_run
+from comparisons.effects import scene_effects
+from comparisons.runs import run_scene
+from comparisons.store import StoreError, current_record, headline, put
+
+EVENTS = "dambreak-run"  # Dask event topic: a worker says when it starts a run
+
+
+class ClusterError(RuntimeError):
+    """The Dask scheduler given with --scheduler cannot be reached."""
+
+
+@dataclass
+class ValidatedRun:
+    """A campaign run after `validate`: its record (None when the budget deferred it), whether the store
+    already held it (`cached`), and why its entry could not be stored ("" when it was)."""
+    run: Run
+    record: RunRecord | None
+    cached: bool
+    store_problem: str = ""
+    estimate_s: float = math.nan  # the cost model's CPU seconds, for a deferred run
+
+
+# --- the cost model -------------------------------------------------------------------------------------------
+def work_of(record: RunRecord) -> float:
+    """A run's work: degrees of freedom x steps (profile samples for the analytical solution)."""
+    return float(record.dof) * max(record.steps, 1)
+
+
+@dataclass
+class CostModel:
+    """Per solver, calibrated cost = c (work)^b, fitted by least squares in log-log over the store's `ok`
+    entries of that solver (b = 1 with one entry); a solver without entries falls back on its adapter's
+    estimate. `calibration_s` is this machine's, to turn calibrated units into CPU seconds here."""
+    fits: dict[str, tuple[float, float, int]]  # solver -> (c, b, entries)
+    calibration_s: float
+
+    @classmethod
+    def fitted(cls, store: Path, calibration_s: float) -> CostModel:
+        points: dict[str, list[tuple[float, float]]] = {}
+        for path in Path(store).rglob("run.json"):
+            record = _stored_record(path)
+            cal = record.machine.get("calibration_s") if record else None
+            if record and record.status == "ok" and cal and record.cpu_s > 0 and work_of(record) > 0:
+                points.setdefault(record.solver, []).append((work_of(record), record.cpu_s / cal))
+        fits = {}
+        for solver, pts in points.items():
+            w, c = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
+            if len(pts) >= 2 and np.ptp(w) > 0:
+                b, a = np.polyfit(w, c, 1)
+            else:
+                b, a = 1.0, float(np.mean(c - w))
+            fits[solver] = (float(np.exp(a)), float(b), len(pts))
+        return cls(fits, calibration_s)
+
+    def cpu_seconds(self, run: Run) -> float:
+        """The run's expected CPU seconds on this machine."""
+        est = REGISTRY[run.solver].estimate(run.scene)
+        if run.solver not in self.fits:
+            return est.cpu_s
+        c, b, _ = self.fits[run.solver]
+        return c * max(est.dof * max(est.steps, 1), 1.0) ** b * self.calibration_s
+
+    def basis(self, solver: str) -> str:
+        fit = self.fits.get(solver)
+        return f"fitted to {fit[2]} stored runs" if fit else "the adapter's estimate (no stored run)"
+
+
+def _stored_record(path: Path) -> RunRecord | None:
+    """A stored run.json, checked against its own digest (its tables are not read), or None."""
+    try:
+        record = RunRecord(**json.loads(path.read_text()))
+    except (OSError, ValueError, TypeError):
+        return None
+    return record if record.digest == record_digest(record) else None
+
+
+# --- status ---------------------------------------------------------------------------------------------------
+@dataclass
+class EntryStatus:
+    run: Run
+    state: str  # current, stale, missing, failed, not-applicable
+    detail: str
+    estimate_s: float  # expected CPU seconds of the run it needs (0 when current)
+
+
+def status(campaign: Campaign, store: Path, model: CostModel) -> list[EntryStatus]:
+    """Every run's entry in the store: current, stale (by which code version or scene digest), missing or
+    failed (with its reason), and the cost model's CPU seconds of each run that is needed."""
+    versions = {s: code_version(s) for s in SOLVERS}
+    out = []
+    for run in campaign.runs:
+        entry = run.folder(store)
+        need = model.cpu_seconds(run)
+        try:
+            record, _ = read_run(entry)
+        except OutputError as exc:
+            state, detail = ("missing", "") if not (entry / "run.json").exists() else ("missing", str(exc))
+            out.append(EntryStatus(run, state, detail, need))
+            continue
+        if record.code_version != versions[run.solver]:
+            out.append(EntryStatus(run, "stale", f"code {record.code_version}, now {versions[run.solver]}", need))
+        elif record.scene_digest != run.scene.digest(run.solver):
+            out.append(EntryStatus(run, "stale", f"scene digest {record.scene_digest}, now "
+                                   f"{run.scene.digest(run.solver)}", need))
+        elif record.status == "failed":
+            out.append(EntryStatus(run, "failed", record.reason, need))
+        else:
+            out.append(EntryStatus(run, record.status if record.status != "ok" else "current", "", 0.0))
+    return out
+
+
+# --- execution ------------------------------------------------------------------------------------------------
+def _unfinished(run: Run, why: str) -> RunRecord:
+    """The `failed` record of a run that could not be run (written to its runs folder)."""
+    from dataclasses import asdict
+    return RunRecord(scene=run.scene.name, scene_file=str(run.scene.path), scene_digest=run.scene.digest(run.solver),
+                     solver=run.solver, status="failed", reason=why, effects=scene_effects(run.scene),
+                     parameters=asdict(REGISTRY[run.solver].settings(run.scene)))
+
+
+def _resumable(run: Run, folder: Path) -> bool:
+    """Whether the runs folder holds an interrupted run of this scene that its solver can continue."""
+    adapter = REGISTRY[run.solver]
+    try:
+        record = json.loads((folder / "run.json").read_text())
+    except (OSError, ValueError):
+        return False
+    interrupted = record.get("status") == "failed" and ("did not finish" in record.get("reason", "")
+                                                         or "interrupted" in record.get("reason", ""))
+    return adapter.resumable and interrupted and not adapter.cannot_resume(run.scene, folder)
+
+
+def store_run(run: Run, folder: Path, entry: Path) -> str:
+    """Store the finished run folder as the run's entry, with the headline of the entry it replaces when that was
+    made by other code; return why it could not be stored ("" when it was)."""
+    from comparisons.results import errors, read_result
+    previous = None
+    old = read_result(run, entry.parents[3], "")  # any version: only its numbers are kept
+    if old.record is not None and old.record.status == "ok":
+        if old.record.code_version != code_version(run.solver):
+            swe = read_result(Run(run.campaign, run.tier, run.scene, "swe", run.overrides), entry.parents[3], "")
+            previous = headline(old.record, errors(old, swe), time.strftime("%Y-%m-%d"))
+    try:
+        put(folder, entry, previous)
+    except (StoreError, OutputError, OSError) as exc:
+        return str(exc)
+    return ""
+
+
+def execute(run: Run, out: Path, store: Path, threads: int, event_key: str,
+            reuse: bool = True) -> tuple[RunRecord, bool, str]:
+    """Worker side: one run, unless the store already holds it (another campaign may have just run it), through
+    runs.run_scene with `threads` Numba threads (0 = the worker's own), its console output in `<folder>/log.txt`
+    (so that progress bars of parallel runs do not mix), an interrupted SPH run continued from its checkpoint;
+    then its entry stored. Returns (record, reused, why it was not stored). Tells the client when it starts (a
+    Dask event carrying `event_key`), for the progress display."""
+    import numba
+    from distributed import get_worker
+    with contextlib.suppress(ValueError):  # not in a Dask worker (direct call)
+        get_worker().log_event(EVENTS, {"key": event_key, "state": "started", "time": time.time()})
+    if threads:
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    folder, entry = run.folder(out), run.folder(store)
+    folder.mkdir(parents=True, exist_ok=True)
+    with run_lock(folder):
+        done = current_record(entry, code_version(run.solver), run.scene.digest(run.solver)) if reuse else None
+        if done:
+            return done, True, ""
+        options = RunOptions(progress=False, resume=_resumable(run, folder))
+        with open(folder / "log.txt", "a" if options.resume else "w") as log, contextlib.redirect_stdout(log), \
+                contextlib.redirect_stderr(log):
+            record = run_scene(run.scene, run.solver, Path(out) / run.campaign / run.tier, options)
+        return record, False, store_run(run, folder, entry)
+
+
+@contextlib.contextmanager
+def run_lock(folder: Path):
+    """An exclusive lock on a run folder (flock on `<folder>/.lock`), held while its run executes: a second
+    campaign on the same folders waits for it and then reuses its entry. The kernel releases the lock when the
+    process dies, so a killed run leaves none behind."""
+    import fcntl
+    with open(folder / ".lock", "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def worker_count() -> int:
+    """The cores this process may use: the default number of parallel runs."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def worker_threads(jobs: int) -> int:
+    """Numba threads per worker so that `jobs` parallel runs share the machine's cores: max(1, cores // jobs)."""
+    return max(1, worker_count() // jobs)
+
+
+@contextlib.contextmanager
+def dask_client(jobs: int, scheduler: str | None):
+    """A Client of the cluster at `scheduler`, or of a LocalCluster of `jobs` single-threaded worker processes
+    whose environment fixes NUMBA_NUM_THREADS (Numba reads it at import). Runs are not retried on another
+    worker: a run that kills its worker is reported as failed."""
+    import dask
+    from distributed import Client, LocalCluster
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout=30)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ClusterError(f"cannot connect to the Dask scheduler at {scheduler!r}: {exc}") from None
+        with client:
+            yield client
+        return
+    threads = str(worker_threads(jobs))
+    env = {"NUMBA_NUM_THREADS": threads, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \
+            LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None,
+                         env=env) as cluster, Client(cluster) as client:
+        yield client
+
+
+def plan(runs: list[Run], seconds: dict[str, float], workers: int, budget_s: float | None) -> list[Run]:
+    """The runs to start, in order: the analytical ones first (the references of every other run, seconds),
+    then the longest first; with a budget, only those that by `seconds` (expected wall seconds per run label)
+    end within it when each starts on the first free worker."""
+    order = sorted(runs, key=lambda r: (not REGISTRY[r.solver].reference, -seconds[r.label]))
+    if budget_s is None:
+        return order
+    free = [0.0] * max(workers, 1)
+    chosen = []
+    for run in order:
+        i = int(np.argmin(free))
+        if free[i] + seconds[run.label] <= budget_s:
+            free[i] += seconds[run.label]
+            chosen.append(run)
+    return chosen
+
+
+class Progress:
+    """Campaign display: runs done, running, failed, and the time left (the remaining runs' expected wall
+    seconds over the workers)."""
+
+    def __init__(self, keys: dict[str, Run], workers: int, show: bool, expected: dict[str, float]):
+        from tqdm import tqdm
+        self.keys, self.workers, self.expected = keys, max(workers, 1), expected
+        self.started: dict[str, float] = {}
+        self.done: dict[str, RunRecord] = {}
+        self.lines = show and not sys.stderr.isatty()  # a log, not a terminal: one line per finished run
+        self.bar = tqdm(total=len(keys), unit="run", desc="campaign", disable=not show or self.lines,
+                        bar_format="{desc}: {n}/{total} done |{bar}| {elapsed} {postfix}")
+        self.show()
+
+    def start(self, key: str, when: float):
+        self.started.setdefault(key, when)
+        self.show()
+
+    def finish(self, key: str, record: RunRecord):
+        self.done[key] = record
+        self.bar.update(1)
+        self.show()
+        if self.lines:
+            print(f"[{len(self.done)}/{len(self.keys)}] {self.keys[key].label}: {record.status} "
+                  f"({record.wall_s:.1f} s){' ' + record.reason if record.reason else ''}; {self.summary()}",
+                  file=sys.stderr, flush=True)
+
+    def time_left(self) -> float:
+        now = time.time()
+        left = sum(max(self.expected[self.keys[k].label] - (now - self.started.get(k, now)), 0.0)
+                   for k in self.keys if k not in self.done)
+        return left / self.workers
+
+    def summary(self) -> str:
+        running = len(set(self.started) - set(self.done))
+        failed = sum(r.status == "failed" for r in self.done.values())
+        eta = time.strftime("%H:%M:%S", time.gmtime(self.time_left()))
+        return f"running {running}, failed {failed}, time left ~{eta}"
+
+    def show(self):
+        self.bar.set_postfix_str(self.summary())
+
+    def close(self):
+        self.bar.close()
+
+
+def validate(campaign: Campaign, out: str | os.PathLike = "runs", store: str | os.PathLike | None = None,
+             jobs: int = 1, scheduler: str | None = None, progress: bool = True,
+             budget_s: float | None = None, fresh: bool = False) -> list[ValidatedRun]:
+    """Run every run of the campaign whose store entry is missing or stale (all of them with `fresh`), storing
+    each as it ends, within `budget_s` seconds of wall time when given (module docstring); return each run's
+    outcome. `store` defaults to `<out>/store`. (`out` is made absolute: openfoam_cases.runner passes the
+    case folder to interFoam from inside that folder.)"""
+    from comparisons.machine import calibration_seconds
+    started = time.monotonic()
+    out = Path(out).resolve()
+    store = Path(store).resolve() if store is not None else out / "store"
+    versions = {solver: code_version(solver) for solver in SOLVERS}
+    outcomes: dict[str, ValidatedRun] = {}
+    todo = []
+    for run in campaign.runs:
+        record = None if fresh else current_record(run.folder(store), versions[run.solver],
+                                                    run.scene.digest(run.solver))
+        if record:
+            outcomes[run.label] = ValidatedRun(run, record, True)
+        else:
+            todo.append(run)
+    if not todo:
+        return [outcomes[r.label] for r in campaign.runs]
+    model = CostModel.fitted(store, calibration_seconds())
+    threads = worker_threads(jobs)
+    seconds = {r.label: model.cpu_seconds(r) / threads for r in todo}
+    with dask_client(jobs, scheduler) as client:
+        workers = sum(client.nthreads().values()) or jobs
+        chosen = plan(todo, seconds, workers, budget_s)
+        for run in todo:
+            if run not in chosen:
+                outcomes[run.label] = ValidatedRun(run, None, False, estimate_s=seconds[run.label] * threads)
+        keys = {f"{EVENTS}-{r.label}-{uuid.uuid4().hex[:8]}": r for r in chosen}
+        bar = Progress(keys, workers, progress, seconds)
+        client.subscribe_topic(EVENTS, lambda event: bar.start(event[1]["key"], event[1]["time"]))
+        futures = {client.submit(execute, run, out, store, 0 if scheduler else threads, key, not fresh, key=key,
+                                 pure=False): key for key, run in keys.items()}
+        deadline = None if budget_s is None else started + budget_s
+        try:
+            _collect(futures, keys, out, outcomes, bar, deadline)
+        finally:
+            bar.close()
+            client.cancel(list(futures))
+    return [outcomes[r.label] for r in campaign.runs if r.label in outcomes]
+
+
+def _collect(futures: dict, keys: dict[str, Run], out: Path, outcomes: dict, bar: Progress, deadline: float | None):
+    """Each run's outcome as it ends, until all have or the deadline passes (the rest are then deferred)."""
+    from distributed import wait
+    pending = set(futures)
+    while pending:
+        timeout = None if deadline is None else max(deadline - time.monotonic(), 0.0)
+        done, pending = wait(pending, timeout=timeout, return_when="FIRST_COMPLETED")
+        for future in done:
+            key, run = futures[future], keys[futures[future]]
+            try:
+                record, reused, problem = future.result()
+            except Exception as exc:  # the worker died or the task could not run: say so in the folder
+                record, reused, problem = _unfinished(run, f"failed in the cluster: {type(exc).__name__}: {exc}"), \
+                    False, "not stored: the run did not end"
+                write_run(run.folder(out), record, {})
+            outcomes[run.label] = ValidatedRun(run, record, reused, problem)
+            bar.finish(key, record)
+        if not done and deadline is not None and time.monotonic() >= deadline:
+            for future in pending:  # stopped by the budget: no entry; an SPH run resumes from its checkpoint
+                run = keys[futures[future]]
+                outcomes[run.label] = ValidatedRun(run, None, False, "stopped at the end of the budget")
+            return

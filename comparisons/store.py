@@ -1,0 +1,121 @@
+"""The results store: one entry per campaign run, `<store>/<campaign>/<tier>/<scene>/<solver>/`, tracked in git.
+
+An entry holds what the reports need and nothing more: the run record (run.json: scene digest, the solver's code
+version, the machine and its calibration, wall and CPU seconds, steps, degrees of freedom, checksums), the
+contract tables (gzip-compressed above COMPRESS_ABOVE bytes) and the compact figure data a solver writes (SPH:
+particles at the figure times, quantised), never checkpoints, frames, VTK or cases; at most MAX_ENTRY_BYTES. It
+is read with `contract.read_run`, as a run folder is. `history.json` keeps the headline numbers of the entry's
+earlier results made by other code versions.
+
+An entry is written into a temporary folder beside its place and renamed into it, so that a crash, a kill or a
+full disk leaves the old entry or the new one, never half of one.
+"""
+from __future__ import annotations
+
+import gzip
+import json
+import os
+import shutil
+from dataclasses import asdict
+from pathlib import Path
+
+from comparisons.contract import OutputError, RunRecord, read_run, record_digest, sha256
+
+MAX_ENTRY_BYTES = 3 << 20
+COMPRESS_ABOVE = 256 << 10
+HISTORY = "history.json"
+HISTORY_LENGTH = 20  # earlier results kept per entry
+RECORD = "run.json"
+
+
+class StoreError(RuntimeError):
+    """An entry the store refuses (too large) or cannot write."""
+
+
+def entry_size(folder: Path) -> int:
+    return sum(p.stat().st_size for p in Path(folder).iterdir() if p.is_file())
+
+
+def put(source: Path, entry: Path, headline: dict | None = None) -> RunRecord:
+    """Store the finished run folder `source` (read and verified) as `entry`: its record, its tables (large
+    ones compressed) and its artifacts, and the entry's history with `headline` (the numbers of the result
+    it replaces, when that was made by another code version) added. Raise StoreError when the entry would pass
+    MAX_ENTRY_BYTES; the old entry then stays."""
+    record, _ = read_run(source)
+    entry = Path(entry)
+    entry.parent.mkdir(parents=True, exist_ok=True)
+    tmp = entry.with_name(f".{entry.name}.tmp-{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    try:
+        files = {}
+        for name in record.files:
+            data = (source / name).read_bytes()
+            if len(data) > COMPRESS_ABOVE and not name.endswith(".gz"):
+                data, name = gzip.compress(data, mtime=0), name + ".gz"
+            (tmp / name).write_bytes(data)
+            files[name] = sha256(tmp / name)
+        for name in record.artifacts:
+            shutil.copyfile(source / name, tmp / Path(name).name)
+        record.files = files
+        record.artifacts = {Path(n).name: sha256(tmp / Path(n).name) for n in record.artifacts}
+        record.digest = record_digest(record)
+        (tmp / RECORD).write_text(json.dumps(asdict(record), indent=2, default=float) + "\n")
+        history = read_history(entry)
+        if headline:
+            history = [headline, *history][:HISTORY_LENGTH]
+        if history:
+            (tmp / HISTORY).write_text(json.dumps(history, indent=2, default=float) + "\n")
+        size = entry_size(tmp)
+        if size > MAX_ENTRY_BYTES:
+            raise StoreError(f"{entry}: the entry would take {size / 2**20:.2f} MiB; the store takes at most "
+                             f"{MAX_ENTRY_BYTES / 2**20:g} MiB per run (tables and figure data): write fewer "
+                             "output times or front samples, or a coarser field grid")
+        _swap(tmp, entry)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return record
+
+
+def _swap(new: Path, entry: Path):
+    """Replace `entry` by the folder `new` with renames only."""
+    old = entry.with_name(f".{entry.name}.old-{os.getpid()}")
+    if entry.exists():
+        entry.rename(old)
+    new.rename(entry)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def read_history(entry: Path) -> list[dict]:
+    """The headline numbers of an entry's earlier results, newest first ([] when none)."""
+    path = Path(entry) / HISTORY
+    try:
+        history = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return []
+    return history if isinstance(history, list) else []
+
+
+def headline(record: RunRecord, errors, stored: str = "") -> dict:
+    """What history keeps of a result: its code version, when and where it was made, its cost (seconds and
+    calibrated units: CPU seconds over the machine's calibration) and its errors (None where there are none)."""
+    cal = record.machine.get("calibration_s")
+
+    def number(v):
+        return None if v is None or v != v else float(v)
+    return {"code_version": record.code_version, "stored": stored, "status": record.status,
+            "cpu": record.machine.get("cpu", ""), "wall_s": record.wall_s, "cpu_s": record.cpu_s,
+            "calibrated_cost": record.cpu_s / cal if cal else None,
+            "front_speed_rel_error": number(getattr(errors, "front_speed_rel_error", None)),
+            "front_position_error": number(getattr(errors, "front_position_error", None)),
+            "profile_l1": number(getattr(errors, "profile_l1", None))}
+
+
+def current_record(entry: Path, version: str, digest: str) -> RunRecord | None:
+    """The entry's record when it is intact, was made by `version` from the scene of `digest` and did not fail
+    (a failed run is run again: its cause may have been the machine), else None."""
+    try:
+        record, _ = read_run(entry, expect_version=version)
+    except OutputError:
+        return None
+    return record if record.scene_digest == digest and record.status != "failed" else None

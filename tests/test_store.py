@@ -1,0 +1,172 @@
+"""The results store: run -> store -> report equals run -> report, entries valid by the code that made them,
+budgeted campaigns that a later call completes, checksums, the size limit, and history."""
+import json
+import shutil
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from comparisons import contract, store
+from comparisons.campaign import load_campaign
+from comparisons.cli import main
+from comparisons.contract import OutputError, RunRecord, read_run, write_run
+from comparisons.execution import CostModel, status, store_run, validate
+from comparisons.report import DATE_LINE, write_report
+from test_campaign import TINY, write_campaign
+
+CAMPAIGN = 'scenes = ["TINY"]\nsolvers = ["swe", "sph"]\n[tiers.a]\n'
+
+
+def report_files(folder: Path) -> dict[str, bytes]:
+    """A report's files, less its date line and the line naming where its entries were read from."""
+    out = {}
+    for p in sorted(folder.iterdir()):
+        data = p.read_bytes()
+        if p.suffix in (".md", ".html"):
+            text = data.decode()
+            for line in text.splitlines():
+                if line.startswith(DATE_LINE) or "entries under" in line:
+                    text = text.replace(line, "")
+            text = text.replace(f"<p>{DATE_LINE}", "<p>")
+            data = text.encode()
+        if p.name == "runs.csv":
+            data = pd.read_csv(p).drop(columns="folder").to_csv().encode()
+        out[p.name] = data
+    return out
+
+
+def test_run_store_report_equals_run_report_and_a_fresh_copy_regenerates_it(smoke, tmp_path):
+    """The report written from the store equals the one written from the runs folder, and one written from a
+    copy of the store (a fresh clone) equals it but for the date line."""
+    campaign, out, _ = smoke
+    from_runs = write_report(campaign, out, tmp_path / "a").parent
+    from_store = write_report(campaign, out / "store", tmp_path / "b").parent
+    assert report_files(from_runs) == report_files(from_store)
+    shutil.copytree(out / "store", tmp_path / "clone")
+    again = write_report(campaign, tmp_path / "clone", tmp_path / "c").parent
+    assert report_files(again) == report_files(from_store)
+    md = [line for line in (again / "index.md").read_text().splitlines() if line != ""]
+    assert sum(line.startswith(DATE_LINE) for line in md) == 1
+    # the store holds what reports need and nothing more: no frames, checkpoints or cases
+    names = {p.name for p in (out / "store").rglob("*") if p.is_file()}
+    assert names <= {"run.json", "particles.npz", "history.json", *(f"{t}.csv" for t in contract.COLUMNS),
+                     *(f"{t}.csv.gz" for t in contract.COLUMNS)}
+    assert max(store.entry_size(p.parent) for p in (out / "store").rglob("run.json")) <= store.MAX_ENTRY_BYTES
+
+
+def test_an_entry_is_valid_by_the_code_a_run_executes(tmp_path, monkeypatch):
+    """A change to a module the SPH run imports makes its entries stale; a change to the report, a benchmark
+    or a new backend module the run does not import keeps them current."""
+    files = {str(p.relative_to(contract.ROOT)) for p in contract.code_files("sph")}
+    assert {"sph/simulate.py", "sph/scheme.py", "comparisons/adapters/sph.py", "comparisons/runs.py"} <= files
+    assert not files & {"sph/bench.py", "comparisons/report.py", "comparisons/metrics.py",
+                        "comparisons/adapters/openfoam.py", "openfoam_cases/case.py"}
+    for package in contract.PACKAGES:
+        shutil.copytree(contract.ROOT / package, tmp_path / package, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(contract, "ROOT", tmp_path)
+    before = contract.code_version("sph")
+    (tmp_path / "comparisons" / "report.py").write_text("# changed\n")
+    (tmp_path / "sph" / "bench.py").write_text("# changed\n")
+    (tmp_path / "sph" / "cuda_backend.py").write_text("x = 1\n")
+    assert contract.code_version("sph") == before
+    with open(tmp_path / "sph" / "kernel.py", "a") as f:
+        f.write("# a change the run executes\n")
+    assert contract.code_version("sph") != before
+
+
+def test_a_budget_stop_leaves_a_consistent_store_that_a_second_call_completes(tmp_path, capsys):
+    """The store already holds an SPH run of another campaign that cost a day: the cost model fitted to it
+    expects this campaign's SPH run to take far longer than a 60 s budget, so only the SWE run is run and
+    stored; `status` names the SPH entry missing with its expected cost; a second call without a budget stores
+    it; a third reuses both. Every entry reads back at each step."""
+    path = write_campaign(tmp_path, CAMPAIGN)
+    campaign = load_campaign(path)
+    swe_run, sph_run = campaign.runs
+    out, results = tmp_path / "runs", tmp_path / "store"
+    costly = _record(sph_run, contract.code_version("sph"))
+    costly.cpu_s, costly.dof, costly.steps = 86400.0, 400, 1600
+    write_run(tmp_path / "costly", costly, {"fronts": {"t": [0.0, 1.0], "x_front": [0.5, 0.6]}})
+    store.put(tmp_path / "costly", results / "other" / "a" / "tiny" / "sph")
+    model = CostModel.fitted(results, 0.05)
+    assert model.cpu_seconds(sph_run) > 3600
+    first = validate(campaign, out, results, progress=False, budget_s=60.0)
+    assert [(o.run.solver, o.record is not None) for o in first] == [("swe", True), ("sph", False)]
+    assert read_run(swe_run.folder(results))[0].status == "ok"
+    assert not (sph_run.folder(results) / "run.json").exists() and not list(sph_run.folder(results).parent.glob(".*"))
+    states = {s.run.solver: s for s in status(campaign, results, model)}
+    assert states["swe"].state == "current" and states["sph"].state == "missing" and states["sph"].estimate_s > 3600
+    assert main(["status", str(path), "--store", str(results)]) == 0
+    assert "missing" in capsys.readouterr().out
+    second = validate(campaign, out, results, progress=False)
+    assert [o.cached for o in second] == [True, False] and second[1].record.status == "ok"
+    assert all(o.cached for o in validate(campaign, out, results, progress=False))
+    for run in campaign.runs:
+        read_run(run.folder(results))
+
+
+def test_a_corrupt_or_edited_entry_is_refused(smoke, tmp_path):
+    campaign, out, _ = smoke
+    copy = tmp_path / "store"
+    shutil.copytree(out / "store", copy)
+    entry = copy / "smoke" / "h0_20" / "sec3_wet_bed_h1_4.5" / "sph"
+    read_run(entry)
+    for name in ("particles.npz", "fronts.csv"):
+        good = (entry / name).read_bytes()
+        (entry / name).write_bytes(good[:-10])
+        with pytest.raises(OutputError, match="checksum|missing"):
+            read_run(entry)
+        (entry / name).write_bytes(good)
+    record = json.loads((entry / "run.json").read_text())
+    (entry / "run.json").write_text(json.dumps({**record, "cpu_s": 1.0}))
+    with pytest.raises(OutputError, match="digest"):
+        read_run(entry)
+    md = (write_report(campaign, copy, tmp_path / "r").parent / "index.md").read_text()
+    assert "## Folders not read" in md and "sec3_wet_bed_h1_4.5/sph" in md
+
+
+def _record(run, version: str, status="ok") -> RunRecord:
+    return RunRecord(scene=run.scene.name, scene_file=str(run.scene.path), scene_digest=run.scene.digest(run.solver),
+                     solver=run.solver, status=status, code_version=version, cpu_s=2.0, dof=10, steps=5,
+                     machine={"cpu": "test", "calibration_s": 0.5})
+
+
+def test_the_size_limit_holds_and_a_refused_entry_keeps_the_old_one(tmp_path, monkeypatch):
+    path = write_campaign(tmp_path, CAMPAIGN)
+    run = load_campaign(path).runs[0]
+    source, entry = tmp_path / "run", run.folder(tmp_path / "store")
+    write_run(source, _record(run, "v1"), {"fronts": {"t": [0.0, 1.0], "x_front": [0.5, 0.6]}})
+    store.put(source, entry)
+    kept = {p.name: p.read_bytes() for p in entry.iterdir()}
+    write_run(source, _record(run, "v2"), {"fronts": {"t": list(range(100_000)), "x_front": [0.5] * 100_000}})
+    monkeypatch.setattr(store, "MAX_ENTRY_BYTES", 100_000)
+    with pytest.raises(store.StoreError, match="at most"):
+        store.put(source, entry)
+    assert {p.name: p.read_bytes() for p in entry.iterdir()} == kept
+    assert [p.name for p in entry.parent.iterdir()] == [entry.name]  # no temporary folder left
+
+
+def test_history_keeps_the_numbers_of_results_by_other_code(tmp_path):
+    """An entry made by old code, replaced by a run of the current code: the new entry's history holds the old
+    result's code version, cost (seconds and calibrated units) and front-speed error, and the report shows both."""
+    path = write_campaign(tmp_path, CAMPAIGN)
+    campaign = load_campaign(path)
+    results = tmp_path / "store"
+    validate(campaign, tmp_path / "runs", results, progress=False)
+    sph = next(r for r in campaign.runs if r.solver == "sph")
+    entry = sph.folder(results)
+    old = tmp_path / "old"
+    shutil.copytree(entry, old)
+    record = json.loads((old / "run.json").read_text())
+    write_run(old, RunRecord(**{**record, "code_version": "0.0.1+sph-old", "files": {}, "artifacts": {},
+                                "digest": "", "cpu_s": 99.0}),
+              {"fronts": pd.read_csv(old / "fronts.csv").to_dict("list")})
+    store.put(old, entry)
+    assert store_run(sph, sph.folder(tmp_path / "runs"), entry) == ""
+    [earlier] = store.read_history(entry)
+    assert earlier["code_version"] == "0.0.1+sph-old" and earlier["cpu_s"] == 99.0
+    assert earlier["calibrated_cost"] == pytest.approx(99.0 / record["machine"]["calibration_s"])
+    assert earlier["front_speed_rel_error"] is not None
+    html = write_report(campaign, results, tmp_path / "r")
+    history = pd.read_csv(html.parent / "history.csv")
+    assert list(history.result) == ["current", "earlier"] and history.code_version.iloc[1] == "0.0.1+sph-old"
