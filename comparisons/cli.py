@@ -27,11 +27,9 @@ def cmd_run(args) -> int:
     options = RunOptions(resume=args.resume, ranks=args.ranks)
     failed = 0
     for solver in solvers:
-        record = run_scene(scene, solver, Path(args.out), options)
+        record = run_scene(scene, solver, Path(args.out), options)  # an interrupted run raises, once recorded
         _print_record(record, run_folder(scene, solver, Path(args.out)))
         failed += record.status == "failed"
-        if STOP.requested:  # SIGTERM or Ctrl-C: the run was recorded as failed; run no further solver
-            return 130
     return 1 if failed else 0
 
 
@@ -133,17 +131,12 @@ def cmd_keys(args) -> int:
     return 0
 
 
-class _Stop:
-    """Whether SIGTERM or SIGINT asked the command to stop (it is raised as KeyboardInterrupt, which the runs
-    record as a failed, interrupted run)."""
-    requested = False
-
-    def __call__(self, signum, frame):
-        self.requested = True
-        raise KeyboardInterrupt(signal.Signals(signum).name)
+def _stop(signum, frame):
+    """SIGTERM as SIGINT: KeyboardInterrupt, which a run records as a failed, interrupted run before it stops
+    the command."""
+    raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
-STOP = _Stop()
 STORE_HELP = "results store (default results/)"
 
 
@@ -235,7 +228,7 @@ def main(argv=None) -> int:
         folder = Path(getattr(args, name, None) or ".")
         if folder.exists() and not folder.is_dir():
             parser.error(f"--{name} {folder}: exists and is not a folder")
-    handlers = {sig: signal.signal(sig, STOP) for sig in (signal.SIGTERM, signal.SIGINT)}
+    handlers = {sig: signal.signal(sig, _stop) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
         return args.func(args)
     except KeyboardInterrupt:

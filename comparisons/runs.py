@@ -30,7 +30,8 @@ def run_folder(scene: Scene, solver: str, out: Path) -> Path:
 
 
 def run_scene(scene: Scene, solver: str, out: Path = Path("runs"), options: RunOptions = RunOptions()) -> RunRecord:
-    """Run `scene` with `solver` and write its folder; failures are recorded, never raised."""
+    """Run `scene` with `solver` and write its folder; failures are recorded, never raised, but an interrupted
+    run (Ctrl-C, SIGTERM) raises KeyboardInterrupt once its failed record is written."""
     if solver not in REGISTRY:
         raise ValueError(f"unknown solver {solver!r}; choose from {', '.join(SOLVERS)}")
     adapter = REGISTRY[solver]
@@ -55,6 +56,7 @@ def run_scene(scene: Scene, solver: str, out: Path = Path("runs"), options: RunO
     tables: dict = {}
     artifacts: tuple[str, ...] = ()
     earlier = (0.0, 0.0)
+    interrupted = False
     try:
         output = adapter.run(scene, folder, options)
         tables, artifacts, earlier = output.tables, output.artifacts, (output.earlier_wall_s, output.earlier_cpu_s)
@@ -66,6 +68,7 @@ def run_scene(scene: Scene, solver: str, out: Path = Path("runs"), options: RunO
     except KeyboardInterrupt:
         record.status, record.reason = "failed", "interrupted"
         tables, artifacts = {}, ()
+        interrupted = True
     except Exception as exc:  # a solver crash is a result to report, not a crash of the harness
         record.status, record.reason = "failed", f"{type(exc).__name__}: {exc}"
         record.notes["traceback"] = traceback.format_exc()
@@ -73,6 +76,8 @@ def run_scene(scene: Scene, solver: str, out: Path = Path("runs"), options: RunO
     record.wall_s = time.perf_counter() - wall0 + earlier[0]  # a resumed run: over all its segments
     record.cpu_s = _cpu_seconds() - cpu0 + earlier[1]
     write_run(folder, record, tables, artifacts)
+    if interrupted or record.reason.startswith("interrupted"):  # recorded; now stop whoever called
+        raise KeyboardInterrupt(f"{folder}: {record.reason}")
     return record
 
 

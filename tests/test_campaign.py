@@ -181,7 +181,7 @@ def test_an_interrupted_campaign_leaves_failed_records(tmp_path):
     path = write_campaign(tmp_path, 'scenes = ["TINY"]\nsolvers = ["swe", "sph"]\n[tiers.a]\n'
                           'output = { end_time = 20.0, times = [20.0] }\nreference = { window = [0.1, 20.0] }\n')
     out = tmp_path / "runs"
-    proc = subprocess.Popen([sys.executable, "-m", "comparisons.cli", "validate", str(path), "--jobs", "1", "--out",
+    proc = subprocess.Popen([sys.executable, "-m", "comparisons.cli", "validate", str(path), "--jobs", "1", "--store", str(tmp_path / "store"), "--out",
                              str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     sph = out / "camp" / "a" / "tiny" / "sph"
     try:

@@ -94,7 +94,8 @@ def test_an_unsafe_tier_name_is_refused_and_nothing_is_written(tmp_path, tier):
     path = tmp_path / "camp.toml"
     path.write_text(f'scenes = ["{tmp_path / "t.toml"}"]\nsolvers = ["swe"]\n[tiers.{json.dumps(tier)}]\n')
     before = files_under(tmp_path)
-    err = refused_cleanly(tmp_path, ["validate", str(path), "--jobs", "1", "--out", str(tmp_path / "out")], before)
+    err = refused_cleanly(tmp_path, ["validate", str(path), "--jobs", "1", "--out", str(tmp_path / "out"),
+                                     "--store", str(tmp_path / "store")], before)
     assert "tier" in err
 
 
@@ -162,7 +163,7 @@ def test_bad_input_is_refused_in_one_line(tmp_path, case):
     elif case == "negative ranks":
         argv += ["--ranks", "-3"]
     elif case == "zero jobs":
-        argv = ["validate", "smoke", "--jobs", "0", "--out", str(out)]
+        argv = ["validate", "smoke", "--jobs", "0", "--out", str(out), "--store", str(tmp_path / "store")]
     elif case == "too large a file":
         scene.write_text(scene_text() + "# " + "x" * (2 << 20) + "\n")
     before = files_under(tmp_path)
@@ -285,7 +286,8 @@ def test_two_campaigns_on_one_out_run_each_run_once(tmp_path):
     path = tmp_path / "camp.toml"
     path.write_text(f'scenes = ["{tmp_path / "t.toml"}"]\nsolvers = ["swe", "sph"]\n[tiers.a]\n')
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "comparisons.cli", "validate", str(path), "--jobs", "1", "--out", str(out)]
+    cmd = [sys.executable, "-m", "comparisons.cli", "validate", str(path), "--jobs", "1", "--out", str(out),
+           "--store", str(tmp_path / "store")]
     env = dict(os.environ, NUMBA_NUM_THREADS="1")
     first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env)
     second = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env)
