@@ -29,6 +29,7 @@ class Check:
     threshold: float
     why: str
     problem: str = ""  # why there is no value
+    earlier: str = ""  # the value of the entry's last result by other code (comparisons.store history)
 
     @property
     def passed(self) -> bool:
@@ -38,7 +39,18 @@ class Check:
         word = "PASS" if self.passed else "FAIL"
         text = (f"{word} scene={self.scene} tier={self.tier} solver={self.solver} quantity={self.quantity} "
                 f"value={self.value:.4g} threshold={self.threshold:.4g}")
-        return text + (f" ({self.problem})" if self.problem else "")
+        return text + (f" ({self.problem})" if self.problem else "") + (f" [{self.earlier}]" if self.earlier else "")
+
+
+def _earlier(r: RunResult, quantity: str, value: float) -> str:
+    """How the quantity moved since the entry's last result by other code: 'rose from 0.005 (code X)'."""
+    from comparisons.store import read_history
+    for h in read_history(r.folder):
+        before = h.get(quantity)
+        if before is not None and h.get("code_version") != (r.record.code_version if r.record else None):
+            word = "rose" if value > before else "fell" if value < before else "stayed"
+            return f"{word} from {before:.4g} with code {h['code_version']}"
+    return ""
 
 
 def checks(results: list[RunResult]) -> list[Check]:
@@ -63,7 +75,7 @@ def checks(results: list[RunResult]) -> list[Check]:
             else:
                 value = measure(r.errors)
             out.append(Check(r.run.scene.name, str(r.run.scene.path), r.run.tier, r.run.solver, quantity, value,
-                             table[quantity], table["why"], problem))
+                             table[quantity], table["why"], problem, _earlier(r, quantity, value)))
     return out
 
 

@@ -573,7 +573,8 @@ def write_report(campaign: Campaign, store: str | Path = "results", reports: str
     if all_checks:
         doc.table(pd.DataFrame([{**dataclasses.asdict(c), "passed": c.passed} for c in all_checks]), "checks",
                   caption(results, version, settings=False), show=["scene", "tier", "solver", "quantity", "value",
-                                                                      "threshold", "passed", "problem", "why"])
+                                                                      "threshold", "passed", "problem", "earlier",
+                                                                      "why"])
     else:
         doc.text("No scene of this campaign declares a check.")
 

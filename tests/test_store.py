@@ -167,6 +167,10 @@ def test_history_keeps_the_numbers_of_results_by_other_code(tmp_path):
     assert earlier["code_version"] == "0.0.1+sph-old" and earlier["cpu_s"] == 99.0
     assert earlier["calibrated_cost"] == pytest.approx(99.0 / record["machine"]["calibration_s"])
     assert earlier["front_speed_rel_error"] is not None
+    from comparisons.check import checks
+    from comparisons.results import load_results
+    [check] = [c for c in checks(load_results(campaign, results)) if c.solver == "sph"]
+    assert f"from {earlier['front_speed_rel_error']:.4g} with code 0.0.1+sph-old" in check.line()
     html = write_report(campaign, results, tmp_path / "r")
     history = pd.read_csv(html.parent / "history.csv")
     assert list(history.result) == ["current", "earlier"] and history.code_version.iloc[1] == "0.0.1+sph-old"
