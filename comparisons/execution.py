@@ -246,10 +246,16 @@ def dask_client(jobs: int, scheduler: str | None):
         return
     threads = str(worker_threads(jobs))
     env = {"NUMBA_NUM_THREADS": threads, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \
-            LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None,
-                         env=env) as cluster, Client(cluster) as client:
-        yield client
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None, env=env)
+        client = Client(cluster)
+        try:
+            yield client
+        finally:  # workers still running a run (a budget's end) are killed; their closing may time out
+            with contextlib.suppress(TimeoutError, OSError):
+                client.close()
+            with contextlib.suppress(TimeoutError, OSError):
+                cluster.close()
 
 
 def plan(runs: list[Run], seconds: dict[str, float], workers: int, budget_s: float | None) -> list[Run]:
