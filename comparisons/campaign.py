@@ -78,11 +78,6 @@ class Run:
         """The run's grid size in m: particle spacing, cell size or SWE sampling interval."""
         return REGISTRY[self.solver].resolution(self.scene)
 
-    def work(self) -> float:
-        """Relative cost (the adapter's cost model); used to order the runs and to scale the time left from the
-        runs already done."""
-        return REGISTRY[self.solver].work(self.scene)
-
 
 @dataclass(frozen=True)
 class Campaign:

@@ -21,7 +21,7 @@ import os
 import sys
 import time
 import uuid
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -144,7 +144,6 @@ def status(campaign: Campaign, store: Path, model: CostModel) -> list[EntryStatu
 # --- execution ------------------------------------------------------------------------------------------------
 def _unfinished(run: Run, why: str) -> RunRecord:
     """The `failed` record of a run that could not be run (written to its runs folder)."""
-    from dataclasses import asdict
     return RunRecord(scene=run.scene.name, scene_file=str(run.scene.path), scene_digest=run.scene.digest(run.solver),
                      solver=run.solver, status="failed", reason=why, effects=scene_effects(run.scene),
                      parameters=asdict(REGISTRY[run.solver].settings(run.scene)))

@@ -13,7 +13,7 @@ from comparisons.cli import main
 from comparisons.contract import OutputError, RunRecord, read_run, write_run
 from comparisons.execution import CostModel, status, store_run, validate
 from comparisons.report import DATE_LINE, write_report
-from test_campaign import TINY, write_campaign
+from test_campaign import write_campaign
 
 CAMPAIGN = 'scenes = ["TINY"]\nsolvers = ["swe", "sph"]\n[tiers.a]\n'
 
