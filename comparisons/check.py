@@ -15,6 +15,8 @@ from comparisons.results import Errors, RunResult
 MEASURES: dict[str, Callable[[Errors], float]] = {
     "front_speed_rel_error": lambda e: e.front_speed_rel_error,
     "profile_l1": lambda e: e.profile_l1,
+    "contact_position_rel_error": lambda e: e.contact_position_rel_error,
+    "contact_speed_rel_error": lambda e: e.contact_speed_rel_error,
 }
 
 
@@ -80,11 +82,11 @@ def checks(results: list[RunResult]) -> list[Check]:
 
 
 AGREEMENT_SPACINGS = 0.25  # two runs of the same code agree when their positions differ by at most this many grid sizes
-AGREEMENT_POSITIONS = {"fronts": "x_front", "profiles": "eta", "interface": "x_interface"}
+AGREEMENT_POSITIONS = {"fronts": "x_front", "profiles": "eta"}
 
 
 def agreement(results: list[RunResult], reference: list[RunResult]) -> list[Check]:
-    """One check per run that is current and ok in both: its fronts, free surface and interface agree with the
+    """One check per run that is current and ok in both: its fronts and free surface agree with the
     reference entry's (another store, or a fresh run of the same code) within AGREEMENT_SPACINGS grid sizes at
     every shared sample. The same code on another machine may round differently (its vector width), so not bit
     for bit."""

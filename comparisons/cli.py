@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from comparisons.adapters import SOLVERS
@@ -37,6 +38,8 @@ def _validate(name: str, args, store: str) -> tuple[Campaign, int]:
     from comparisons.campaign import load_campaign
     from comparisons.execution import validate
     campaign = load_campaign(name, limits=not getattr(args, "no_limits", False))
+    if getattr(args, "solver", None):  # a sitting for some solvers only (the others' entries are left as they are)
+        campaign = replace(campaign, solvers=tuple(s for s in campaign.solvers if s in args.solver))
     where = f"the cluster at {args.scheduler}" if getattr(args, "scheduler", None) else f"{args.jobs} local worker(s)"
     budget = getattr(args, "budget", None)
     print(f"campaign {campaign.name}: {len(campaign.runs)} runs on {where}, store {store}"
@@ -53,7 +56,7 @@ def _validate(name: str, args, store: str) -> tuple[Campaign, int]:
     failed = sum(o.record is not None and o.record.status == "failed" for o in outcomes)
     ran = sum(o.record is not None and not o.cached for o in outcomes)
     left = sum(o.record is None for o in outcomes)
-    unstored = sum(bool(o.store_problem) for o in outcomes)
+    unstored = sum(bool(o.store_problem) and o.record is not None for o in outcomes)  # budget stops are not errors
     print(f"\n{len(outcomes)} runs: {ran} run, {sum(o.cached for o in outcomes)} reused from the store, {failed} "
           f"failed, {left} left for a later call, {unstored} not stored")
     return campaign, 1 if failed or unstored else 0
@@ -195,6 +198,8 @@ def main(argv=None) -> int:
     p.add_argument("--scheduler", help="address of a Dask scheduler to run on instead (e.g. tcp://host:8786)")
     p.add_argument("--budget", type=_duration, help="wall time to stay within, e.g. 150m, 2h, 90s: the runs that "
                    "fit it, longest first; the rest are left for a later call")
+    p.add_argument("--solver", action="append", choices=SOLVERS, help="only this solver's runs (repeatable), "
+                   "for example to keep one solver's long runs going while another's code changes")
     p.set_defaults(func=cmd_validate)
     p = sub.add_parser("status", help="each entry of a campaign in the store: current, stale, missing or failed, "
                        "and the expected cost of each run it needs")

@@ -5,7 +5,9 @@ Under `<out>/<scene name>/<solver>/`:
                seconds, steps, degrees of freedom, effects, and a SHA-256 of every data file;
 - `fronts.csv`     t, x_front                (tank coordinates, m)
 - `profiles.csv`   t, x, eta                 (free-surface height above the bed at the output times)
-- `interface.csv`  t, y, x_interface         (when the scene asks for the interface)
+- `share.csv`      t, x, y, phi, psi         (when the scene asks for the interface, at every output time: water
+                                              fraction and reservoir share over the mixing zone at the scene's
+                                              interface smoothing length, comparisons.share; SPH and VOF)
 - `velocity.csv`   t, x, u                   (depth-averaged, when the scene asks for velocity)
 - `field.csv`      t, x, y, phi, psi, u, v   (at the scene's field times, wet grid points only: water fraction,
                                               reservoir share of the water (NaN without tracking), velocity)
@@ -31,7 +33,7 @@ STATUSES = ("ok", "failed", "not-applicable")
 COLUMNS = {
     "fronts": ("t", "x_front"),
     "profiles": ("t", "x", "eta"),
-    "interface": ("t", "y", "x_interface"),
+    "share": ("t", "x", "y", "phi", "psi"),
     "velocity": ("t", "x", "u"),
     "field": ("t", "x", "y", "phi", "psi", "u", "v"),
 }

@@ -372,7 +372,10 @@ def _collect(futures: dict, keys: dict[str, Run], out: Path, outcomes: dict, bar
     pending = set(futures)
     while pending:
         timeout = None if deadline is None else max(deadline - time.monotonic(), 0.0)
-        done, pending = wait(pending, timeout=timeout, return_when="FIRST_COMPLETED")
+        try:
+            done, pending = wait(pending, timeout=timeout, return_when="FIRST_COMPLETED")
+        except TimeoutError:  # distributed.wait raises at its timeout instead of returning nothing done
+            done = set()
         for future in done:
             key, run = futures[future], keys[futures[future]]
             try:

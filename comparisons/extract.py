@@ -43,23 +43,6 @@ def front_speed(t: np.ndarray, x_front: np.ndarray, window: tuple[float, ...] = 
     return float(np.polyfit(t[keep], x[keep], 1)[0])
 
 
-def interface_in_rows(share: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Reservoir/tail interface in each row of a reservoir-share field (NaN outside the water): the most
-    downstream x where the share crosses 0.5 from above into tail water (linear between grid points); NaN
-    where a row holds no such crossing (for instance above the tail water, where the reservoir meets air).
-    The one rule for every solver: SPH passes psi, VOF the normalised tracer."""
-    out = np.full(share.shape[0], np.nan)
-    for j, row in enumerate(share):
-        res = np.nonzero(row >= 0.5)[0]
-        if res.size == 0:
-            continue
-        i = res[-1]
-        if i + 1 < row.size and np.isfinite(row[i + 1]):
-            a, b = row[i], row[i + 1]
-            out[j] = x[i] + (a - 0.5) / (a - b) * (x[i + 1] - x[i])
-    return out
-
-
 def field_table(t: float, x: np.ndarray, y: np.ndarray, phi, psi, u, v, max_columns: int = 2000) -> dict:
     """The `field.csv` rows of one time from gridded fields (rows = y): wet points (phi >= 0.5) only, every
     k-th column so that at most `max_columns` remain."""

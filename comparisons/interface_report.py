@@ -1,6 +1,8 @@
-"""The report's interface sections (Jian et al. 2015, sections 4 and 5): measurements of `comparisons.interfaces`
-on every run read ok, figures like the study's Figures 5-7 and 11-17, and the case-C table beside the study's
-numbers. Only scenes whose name starts with sec4_ or sec5_ and that ask for the interface are drawn here.
+"""The report's interface sections (Jian et al. 2015, sections 4 and 5): the measurements of
+`comparisons.interfaces` on every run read ok, all from its reservoir-share field (share.csv), with the
+psi = 0.5 lines of that field drawn in the figures (like the study's Figures 5-7 and 11-17), the case-C table
+beside the study's numbers, and the measurement's own convergence across spacings. Only scenes whose name starts
+with sec4_ or sec5_ and that ask for the interface are drawn here.
 """
 from __future__ import annotations
 
@@ -10,9 +12,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from comparisons.interfaces import (EQUILIBRIUM_TOLERANCE, NORMALISED_BREAK, behind_bore_velocity, equilibrium_time,
-                                    grid_at, interface_speed, near_field, normalised_slopes, rows_at, shapes,
-                                    uniform_state_window)
+from comparisons.interfaces import (EQUILIBRIUM_TOLERANCE, NORMALISED_TOP, behind_bore_velocity, contact_speed,
+                                    equilibrium_time, grid_at, interface_line, interface_speed, near_field,
+                                    share_at, shapes, smoothed, uniform_state_window)
 from comparisons.adapters import REGISTRY
 from comparisons.adapters.swe import solution
 from comparisons.results import RunResult
@@ -27,6 +29,10 @@ STUDY_C = {
 }
 STUDY_EQUILIBRIUM_S = 20.0
 SIMULATED = tuple(name for name, a in REGISTRY.items() if not a.reference)  # the solvers that mix the waters
+# The largest change between the two finest spacings that leaves a quantity converged: 5 deg in a slope (less
+# than the study's 12 deg between its slopes above and below mid-depth), 5 % in a length, speed or share.
+CONVERGED_DEG = 5.0
+CONVERGED_REL = 0.05
 
 
 def has_tables(r: RunResult, *tables: str) -> bool:
@@ -38,13 +44,16 @@ def near_field_rows(results: list[RunResult]) -> pd.DataFrame:
     rows = []
     for r in results:
         s = r.run.scene
-        if not s.name.startswith("sec4_") or not has_tables(r, "interface", "field", "fronts"):
+        if not s.name.startswith("sec4_") or not has_tables(r, "share", "fronts"):
             continue
         f = r.tables["fronts"]
         for t in s.field_times:
-            nf = near_field(t, r.tables["interface"], r.tables["field"], float(np.interp(t, f.t, f.x_front)),
-                            s.h0, s.h1)
+            g = share_at(r.tables["share"], t)
+            if g is None:
+                continue
+            nf = near_field(t, g, float(np.interp(t, f.t, f.x_front)), s.h0, s.h1)
             rows.append({"scene": s.name, "tier": r.run.tier, "solver": r.run.solver, "h1_m": s.h1, "t_s": t,
+                         "spacing_m": r.resolution, "smoothing_m": g.smoothing,
                          "inclination_deg": nf.inclination_deg,
                          "lean": "downstream" if nf.inclination_deg < 90 else "upstream",
                          "front_x_m": nf.front_x, "tail_share_of_front": nf.tail_share_front,
@@ -52,10 +61,18 @@ def near_field_rows(results: list[RunResult]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _draw_line(ax, r: RunResult, t: float, **style) -> None:
+    """The psi = 0.5 line of the run's share field at time t (the interface the numbers are taken from)."""
+    g = share_at(r.tables["share"], t) if "share" in r.tables else None
+    line = interface_line(g) if g is not None else None
+    if line is not None:
+        ax.plot(line[0], line[1], **style)
+
+
 def near_field_figure(scene, runs: dict[str, RunResult], rows: pd.DataFrame, frames: dict[float, dict]):
     """Particles coloured by body at each field time (SPH), or the VOF reservoir share; numbers under each."""
     times = scene.field_times
-    solvers = [s for s in SIMULATED if s in runs and has_tables(runs[s], "field")]
+    solvers = [s for s in SIMULATED if s in runs and has_tables(runs[s], "share")]
     fig, axes = plt.subplots(len(times), len(solvers), figsize=(10 * len(solvers), 1.9 * len(times) + 0.6),
                              squeeze=False)
     x_hi = min(scene.length, float(rows.front_x_m.max()) + 0.1) if not rows.empty else scene.length
@@ -68,8 +85,11 @@ def near_field_figure(scene, runs: dict[str, RunResult], rows: pd.DataFrame, fra
                     sel = p["body"] == body
                     ax.scatter(p["x"][sel], p["y"][sel], s=0.5, c=colour, lw=0)
             else:
-                g = grid_at(r.tables["field"], t)
-                ax.pcolormesh(g.x, g.y, g.psi, cmap="coolwarm_r", vmin=0, vmax=1, shading="nearest")
+                g = share_at(r.tables["share"], t)
+                if g is not None:
+                    ax.pcolormesh(g.x, g.y, np.where(g.wet, g.psi, np.nan), cmap="coolwarm_r", vmin=0, vmax=1,
+                                  shading="nearest")
+            _draw_line(ax, r, t, color="k", lw=0.8)
             m = rows[(rows.solver == solver) & np.isclose(rows.t_s, t)]
             if not m.empty:
                 m = m.iloc[0]
@@ -83,7 +103,8 @@ def near_field_figure(scene, runs: dict[str, RunResult], rows: pd.DataFrame, fra
             ax.set_aspect("equal")
             ax.set_ylabel("y (m)")
         axes[-1, c].set_xlabel("x (m)")
-    fig.suptitle(f"{scene.name}: reservoir water (blue) and tail water (orange)", fontsize=10)
+    fig.suptitle(f"{scene.name}: reservoir water (blue) and tail water (orange); black: the psi = 0.5 line of the "
+                 "share field the numbers are measured on", fontsize=10)
     fig.tight_layout()
     return fig
 
@@ -93,70 +114,115 @@ def channel_rows(results: list[RunResult]) -> pd.DataFrame:
     rows = []
     for r in results:
         s = r.run.scene
-        if not s.name.startswith("sec5_") or not has_tables(r, "interface"):
+        if not s.name.startswith("sec5_") or not has_tables(r, "share"):
             continue
         swe = solution(s)
-        found = shapes(r.tables["interface"])
-        if not found:
+        found = shapes(r.tables["share"], s.interface_bed_height)
+        if len(found) < 2:
             continue
         t = np.array([f.t for f in found])
         t_eq = equilibrium_time(t, [f.span for f in found])
         last = found[-1]
-        lower, upper = normalised_slopes(last, *rows_at(r.tables["interface"], last.t))
         u = behind_bore_velocity(r.tables["velocity"], swe, s.end_time) if "velocity" in r.tables else math.nan
         study = STUDY_C.get(s.h1, {})
         rows.append({
-            "scene": s.name, "tier": r.run.tier, "solver": r.run.solver, "h1_m": s.h1, "u2_swe_m_s": swe.u2,
-            "u_behind_bore_m_s": u, "velocity_deficit": 1.0 - u / swe.u2, "study_deficit": study.get("deficit"),
-            "interface_speed_m_s": interface_speed(found, t_eq if np.isfinite(t_eq) else t[len(t) // 2]),
-            "study_u_equilibrium_m_s": study.get("u_equilibrium"),
+            "scene": s.name, "tier": r.run.tier, "solver": r.run.solver, "h1_m": s.h1, "spacing_m": r.resolution,
+            "smoothing_m": 2.0 * float(np.min(np.diff(np.unique(r.tables["share"].x)))),
+            "u2_swe_m_s": swe.u2, "u_behind_bore_m_s": u, "velocity_deficit": 1.0 - u / swe.u2,
+            "study_deficit": study.get("deficit"),
+            "interface_speed_m_s": interface_speed(found, t_eq), "study_u_equilibrium_m_s": study.get("u_equilibrium"),
+            "contact_speed_m_s": contact_speed(found, s.window),
             "slope_below_deg": last.slope_below_deg, "slope_above_deg": last.slope_above_deg,
             "study_slope_below_deg": study.get("slope_below_deg"),
             "study_slope_above_deg": study.get("slope_above_deg"),
             "equilibrium_time_s": t_eq, "study_equilibrium_time_s": STUDY_EQUILIBRIUM_S,
-            "span_m": last.span, "mixing_depth_m": last.depth,
-            "normalised_slope_below_0.8_deg": lower, "normalised_slope_above_0.8_deg": upper,
-            "interface_minus_contact_m": last.x_mid - float(swe.contact(last.t)),
+            "span_m": last.span, "mixing_depth_m": last.depth, "span_per_h1": last.span / s.h1,
+            "normalised_slope_deg": last.normalised_slope_deg, "normalised_top_slope_deg": last.normalised_top_slope_deg,
+            "contact_minus_swe_m": last.contact_x - float(swe.contact(last.t)),
             "contact_travel_m": swe.u2 * last.t, "t_s": last.t,
         })
-    return pd.DataFrame(rows).sort_values(["solver", "h1_m"], ignore_index=True) if rows else pd.DataFrame()
+    return pd.DataFrame(rows).sort_values(["solver", "h1_m", "spacing_m"], ignore_index=True) if rows else pd.DataFrame()
+
+
+# Per quantity of the convergence table: its column and whether it is an angle (else compared relatively).
+CONVERGENCE = {
+    "slope_below_deg": True, "slope_above_deg": True, "normalised_slope_deg": True,
+    "normalised_top_slope_deg": True, "span_m": False, "mixing_depth_m": False, "equilibrium_time_s": False,
+    "interface_speed_m_s": False, "contact_speed_m_s": False, "velocity_deficit": False,
+    "inclination_deg": True, "tail_share_of_front": False, "surface_layer_length_m": False,
+    "surface_layer_thickness_m": False,
+}
+
+
+def convergence_rows(channel: pd.DataFrame, near: pd.DataFrame) -> pd.DataFrame:
+    """Every quantity of every scene, solver (and snapshot time) measured at two or more spacings: its values
+    from the finest spacing down, their spread, the change between the two finest and whether that change is
+    within CONVERGED_DEG (angles) or CONVERGED_REL (the rest) of the finest value."""
+    rows = []
+    for table, keys in ((channel, ["scene", "solver"]), (near, ["scene", "solver", "t_s"])):
+        if table.empty:
+            continue
+        for key, group in table.groupby(keys):
+            group = group.sort_values("spacing_m")
+            if group.spacing_m.nunique() < 2:
+                continue
+            for quantity, angle in CONVERGENCE.items():
+                if quantity not in group:
+                    continue
+                v = group[quantity].to_numpy(float)
+                change = abs(v[1] - v[0])
+                bound = CONVERGED_DEG if angle else CONVERGED_REL * abs(v[0])
+                verdict = ("converged" if change <= bound else "not converged") if np.isfinite(change) else "no value"
+                rows.append({**dict(zip(keys, key if isinstance(key, tuple) else (key,))), "quantity": quantity,
+                             "spacings_m": ", ".join(f"{d:g}" for d in group.spacing_m),
+                             "smoothing_m": ", ".join(f"{d:g}" for d in group.smoothing_m),
+                             "values": ", ".join(f"{x:.4g}" for x in v), "spread": float(np.ptp(v)),
+                             "finest_two_change": change, "bound": bound, "verdict": verdict})
+    return pd.DataFrame(rows)
 
 
 def _channel_runs(results: list[RunResult]) -> dict[str, list[RunResult]]:
+    """Per simulating solver, its finest run of each section-5 scene with a share field, by h1."""
+    finest: dict[tuple[str, str], RunResult] = {}
+    for r in results:
+        if r.run.scene.name.startswith("sec5_") and r.run.solver in SIMULATED and has_tables(r, "share"):
+            key = (r.run.solver, r.run.scene.name)
+            if key not in finest or r.resolution < finest[key].resolution:
+                finest[key] = r
     out: dict[str, list[RunResult]] = {}
-    for r in sorted(results, key=lambda r: r.run.scene.h1):
-        if r.run.scene.name.startswith("sec5_") and r.run.solver in SIMULATED and has_tables(r, "interface"):
-            out.setdefault(r.run.solver, []).append(r)
+    for (solver, _), r in sorted(finest.items(), key=lambda kv: kv[1].run.scene.h1):
+        out.setdefault(solver, []).append(r)
     return out
 
 
 def interface_history_figure(scene, runs: dict[str, RunResult]):
-    """The interface at every output time relative to SWE's contact x0 + u2 t, and its span over time with
-    the equilibrium time (Figures 12 and 14)."""
+    """The interface (psi = 0.5 line) at every output time relative to SWE's contact x0 + u2 t, and its span
+    over time, raw and smoothed, with the equilibrium time (Figures 12 and 14)."""
     swe = solution(scene)
-    solvers = [s for s in SIMULATED if s in runs and has_tables(runs[s], "interface")]
+    solvers = [s for s in SIMULATED if s in runs and has_tables(runs[s], "share")]
     fig, axes = plt.subplots(len(solvers), 2, figsize=(11, 3.2 * len(solvers)), squeeze=False)
     cmap = plt.get_cmap("viridis")
     for (ax, ax_s), solver in zip(axes, solvers):
-        table = runs[solver].tables["interface"]
-        found = shapes(table)
+        found = shapes(runs[solver].tables["share"], scene.interface_bed_height)
         for f in found:
-            y, x = rows_at(table, f.t)
-            ax.plot(x - float(swe.contact(f.t)), y, color=cmap(f.t / scene.end_time), lw=1)
+            ax.plot(f.line_x - float(swe.contact(f.t)), f.line_y, color=cmap(f.t / scene.end_time), lw=1)
         ax.axvline(0.0, color="tab:red", ls="--", lw=0.8, label="SWE contact x0 + u2 t")
         ax.set_xlabel("x − (x0 + u2 t) (m)")
         ax.set_ylabel("y (m)")
         ax.set_title(f"{REGISTRY[solver].label}: interface every output time (colour: t from 0 to "
                      f"{scene.end_time:g} s)", fontsize=9, loc="left")
         ax.legend(fontsize=7)
+        if not found:
+            continue
         t = np.array([f.t for f in found])
         span = np.array([f.span for f in found])
         t_eq = equilibrium_time(t, span)
-        ax_s.plot(t, span, "o-", ms=3, color="tab:blue", label="span x_surface − x_bed")
+        ax_s.plot(t, span, "o", ms=3, color="tab:blue", label="span x_surface − x_bed")
+        ax_s.plot(t, smoothed(span), "-", color="tab:blue", lw=1, label="smoothed")
         ax_s.plot(t, [f.depth for f in found], "s-", ms=3, color="0.4", label="mixing-zone depth")
         if np.isfinite(t_eq):
-            ax_s.axvline(t_eq, color="tab:green", ls=":", label=f"equilibrium ({t_eq:g} s; span within "
-                         f"{EQUILIBRIUM_TOLERANCE:.0%} of its last value)")
+            ax_s.axvline(t_eq, color="tab:green", ls=":", label=f"equilibrium ({t_eq:g} s; smoothed span within "
+                         f"{EQUILIBRIUM_TOLERANCE:.0%} of its settled value)")
         ax_s.axvline(STUDY_EQUILIBRIUM_S, color="0.6", ls="--", lw=0.8, label="study: about 20 s")
         ax_s.set_xlabel("t (s)")
         ax_s.set_ylabel("m")
@@ -168,28 +234,31 @@ def interface_history_figure(scene, runs: dict[str, RunResult]):
 
 def final_interfaces_figure(results: list[RunResult]):
     """Final interfaces of every h1 from their bed points (Figure 15) and normalised by span and mixing-zone
-    depth (Figure 17), one row per solver."""
+    depth (Figure 17), one row per solver, the finest run of each scene."""
     by_solver = _channel_runs(results)
     fig, axes = plt.subplots(len(by_solver), 2, figsize=(11, 3.6 * len(by_solver)), squeeze=False)
     cmap = plt.get_cmap("plasma")
     for (ax, ax_n), (solver, runs) in zip(axes, by_solver.items()):
         for r in runs:
-            table = r.tables["interface"]
-            last = shapes(table)[-1]
-            y, x = rows_at(table, last.t)
+            found = shapes(r.tables["share"], r.run.scene.interface_bed_height)
+            if not found:
+                continue
+            last = found[-1]
             colour = cmap(r.run.scene.h1 / r.run.scene.h0)
-            ax.plot(x - last.x_bed, y, color=colour, label=f"h1 = {r.run.scene.h1:g} m")
-            ax_n.plot(*last.normalised(y, x), color=colour, label=f"h1 = {r.run.scene.h1:g} m")
+            label = f"h1 = {r.run.scene.h1:g} m ({r.run.tier})"
+            ax.plot(last.line_x - last.x_bed, last.line_y, color=colour, label=label)
+            ax_n.plot(*last.normalised(), color=colour, label=label)
         ax_n.plot([0, 1], [0, 1], color="0.5", ls="--", lw=0.8, label="45° (the study's overall slope)")
-        ax_n.axhline(NORMALISED_BREAK, color="0.8", lw=0.6)
+        ax_n.axhspan(*NORMALISED_TOP, color="0.92", lw=0)
         ax.set_xlabel("x − x_bed (m)")
         ax.set_ylabel("y (m)")
         ax.set_title(f"{REGISTRY[solver].label}: interfaces at the last output time", fontsize=9, loc="left")
         ax_n.set_xlabel("(x − x_bed) / span")
         ax_n.set_ylabel("(y − y_bed) / mixing-zone depth")
-        ax_n.set_title(f"{REGISTRY[solver].label}: normalised", fontsize=9, loc="left")
-        ax.legend(fontsize=7)
-        ax_n.legend(fontsize=7)
+        ax_n.set_title(f"{REGISTRY[solver].label}: normalised (grey: the band of the top slope)", fontsize=9,
+                       loc="left")
+        ax.legend(fontsize=6)
+        ax_n.legend(fontsize=6)
     fig.tight_layout()
     return fig
 
@@ -237,6 +306,7 @@ def mixing_velocity_figure(results: list[RunResult]):
         g = grid_at(r.tables["field"], t)
         cols = (g.x > x_c - 40) & (g.x < x_c + 40)
         ax.pcolormesh(g.x[cols], g.y, g.psi[:, cols], cmap="coolwarm_r", vmin=0, vmax=1, shading="nearest")
+        _draw_line(ax, r, t, color="k", lw=0.8)
         X, Y = np.meshgrid(g.x[cols], g.y)
         step = max(1, int(np.ceil(cols.sum() / 40)))
         ax.quiver(X[:, ::step], Y[:, ::step], g.u[:, cols][:, ::step], g.v[:, cols][:, ::step], scale=150, width=0.002)

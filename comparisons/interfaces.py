@@ -1,25 +1,42 @@
-"""Measurements of the water-water interface (Jian et al. 2015, sections 4 and 5) from any solver's common
-outputs: `interface.csv` (x of the reservoir/tail boundary at each height, see `extract.interface_in_rows`)
-and `field.csv` (water fraction phi, reservoir share psi and velocity on a grid).
+"""Measurements of the water-water interface (Jian et al. 2015, sections 4 and 5), all taken from one field: the
+reservoir share psi at the scene's smoothing length L (`share.csv`, comparisons.share), the same for SPH and VOF.
+The interface is the psi = 0.5 line of that field inside the water (phi >= 0.5), traced by marching squares
+(scikit-image `measure.find_contours`, which interpolates linearly along grid edges and leaves out NaN points: the
+field is on a uniform grid, so the lighter of the two libraries the design allows is enough; pyvista would only
+pay for itself on a VOF mesh that is not uniform). Of the lines found, the interface is the longest.
 
 Long channel (section 5, Figures 12-17), at each output time:
-- bed point: the interface at its lowest height (the extraction starts one resolution above the bed);
-  surface point: at its highest height; span s = x_surface - x_bed; mixing-zone depth d = y_surface - y_bed;
-- slopes: the inclination from the horizontal, atan2(1, a), of the least-squares line x = a y + b through
-  the rows below and above mid-depth (90 deg = vertical, below 90 = leaning downstream with height);
-- normalised interface: ((x - x_bed) / s, (y - y_bed) / d). Its chord is 45 deg by construction; what it
-  shows is the shape, for instance a milder slope above 80 % of the depth;
-- equilibrium time: the first output time from which the span stays within EQUILIBRIUM_TOLERANCE of its
-  last value, provided that it then stays so for at least SETTLED_SHARE of the run (else: not settled);
-- interface speed: the least-squares slope of the mid-depth interface position over the equilibrium times;
+- mixing-zone depth d = y_surface - y_bed, from `interface.bed_height` above the bed (the study traced the
+  interface from one particle size up) to the line's highest point, where it meets the free surface;
+- slopes: the inclination from the horizontal, atan2(1, a), of the least-squares line x = a y + b through the
+  line (resampled evenly along its length) between BANDS of the depth: 10-50 % (below mid-depth) and 50-90 %
+  (above), leaving out the ends, where the smoothing bends it (90 deg = vertical, below 90 = leaning downstream
+  with height); the whole-line slope is the fit over 10-90 %;
+- bed point and surface point: where the lower fit reaches the bed height and the upper fit the surface. Within
+  about 2L of the bed and of the surface the field's smoothing bends the traced line (at the bed its mirror
+  image makes it meet the bed at right angles), by an amount set by L and not by the flow; continuing the
+  bands' fits to the ends gives the points a sharp field would give for an interface straight in each band;
+  span s = x_surface - x_bed;
+- normalised interface ((x - x_bed) / s, (y - y_bed) / d); its overall slope is the same fit over the whole
+  normalised line between 10 and 90 % (the ends left out as above), so that a curved or kinked interface can
+  differ from the study's 45 deg (the chord is 45 deg by construction and is not used); its top slope is the
+  fit over NORMALISED_TOP (the study: milder above 80 %);
+- contact: the volume-equivalent position x_lo + integral of sigma(x) dx over the mixing zone, with sigma the
+  reservoir share of a column's water: the vertical line that leaves as much tail water upstream of it as
+  reservoir water downstream. It is where SWE's contact discontinuity x0 + u2 t is, whatever the interface's
+  shape, so it is checked against it;
+- equilibrium time: the span history smoothed by a centred mean over SMOOTHING_OUTPUTS output times settles
+  when it stays within EQUILIBRIUM_TOLERANCE of its mean over the last SETTLED_SHARE of the run; the first
+  time from which it stays so (NaN: not settled, the last stretch itself varies by more than the tolerance);
+- interface speed: the least-squares dx_mid/dt of the mid-depth position after the equilibrium time (over the
+  last half of the run when it has not settled); contact speed: the same of the contact over the scene's window;
 - velocity deficit: 1 - U / u2, with U the mean depth-averaged velocity over the middle half of the SWE
   uniform state (between the fan's downstream edge and the bore), where SWE gives exactly u2.
-Near field (section 4, Figures 5-7), at each field time:
-- inclination of the whole interface line (same definition);
+Near field (section 4, Figures 5-7), at each snapshot, on the same field:
+- inclination of the line between 10 and 90 % of its depth (same fit);
 - tail share of the plunging front: the tail-water share of the water above h1 within h0 behind the front;
-- surface layer: the longest run of columns upstream of the front whose top is tail water lying on
-  reservoir water, its length and its mean thickness (the tail water from the surface down to the
-  first reservoir point).
+- surface layer: the longest run of columns upstream of the front whose top is tail water (psi < 0.5) lying on
+  reservoir water, its length and its mean thickness (from the surface down to the highest reservoir point).
 """
 from __future__ import annotations
 
@@ -29,13 +46,16 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
+from skimage.measure import find_contours
 
 if TYPE_CHECKING:
     from comparisons.adapters.swe import Solution
 
-EQUILIBRIUM_TOLERANCE = 0.1  # of the last span
-SETTLED_SHARE = 0.25  # of the last output time
-NORMALISED_BREAK = 0.8  # the study: "milder above 80 % of the depth"
+BANDS = {"below": (0.1, 0.5), "above": (0.5, 0.9), "whole": (0.1, 0.9)}  # shares of the mixing-zone depth
+NORMALISED_TOP = (0.8, 0.95)  # the study: "milder above 80 % of the depth"; the top 5 % left out as above
+EQUILIBRIUM_TOLERANCE = 0.1  # of the settled span
+SMOOTHING_OUTPUTS = 3  # output times in the centred mean of the span history
+SETTLED_SHARE = 0.25  # of the run: the stretch the settled span is taken over
 
 
 def inclination_deg(y: np.ndarray, x: np.ndarray) -> float:
@@ -48,16 +68,107 @@ def inclination_deg(y: np.ndarray, x: np.ndarray) -> float:
 
 
 @dataclass(frozen=True)
+class ShareGrid:
+    """One time of share.csv back on its grid (rows = y); NaN where no point was stored."""
+    x: np.ndarray
+    y: np.ndarray
+    phi: np.ndarray
+    psi: np.ndarray
+
+    @property
+    def spacing(self) -> float:
+        return float(self.x[1] - self.x[0]) if self.x.size > 1 else float(self.y[1] - self.y[0])
+
+    @property
+    def smoothing(self) -> float:
+        """L: the grid's spacing is L/2 (comparisons.share)."""
+        return 2.0 * self.spacing
+
+    @property
+    def wet(self) -> np.ndarray:
+        return np.nan_to_num(self.phi) >= 0.5
+
+
+def share_at(table: pd.DataFrame, t: float) -> ShareGrid | None:
+    """The share field at output time t (None when the table holds no point then)."""
+    d = table[np.isclose(table.t, t, rtol=0, atol=1e-9)]
+    if len(d) < 4:
+        return None
+    dx = float(np.min(np.diff(np.unique(d.x)))) if d.x.nunique() > 1 else float(np.min(np.diff(np.unique(d.y))))
+    i = np.rint((d.x.to_numpy() - d.x.min()) / dx).astype(int)
+    j = np.rint(d.y.to_numpy() / dx).astype(int)
+    phi, psi = np.full((j.max() + 1, i.max() + 1), np.nan), np.full((j.max() + 1, i.max() + 1), np.nan)
+    phi[j, i], psi[j, i] = d.phi.to_numpy(), d.psi.to_numpy()
+    return ShareGrid(float(d.x.min()) + dx * np.arange(i.max() + 1), dx * np.arange(j.max() + 1), phi, psi)
+
+
+def interface_line(g: ShareGrid) -> tuple[np.ndarray, np.ndarray] | None:
+    """(x, y) of the psi = 0.5 line inside the water, the longest one, from its lower end; None when none."""
+    psi = np.where(g.wet, g.psi, np.nan)
+    best, best_len = None, 0.0
+    for c in find_contours(psi, 0.5):
+        x, y = g.x[0] + c[:, 1] * g.spacing, g.y[0] + c[:, 0] * g.spacing
+        length = float(np.hypot(np.diff(x), np.diff(y)).sum())
+        if length > best_len:
+            best, best_len = (x, y), length
+    if best is None or best_len == 0.0:
+        return None
+    x, y = best
+    return (x, y) if y[0] <= y[-1] else (x[::-1], y[::-1])
+
+
+def resample(x: np.ndarray, y: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points evenly spaced along a polyline (so that a fit weighs its length, not its vertex density)."""
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
+    at = np.linspace(0.0, s[-1], max(2, int(math.ceil(s[-1] / step)) + 1))
+    return np.interp(at, s, x), np.interp(at, s, y)
+
+
+def crossing(x: np.ndarray, y: np.ndarray, level: float) -> float:
+    """x where a polyline first reaches height `level` from its start (linear between vertices); NaN if never."""
+    above = np.nonzero(y >= level)[0]
+    if above.size == 0:
+        return float("nan")
+    k = int(above[0])
+    if k == 0:
+        return float(x[0])
+    f = (level - y[k - 1]) / (y[k] - y[k - 1])
+    return float(x[k - 1] + f * (x[k] - x[k - 1]))
+
+
+def band_slope(x: np.ndarray, y: np.ndarray, y_bed: float, depth: float, band: tuple[float, float]) -> float:
+    """Inclination (deg) of the fit x = a y + b over the points between two shares of the depth."""
+    sel = (y >= y_bed + band[0] * depth) & (y <= y_bed + band[1] * depth)
+    return inclination_deg(y[sel], x[sel])
+
+
+def contact_position(g: ShareGrid) -> float:
+    """Volume-equivalent contact: x_lo + sum over columns of sigma dx, sigma = sum_y w phi psi / sum_y w phi the
+    column's reservoir share (w = 1/2 on the bed row, which holds half a cell; phi weighs the surface rows)."""
+    w = np.nan_to_num(g.phi) * np.where(np.arange(g.y.size) == 0, 0.5, 1.0)[:, None]
+    water = w.sum(axis=0)
+    reservoir = (w * np.nan_to_num(g.psi)).sum(axis=0)
+    sigma = np.where(water > 0, reservoir / np.where(water > 0, water, 1.0), 0.0)
+    return float(g.x[0] - 0.5 * g.spacing + sigma.sum() * g.spacing)
+
+
+@dataclass(frozen=True)
 class Shape:
-    """The interface at one time (section 5 definitions, module docstring)."""
+    """The interface at one time (module docstring)."""
     t: float
     x_bed: float
     y_bed: float
     x_surface: float
     y_surface: float
-    x_mid: float  # at mid-depth
+    x_mid: float
     slope_below_deg: float
     slope_above_deg: float
+    slope_whole_deg: float
+    normalised_slope_deg: float
+    normalised_top_slope_deg: float
+    contact_x: float
+    line_x: np.ndarray
+    line_y: np.ndarray
 
     @property
     def span(self) -> float:
@@ -67,64 +178,122 @@ class Shape:
     def depth(self) -> float:
         return self.y_surface - self.y_bed
 
-    def normalised(self, y, x) -> tuple[np.ndarray, np.ndarray]:
-        """((x - x_bed) / span, (y - y_bed) / depth)."""
-        return ((np.asarray(x, float) - self.x_bed) / self.span, (np.asarray(y, float) - self.y_bed) / self.depth)
+    def normalised(self) -> tuple[np.ndarray, np.ndarray]:
+        """((x - x_bed) / span, (y - y_bed) / depth) of the line."""
+        return (self.line_x - self.x_bed) / self.span, (self.line_y - self.y_bed) / self.depth
 
 
-def rows_at(interface: pd.DataFrame, t: float) -> tuple[np.ndarray, np.ndarray]:
-    """(y, x) of the interface rows at time t with a finite x, sorted by height."""
-    d = interface[np.isclose(interface.t, t, rtol=0, atol=1e-9)]
-    d = d[np.isfinite(d.x_interface)].sort_values("y")
-    return d.y.to_numpy(), d.x_interface.to_numpy()
-
-
-def shape(t: float, y: np.ndarray, x: np.ndarray) -> Shape | None:
-    """The interface's bed and surface points, mid-depth position and slopes; None under three rows."""
-    if y.size < 3:
+def line_fit(x: np.ndarray, y: np.ndarray, lo: float, hi: float) -> tuple[float, float] | None:
+    """(a, b) of the least-squares x = a y + b through the points with lo <= y <= hi; None under two."""
+    sel = (y >= lo) & (y <= hi)
+    if sel.sum() < 2 or np.ptp(y[sel]) == 0:
         return None
-    mid = 0.5 * (y[0] + y[-1])
-    below, above = y <= mid, y >= mid
-    return Shape(t=float(t), x_bed=float(x[0]), y_bed=float(y[0]), x_surface=float(x[-1]), y_surface=float(y[-1]),
-                 x_mid=float(np.interp(mid, y, x)), slope_below_deg=inclination_deg(y[below], x[below]),
-                 slope_above_deg=inclination_deg(y[above], x[above]))
+    a, b = np.polyfit(y[sel], x[sel], 1)
+    return float(a), float(b)
 
 
-def shapes(interface: pd.DataFrame) -> list[Shape]:
-    """The interface's shape at every time of an interface table (times with under three rows left out)."""
+def shape(t: float, g: ShareGrid, bed_height: float) -> Shape | None:
+    """The interface's points, slopes and contact at one time; None without a line that rises from the bed
+    height by more than twice the smoothing length."""
+    line = interface_line(g)
+    if line is None:
+        return None
+    x, y = resample(*line, 0.25 * g.spacing)
+    return shape_of_line(t, x, y, bed_height, g.smoothing, contact_position(g))
+
+
+def shape_of_line(t: float, x: np.ndarray, y: np.ndarray, bed_height: float, smoothing: float,
+                  contact_x: float = math.nan) -> Shape | None:
+    """The module docstring's definitions applied to a line (x, y) from its lower end, evenly sampled."""
+    top = int(np.argmax(y))
+    x, y = x[: top + 1], y[: top + 1]
+    y_bed, y_surface = bed_height, float(y[-1])
+    depth = y_surface - y_bed
+    if depth <= 2.0 * smoothing:
+        return None
+    fits = {name: line_fit(x, y, y_bed + lo * depth, y_bed + hi * depth) for name, (lo, hi) in BANDS.items()}
+    if fits["below"] is None or fits["above"] is None:
+        return None
+    slopes = {name: math.degrees(math.atan2(1.0, f[0])) if f else math.nan for name, f in fits.items()}
+    x_bed = fits["below"][0] * y_bed + fits["below"][1]
+    x_surface = fits["above"][0] * y_surface + fits["above"][1]
+    span = x_surface - x_bed
+    norm_all = norm_top = float("nan")
+    if abs(span) > smoothing:
+        xi, zeta = (x - x_bed) / span, (y - y_bed) / depth
+        for_fit = (zeta >= BANDS["whole"][0]) & (zeta <= BANDS["whole"][1])
+        norm_all = inclination_deg(zeta[for_fit], xi[for_fit])
+        for_top = (zeta >= NORMALISED_TOP[0]) & (zeta <= NORMALISED_TOP[1])
+        norm_top = inclination_deg(zeta[for_top], xi[for_top])
+    return Shape(t=float(t), x_bed=x_bed, y_bed=y_bed, x_surface=x_surface, y_surface=y_surface,
+                 x_mid=crossing(x, y, y_bed + 0.5 * depth), slope_below_deg=slopes["below"],
+                 slope_above_deg=slopes["above"], slope_whole_deg=slopes["whole"], normalised_slope_deg=norm_all,
+                 normalised_top_slope_deg=norm_top, contact_x=contact_x, line_x=x, line_y=y)
+
+
+def shapes(table: pd.DataFrame, bed_height: float) -> list[Shape]:
+    """The interface's shape at every time of a share table (times without an interface left out)."""
     out = []
-    for t in np.unique(interface.t):
-        s = shape(t, *rows_at(interface, t))
+    for t in np.unique(table.t):
+        g = share_at(table, t)
+        s = shape(t, g, bed_height) if g is not None else None
         if s is not None:
             out.append(s)
     return out
 
 
+def smoothed(values, outputs: int = SMOOTHING_OUTPUTS) -> np.ndarray:
+    """Centred running mean over `outputs` values (fewer at the ends)."""
+    v = np.asarray(values, float)
+    half = outputs // 2
+    return np.array([v[max(0, k - half): k + half + 1].mean() for k in range(v.size)])
+
+
 def equilibrium_time(times, spans, tolerance: float = EQUILIBRIUM_TOLERANCE) -> float:
-    """First time from which |span / last span - 1| <= tolerance holds to the end, if that stretch lasts at
-    least SETTLED_SHARE of the last time; NaN otherwise (still changing at the end of the run)."""
-    times, spans = np.asarray(times, float), np.asarray(spans, float)
-    settled = np.abs(spans / spans[-1] - 1.0) <= tolerance
-    k = settled.size
-    while k > 0 and settled[k - 1]:
-        k -= 1
-    if k == settled.size or times[-1] - times[k] < SETTLED_SHARE * times[-1]:
+    """First time from which the smoothed span stays within `tolerance` of its mean over the last SETTLED_SHARE
+    of the run; NaN when that last stretch itself varies by more (still changing at the end of the run)."""
+    times, s = np.asarray(times, float), smoothed(spans)
+    last = times >= times[-1] * (1.0 - SETTLED_SHARE) - 1e-9
+    settled_span = float(s[last].mean())
+    near = np.abs(s / settled_span - 1.0) <= tolerance
+    if not near[last].all():
         return float("nan")
+    k = near.size
+    while k > 0 and near[k - 1]:
+        k -= 1
     return float(times[k])
 
 
-def interface_speed(found: list[Shape], t_from: float) -> float:
-    """Least-squares dx_mid/dt over the shapes at t >= t_from; NaN under two of them."""
-    t = np.array([s.t for s in found if s.t >= t_from - 1e-9])
-    x = np.array([s.x_mid for s in found if s.t >= t_from - 1e-9])
-    return float(np.polyfit(t, x, 1)[0]) if t.size >= 2 else float("nan")
+def fitted_speed(times, positions) -> float:
+    """Least-squares dx/dt; NaN under two points."""
+    t, x = np.asarray(times, float), np.asarray(positions, float)
+    ok = np.isfinite(t) & np.isfinite(x)
+    return float(np.polyfit(t[ok], x[ok], 1)[0]) if ok.sum() >= 2 else float("nan")
 
 
-def normalised_slopes(s: Shape, y, x, split: float = NORMALISED_BREAK) -> tuple[float, float]:
-    """Inclination (deg) of the normalised interface below and above `split` of the depth."""
-    xi, zeta = s.normalised(y, x)
-    return inclination_deg(zeta[zeta <= split], xi[zeta <= split]), inclination_deg(zeta[zeta >= split],
-                                                                                     xi[zeta >= split])
+def interface_speed(found: list[Shape], t_equilibrium: float) -> float:
+    """dx_mid/dt after the equilibrium time, or over the last half of the run when it has not settled."""
+    t_from = t_equilibrium if math.isfinite(t_equilibrium) else 0.5 * found[-1].t
+    late = [s for s in found if s.t >= t_from - 1e-9]
+    return fitted_speed([s.t for s in late], [s.x_mid for s in late])
+
+
+def contact_speed(found: list[Shape], window: tuple[float, ...]) -> float:
+    """d contact_x / dt over the window (all times when the window is empty)."""
+    lo, hi = window if window else (-math.inf, math.inf)
+    inside = [s for s in found if lo - 1e-9 <= s.t <= hi + 1e-9]
+    return fitted_speed([s.t for s in inside], [s.contact_x for s in inside])
+
+
+def contact_errors(found: list[Shape], swe: Solution, window: tuple[float, ...]) -> tuple[float, float]:
+    """Against SWE's contact x0 + u2 t: the largest |x_contact - x_swe| / (u2 t) over the output times in the
+    window, and the contact speed's |U / u2 - 1|; NaN without two shapes there."""
+    lo, hi = window if window else (-math.inf, math.inf)
+    inside = [s for s in found if lo - 1e-9 <= s.t <= hi + 1e-9 and s.t > 0]
+    if len(inside) < 2:
+        return float("nan"), float("nan")
+    position = max(abs(s.contact_x - float(swe.contact(s.t))) / (swe.u2 * s.t) for s in inside)
+    return position, abs(contact_speed(inside, ()) / swe.u2 - 1.0)
 
 
 def uniform_state_window(swe: Solution, t: float) -> tuple[float, float]:
@@ -142,7 +311,7 @@ def behind_bore_velocity(velocity: pd.DataFrame, swe: Solution, t: float) -> flo
     return float(u.mean()) if u.size else float("nan")
 
 
-# --- near field (section 4) -------------------------------------------------------------------------------------
+# --- the velocity field (field.csv) -------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Grid:
     """One time of field.csv back on its grid (rows = y); NaN at dry points."""
@@ -166,6 +335,7 @@ def grid_at(field: pd.DataFrame, t: float) -> Grid:
     return Grid(xs, ys, **arrays)
 
 
+# --- near field (section 4) -------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class NearField:
     """Section-4 measurements at one time (module docstring)."""
@@ -177,42 +347,43 @@ class NearField:
     layer_thickness: float
 
 
-def surface_layer(g: Grid, x_max: float) -> tuple[float, float]:
+def surface_layer(g: ShareGrid, x_max: float) -> tuple[float, float]:
     """Longest run of columns with x < x_max whose top wet point is tail water (psi < 0.5) over reservoir
     water: (its length, its mean tail thickness); (0, 0) when there is none."""
-    dx = g.x[1] - g.x[0] if g.x.size > 1 else 0.0
-    dy = g.y[1] - g.y[0] if g.y.size > 1 else 0.0
+    wet_grid = g.wet
     thickness = np.zeros(g.x.size)
     for c in np.nonzero(g.x < x_max)[0]:
-        wet = np.nonzero(np.isfinite(g.psi[:, c]))[0]
+        wet = np.nonzero(wet_grid[:, c])[0]
         if wet.size == 0 or g.psi[wet[-1], c] >= 0.5:
             continue
         res = wet[g.psi[wet, c] >= 0.5]
         if res.size:
-            thickness[c] = (wet[-1] - res[-1]) * dy
+            thickness[c] = (wet[-1] - res[-1]) * g.spacing
     best, best_sum, run, run_sum = 0, 0.0, 0, 0.0
     for th in thickness:
         run, run_sum = (run + 1, run_sum + th) if th > 0 else (0, 0.0)
         if run > best:
             best, best_sum = run, run_sum
-    return best * dx, (best_sum / best if best else 0.0)
+    return best * g.spacing, (best_sum / best if best else 0.0)
 
 
-def tail_share_front(g: Grid, x_front: float, h0: float, h1: float) -> float:
+def tail_share_front(g: ShareGrid, x_front: float, h0: float, h1: float) -> float:
     """Tail-water share of the water above h1 within h0 behind the front."""
     cols = (g.x >= x_front - h0) & (g.x <= x_front)
     rows = g.y > h1
     phi, psi = g.phi[np.ix_(rows, cols)], g.psi[np.ix_(rows, cols)]
-    ok = np.isfinite(phi) & np.isfinite(psi)
+    ok = g.wet[np.ix_(rows, cols)] & np.isfinite(psi)
     total = phi[ok].sum()
     return float((phi[ok] * (1.0 - psi[ok])).sum() / total) if total > 0 else float("nan")
 
 
-def near_field(t: float, interface: pd.DataFrame, field: pd.DataFrame, x_front: float, h0: float,
-               h1: float) -> NearField:
-    y, x = rows_at(interface, t)
-    g = grid_at(field, t)
+def near_field(t: float, g: ShareGrid, x_front: float, h0: float, h1: float) -> NearField:
+    line = interface_line(g)
+    incl = float("nan")
+    if line is not None:
+        x, y = resample(*line, 0.25 * g.spacing)
+        incl = band_slope(x, y, float(y.min()), float(np.ptp(y)), BANDS["whole"])
     length, thickness = surface_layer(g, x_front)
-    return NearField(t=float(t), inclination_deg=inclination_deg(y, x), front_x=float(x_front),
+    return NearField(t=float(t), inclination_deg=incl, front_x=float(x_front),
                      tail_share_front=tail_share_front(g, x_front, h0, h1), layer_length=length,
                      layer_thickness=thickness)

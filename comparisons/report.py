@@ -664,16 +664,27 @@ def _speed_section(doc: Document, folder: Path) -> None:
 def _interface_sections(doc: Document, results: list[RunResult], read: dict, version: str) -> None:
     """Sections 4 and 5 of the study: near-field mixing and the long channel (comparisons.interface_report)."""
     from comparisons import interface_report as ir
+    from comparisons.interfaces import BANDS, NORMALISED_TOP, SETTLED_SHARE, SMOOTHING_OUTPUTS
     near, channel = ir.near_field_rows(results), ir.channel_rows(results)
+    if not near.empty or not channel.empty:
+        doc.heading("How the interface is measured")
+        doc.text("Every interface number below comes from one field per run and output time: the reservoir share "
+                 "psi of the water, interpolated from SPH particles (Shepard-normalised kernel sum) or VOF cells "
+                 "(the normalised tracer, cells split where they are coarser than the field) with the same "
+                 "Wendland kernel of the scene's smoothing length L, a physical length kept for every spacing "
+                 "(comparisons.share; a run coarser than L is smoothed at its own spacing, column smoothing_m). "
+                 "The interface is the psi = 0.5 line of that field inside the water, traced by marching squares "
+                 "(scikit-image), and the figures draw that line. Definitions and their reasons are in "
+                 "comparisons/interfaces.py and docs/architecture.md.")
     if not near.empty:
         doc.heading("Near-field mixing (the study's section 4)")
-        doc.text("At each snapshot: the interface line (least-squares inclination from the horizontal of the "
-                 "reservoir/tail boundary, 90° = vertical), the tail-water share of the water above h1 within h0 "
-                 "behind the front, and the thin layer of tail water carried onto the surface of the reservoir "
-                 "water upstream of the front (the longest run of columns whose top is tail water over reservoir "
-                 "water: its length and mean thickness). The study (Figures 5-7) describes a mushroom jet, a thin "
-                 "tail-water layer on the surface upstream of the plunging front, and by 0.6 s an interface that "
-                 "leans slightly upstream near the surface.")
+        doc.text("At each snapshot: the inclination from the horizontal of the interface line between "
+                 f"{BANDS['whole'][0]:.0%} and {BANDS['whole'][1]:.0%} of its height (90° = vertical), the "
+                 "tail-water share of the water above h1 within h0 behind the front, and the thin layer of tail "
+                 "water carried onto the surface of the reservoir water upstream of the front (the longest run of "
+                 "columns whose top is tail water over reservoir water: its length and mean thickness). The study "
+                 "(Figures 5-7) describes a mushroom jet, a thin tail-water layer on the surface upstream of the "
+                 "plunging front, and by 0.6 s an interface that leans slightly upstream near the surface.")
         for (tier, name), runs in read.items():
             rows = near[(near.scene == name) & (near.tier == tier)]
             if rows.empty:
@@ -686,16 +697,22 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
         doc.table(near, "near_field", "Section-4 measurements. " + caption(_flat(results, near.scene), version))
     if not channel.empty:
         doc.heading("Long channel, later stage (the study's section 5)")
-        doc.text("The interface is traced from one resolution above the bed (bed point) to its highest crossing "
-                 "(surface point). Span = x_surface − x_bed, mixing-zone depth = y_surface − y_bed; slopes: the "
-                 "least-squares inclination below and above mid-depth at the last output time; equilibrium: the "
-                 "first output time from which the span stays within "
-                 f"{ir.EQUILIBRIUM_TOLERANCE:.0%} of its last value; interface speed: the mid-depth position's "
-                 "speed from then on; velocity deficit: 1 − U/u2 with U the mean depth-averaged velocity over the "
-                 "middle half of Stoker's uniform state at the end. The study's columns are its published numbers "
-                 "(Jian et al. 2015, section 5, case C); its equilibrium time is about 20 s for every h1.")
+        doc.text(f"Slopes: least-squares inclination of the interface line between {BANDS['below'][0]:.0%} and "
+                 f"{BANDS['below'][1]:.0%} (below) and {BANDS['above'][0]:.0%} and {BANDS['above'][1]:.0%} "
+                 "(above) of the mixing-zone depth, at the last output time; bed and surface points: those fits "
+                 "continued to the bed height (the study's one particle above the bed) and to the surface; "
+                 "span = x_surface − x_bed; normalised slope: the fit over the normalised line, and its top slope "
+                 f"over {NORMALISED_TOP[0]:.0%}-{NORMALISED_TOP[1]:.0%} (a chord would be 45° by construction); "
+                 "equilibrium: the first output time from which the span, smoothed over "
+                 f"{SMOOTHING_OUTPUTS} output times, stays within {ir.EQUILIBRIUM_TOLERANCE:.0%} of its mean over "
+                 f"the last {SETTLED_SHARE:.0%} of the run; interface speed: the mid-depth position's speed from "
+                 "then on (over the last half when it has not settled); contact: the volume-equivalent position "
+                 "(as much tail water upstream of it as reservoir water downstream), against Stoker's x0 + u2 t; "
+                 "velocity deficit: 1 − U/u2 with U the mean depth-averaged velocity over the middle half of "
+                 "Stoker's uniform state at the end. The study's columns are its published numbers (Jian et al. "
+                 "2015, section 5, case C); its equilibrium time is about 20 s for every h1.")
         for (tier, name), runs in read.items():
-            if name.startswith("sec5_") and any(ir.has_tables(r, "interface") for r in runs.values()):
+            if name.startswith("sec5_") and any(ir.has_tables(r, "share") for r in runs.values()):
                 scene = next(iter(runs.values())).run.scene
                 cap = caption(list(runs.values()), version)
                 doc.figure(ir.interface_history_figure(scene, runs), f"interface_history_{tier}_{name}",
@@ -703,21 +720,31 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
         subset = _flat(results, channel.scene)
         cap = caption(subset, version)
         doc.figure(ir.final_interfaces_figure(subset), "interfaces_final", "Final interfaces of every h1 and their "
-                   f"normalised shapes (the study's Figures 15 and 17). {cap}", cap)
+                   f"normalised shapes (the study's Figures 15 and 17), the finest run of each. {cap}", cap)
         for fig, name, what in ((ir.velocity_depth_figure(subset), "velocity_over_depth", "Horizontal velocity "
                                  "over the depth in the middle of the uniform state at the last field time, "
                                  "against Stoker's u2 (the study's Figure 11)"),
                                 (ir.mixing_velocity_figure(subset), "mixing_zone_velocity", "Velocity around the "
-                                 "interface at the first field time, reservoir share shaded (the study's Figure "
-                                 "16)")):
+                                 "interface at the first field time, reservoir share shaded, the psi = 0.5 line "
+                                 "in black (the study's Figure 16)")):
             if fig is not None:
                 doc.figure(fig, name, f"{what}. {cap}", cap)
         doc.table(channel, "case_c", "The study's case C beside ours. " + cap,
-                  show=["scene", "tier", "solver", "u2_swe_m_s", "u_behind_bore_m_s", "velocity_deficit",
-                        "study_deficit", "interface_speed_m_s", "study_u_equilibrium_m_s", "slope_below_deg",
-                        "study_slope_below_deg", "slope_above_deg", "study_slope_above_deg", "equilibrium_time_s",
-                        "study_equilibrium_time_s", "span_m", "normalised_slope_below_0.8_deg",
-                        "normalised_slope_above_0.8_deg", "interface_minus_contact_m", "contact_travel_m"])
+                  show=["scene", "tier", "solver", "spacing_m", "smoothing_m", "u2_swe_m_s", "u_behind_bore_m_s",
+                        "velocity_deficit", "study_deficit", "interface_speed_m_s", "study_u_equilibrium_m_s",
+                        "contact_speed_m_s", "slope_below_deg", "study_slope_below_deg", "slope_above_deg",
+                        "study_slope_above_deg", "equilibrium_time_s", "study_equilibrium_time_s", "span_m",
+                        "span_per_h1", "normalised_slope_deg", "normalised_top_slope_deg", "contact_minus_swe_m",
+                        "contact_travel_m"])
+    conv = ir.convergence_rows(channel, near)
+    if not conv.empty:
+        doc.heading("The interface measurements' own convergence")
+        doc.text("Each quantity at every spacing a scene was run at, finest first: the spread, the change between "
+                 f"the two finest spacings, and the verdict: converged when that change is within "
+                 f"{ir.CONVERGED_DEG:g}° for an angle or {ir.CONVERGED_REL:.0%} of the finest value otherwise. A "
+                 "smoothing_m that differs between spacings marks runs coarser than the scene's L.")
+        doc.table(conv, "interface_convergence", "Spread of every interface quantity across spacings. "
+                  + caption(_flat(results, conv.scene), version))
 
 
 def _why(r: RunResult) -> str:

@@ -17,6 +17,8 @@ from comparisons.adapters import REGISTRY
 from comparisons.adapters.base import RunNotes
 from comparisons.campaign import Campaign, Run
 from comparisons.contract import OutputError, RunRecord, code_version, read_run
+from comparisons.adapters.swe import solution
+from comparisons.interfaces import contact_errors, shapes
 from comparisons.metrics import front_position_error, front_speed_error, profile_l1, reference_front
 
 
@@ -30,6 +32,8 @@ class Errors:
     front_position_error: float
     profile_l1: float              # mean over the output times shared with the SWE profiles
     profile_l1_by_time: dict = field(default_factory=dict)
+    contact_position_rel_error: float = float("nan")  # against SWE's x0 + u2 t (comparisons.interfaces)
+    contact_speed_rel_error: float = float("nan")
 
 
 @dataclass
@@ -99,7 +103,11 @@ def errors(result: RunResult, swe: RunResult | None) -> Errors | None:
     if swe_tables and "profiles" in swe_tables and "profiles" in result.tables:
         by_time = profile_l1(result.tables["profiles"], swe_tables["profiles"])
     l1 = float(np.mean(list(by_time.values()))) if by_time else float("nan")
-    return Errors(label, u, speed_ref, rel, pos, l1, by_time)
+    contact = (float("nan"), float("nan"))
+    if "share" in result.tables:
+        found = shapes(result.tables["share"], scene.interface_bed_height)
+        contact = contact_errors(found, solution(scene), scene.window)
+    return Errors(label, u, speed_ref, rel, pos, l1, by_time, *contact)
 
 
 def load_results(campaign: Campaign, root: str | Path) -> list[RunResult]:

@@ -81,6 +81,13 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "figure_times": Key(("list", float), [], "s", "output times drawn in the report's snapshot figures "
                             "(each one of output.times); [] = all"),
     },
+    "interface": {
+        "smoothing": Key(float, 0.0, "m", "smoothing length L of the reservoir-share field that the water-water "
+                         "interface is measured on (comparisons.share), a physical length kept for every spacing; "
+                         "0 = h0/20", {"ge": 0.0}),
+        "bed_height": Key(float, 0.0, "m", "height above the bed of the interface's bed point (the study traced "
+                          "it one particle size up); 0 = h0/50, the study's section-5 particle size", {"ge": 0.0}),
+    },
     "physics": {
         "g": Key(float, 9.81, "m/s^2", "gravitational acceleration, passed to every solver", {"gt": 0.0}),
     },
@@ -99,6 +106,11 @@ CHECK_KEYS: dict[str, Key] = {
                                  "reference", {"gt": 0.0}),
     "profile_l1": Key(float, 0.0, "-", "largest mean profile L1 error against the SWE profiles "
                       "(comparisons.metrics.profile_l1); 0 = not checked", {"ge": 0.0}),
+    "contact_position_rel_error": Key(float, 0.0, "-", "largest distance of the interface's volume-equivalent "
+                                      "contact from SWE's x0 + u2 t, over u2 t, at the output times in the "
+                                      "window (comparisons.interfaces); 0 = not checked", {"ge": 0.0}),
+    "contact_speed_rel_error": Key(float, 0.0, "-", "relative error of the contact's fitted speed against "
+                                   "Stoker's u2 over the window; 0 = not checked", {"ge": 0.0}),
     "why": Key(str, REQUIRED, "-", "where the thresholds come from (physics or measurement)"),
 }
 
@@ -122,6 +134,8 @@ class Scene:
     front_samples: int
     field_times: tuple[float, ...]
     figure_times: tuple[float, ...]
+    interface_smoothing: float  # m (comparisons.share)
+    interface_bed_height: float  # m
     experiment: str
     front_reference: str
     window: tuple[float, ...]
@@ -338,6 +352,7 @@ def scene_from_data(path: Path, raw: dict, overrides: dict | None = None, solver
     gate = col.table(col.sub(data, "gate"), "gate", SCHEMA["gate"]) if "gate" in data else None
     output = col.table(col.sub(data, "output"), "output", SCHEMA["output"])
     physics = col.table(col.sub(data, "physics"), "physics", SCHEMA["physics"])
+    interface = col.table(col.sub(data, "interface"), "interface", SCHEMA["interface"])
     reference = col.table(col.sub(data, "reference"), "reference", SCHEMA["reference"])
     solver_settings = {name: col.table(col.sub(data, name), name, _settings_schema(cls))
                        for name, cls in SOLVER_TABLES.items()}
@@ -396,7 +411,9 @@ def scene_from_data(path: Path, raw: dict, overrides: dict | None = None, solver
         g=physics["g"], lift_speed=gate["lift_speed"] if gate else None,
         end_time=output["end_time"], times=tuple(output["times"]), quantities=tuple(dict.fromkeys(quantities)),
         front_samples=output["front_samples"], field_times=tuple(field_times),
-        figure_times=tuple(figure_times or output["times"]), experiment=reference["experiment"],
+        figure_times=tuple(figure_times or output["times"]),
+        interface_smoothing=interface["smoothing"] or water["h0"] / 20,
+        interface_bed_height=interface["bed_height"] or water["h0"] / 50, experiment=reference["experiment"],
         front_reference=reference["front"], window=tuple(reference["window"]),
         checks=checks,
         settings={name: cls(**solver_settings[name]) for name, cls in SOLVER_TABLES.items()}, raw=data,

@@ -108,7 +108,9 @@ def headline(record: RunRecord, errors, stored: str = "") -> dict:
             "calibrated_cost": record.cpu_s / cal if cal else None,
             "front_speed_rel_error": number(getattr(errors, "front_speed_rel_error", None)),
             "front_position_error": number(getattr(errors, "front_position_error", None)),
-            "profile_l1": number(getattr(errors, "profile_l1", None))}
+            "profile_l1": number(getattr(errors, "profile_l1", None)),
+            "contact_position_rel_error": number(getattr(errors, "contact_position_rel_error", None)),
+            "contact_speed_rel_error": number(getattr(errors, "contact_speed_rel_error", None))}
 
 
 def current_record(entry: Path, version: str, digest: str) -> RunRecord | None:

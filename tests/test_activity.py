@@ -17,6 +17,7 @@ from comparisons.adapters.sph import problem
 from comparisons.contract import read_run
 from comparisons.runs import run_folder, run_scene
 from comparisons.scene import load_scene
+from comparisons.interfaces import shapes
 from swe.dambreak import DamBreak
 from sph.activity import ACTIVE, STILL, column_counts, dependence_bounds, spread_activity
 from sph.geometry import build_particles
@@ -41,7 +42,7 @@ CASES = {
 # water carries no start-up noise into the flow); interface median difference up to 0.79 / 0.74 dr.
 FRONT_TOL = 2.0  # dr: median front difference, and the most the rms distance to Stoker may grow
 ETA_TOL = 0.02  # h0: mean |d eta| at every output time
-INTERFACE_TOL = 1.5  # dr: median difference of the interface x over the heights, at every output time
+INTERFACE_TOL = 1.5  # dr: difference of the interface's mid-depth position and contact, at every output time
 STILL_MEAN, STILL_MAX = 0.5, 3.0  # dr: how far untracked particles stray where tracking left the water still
 
 
@@ -108,18 +109,13 @@ def test_tracking_leaves_the_front_the_surface_and_the_interface_unchanged(pair)
         a, b = pa[pa.t == t], pb[pb.t == t]
         eta_diff.append(np.mean(np.abs(a.eta.values - b.eta.values)) / scene.h0)
         eta_err.append([np.mean(np.abs(p.eta.values - swe.depth(p.x.values, t))) for p in (a, b)])
-    ia, ib = ref["interface"], tracked["interface"]
-    x_diff = []
-    for t in scene.times:
-        a, b = ia[ia.t == t], ib[ib.t == t]
-        n = min(len(a), len(b))
-        assert n > 0 and np.array_equal(a.y.values[:n], b.y.values[:n])
-        d = np.abs(a.x_interface.values[:n] - b.x_interface.values[:n])
-        x_diff.append(np.nanmedian(d) / dr)
+    sa, sb = (shapes(t["share"], scene.interface_bed_height) for t in (ref, tracked))
+    assert [s.t for s in sa] == [s.t for s in sb] == list(scene.times)
+    x_diff = [max(abs(a.x_mid - b.x_mid), abs(a.contact_x - b.contact_x)) / dr for a, b in zip(sa, sb)]
     eta_err = np.array(eta_err)
     print(f"{scene.name}: front median diff {front_diff / dr:.2f} dr, rms to Stoker {rms[0]:.2f} / {rms[1]:.2f} m; "
           f"eta mean diff {np.round(eta_diff, 4)} h0, to Stoker {np.round(eta_err[:, 0], 3)} / "
-          f"{np.round(eta_err[:, 1], 3)} m; interface median diff {np.round(x_diff, 2)} dr; activity "
+          f"{np.round(eta_err[:, 1], 3)} m; interface (mid-depth, contact) diff {np.round(x_diff, 2)} dr; activity "
           f"{meta.notes['activity']}")
     assert front_diff <= FRONT_TOL * dr
     assert rms[1] <= rms[0] + FRONT_TOL * dr

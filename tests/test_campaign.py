@@ -186,9 +186,9 @@ def test_an_interrupted_campaign_leaves_failed_records(tmp_path):
     sph = out / "camp" / "a" / "tiny" / "sph"
     try:
         deadline = time.time() + 60
-        while not (sph / "log.txt").exists() and time.time() < deadline:  # the worker has started the run
-            time.sleep(0.2)
-        assert (sph / "log.txt").exists()
+        while not (sph / "run.json").exists() and time.time() < deadline:  # the run has started: its
+            time.sleep(0.2)                                                   # 'did not finish' record is there
+        assert (sph / "run.json").exists()
         time.sleep(1.0)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)

@@ -18,7 +18,7 @@ def test_swe_run_writes_the_contract(tmp_path):
     record = run_scene(scene, "swe", tmp_path)
     assert record.status == "ok"
     rec, tables = read_run(tmp_path / scene.name / "swe", expect_version=record.code_version)
-    assert set(tables) == {"fronts", "profiles", "interface", "velocity"}
+    assert set(tables) == {"fronts", "profiles", "velocity"}  # SWE has no interface field: its contact is exact
     sol = DamBreak(10.0, 1.0, 100.0)
     f = tables["fronts"]
     np.testing.assert_allclose(f.x_front, 100.0 + sol.shock_speed * f.t, atol=0.1)  # the sampling dx

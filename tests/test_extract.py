@@ -1,11 +1,10 @@
 """Extraction and error metrics on synthetic inputs with known answers: a known surface, a known front, a
-known particle set with a known free surface and interface line, known errors and a known order."""
+known particle set with a known free surface, known errors and a known order."""
 import numpy as np
 import pandas as pd
 import pytest
 
-from comparisons.adapters.sph_particles import (depth_averaged_velocity, eta_from_fraction, fraction_grid,
-                                            interface_from_fraction)
+from comparisons.adapters.sph_particles import depth_averaged_velocity, eta_from_fraction, fraction_grid
 from comparisons.extract import front_from_profile, front_speed
 from comparisons.metrics import front_position_error, front_speed_error, observed_order, pareto, profile_l1
 
@@ -61,18 +60,6 @@ def test_free_surface_of_a_known_particle_set():
     np.testing.assert_allclose(eta[left], 0.5, atol=0.05 * dr)
     np.testing.assert_allclose(eta[right], 0.2, atol=0.05 * dr)
     assert eta_from_fraction(grid_of(x[:0], y[:0], np.zeros(0, int), dr)).max() == 0.0  # no water, no surface
-
-
-def test_interface_of_a_known_particle_set():
-    """Reservoir particles left of the line x = 0.4 + 0.5 (y - 0.1), tail water right of it: the interface
-    rule recovers the line at each height to a quarter of a particle spacing."""
-    dr = 0.02
-    x, y = lattice(dr, 1.0, lambda X: 0.3 + 0 * X)
-    line = lambda h: 0.4 + 0.5 * (h - 0.1)  # noqa: E731
-    body = np.where(x < line(y), 0, 1)
-    g = grid_of(x, y, body, dr)
-    heights = np.array([0.04, 0.1, 0.16, 0.22])
-    np.testing.assert_allclose(interface_from_fraction(g, heights), line(heights), atol=0.25 * dr)
 
 
 def test_depth_averaged_velocity_of_known_columns():

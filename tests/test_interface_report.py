@@ -1,8 +1,10 @@
-"""The report's section-5 table (`comparisons.interface_report.channel_rows`) on a run made of exact data.
+"""The report's section-5 table (`comparisons.interface_report.channel_rows`) and its convergence table on runs
+made of exact data.
 
-The run: the SWE contact of the h1 = 3 m channel carries a kinked interface (20 deg from the horizontal below
-mid-depth, 32 deg above it, the study's case-C slopes) whose offsets from the contact grow linearly until 20 s
-and then hold, and the depth-averaged velocity is 10 % below u2. Every number of the row is then known.
+The run: SWE's uniform state (h2 deep) of the h1 = 3 m channel carries a kinked interface through the contact
+x0 + u2 t (20 deg from the horizontal below mid-depth, 32 deg above it, the study's case-C slopes) whose offsets
+from the contact grow linearly until 20 s and then hold; particles 0.25 m apart sample it and go through the real
+share field; the depth-averaged velocity is 10 % below u2. Every number of the row is then known.
 """
 import math
 from pathlib import Path
@@ -13,54 +15,82 @@ import pytest
 
 from comparisons.campaign import Run
 from comparisons.contract import RunRecord
-from comparisons.interface_report import channel_rows
+from comparisons.interface_report import channel_rows, convergence_rows
 from comparisons.results import RunResult
 from comparisons.scene import load_scene
+from comparisons.share import share_field, share_table
 from swe.dambreak import DamBreak
 
 SCENE = Path(__file__).parents[1] / "scenes" / "sec5_channel_h1_3.toml"
 BELOW, ABOVE, GROWN = 20.0, 32.0, 20.0  # slopes (deg) and the time (s) the interface stops growing
+DR = 0.25
 
 
-def exact_result():
+def offset(y, mid, grow):
+    cot = np.where(y < mid, 1 / math.tan(math.radians(BELOW)), 1 / math.tan(math.radians(ABOVE)))
+    return grow * (y - mid) * cot
+
+
+def exact_result(dr=DR, tier="exact"):
     scene = load_scene(SCENE)
     swe = DamBreak(scene.h0, scene.h1, x0=scene.gate_x)
-    times = np.arange(2.5, scene.end_time + 1e-9, 2.5)
-    ys = np.linspace(0.1, 0.9 * swe.h2, 13)  # an odd count: one row at mid-depth, in both halves
-    mid = 0.5 * (ys[0] + ys[-1])
-    rows = []
-    for t in times:
-        grow = min(t / GROWN, 1.0)
-        for y in ys:
-            angle = math.radians(BELOW if y <= mid else ABOVE)
-            rows.append({"t": t, "y": y, "x_interface": float(swe.contact(t)) + grow * (y - mid) / math.tan(angle)})
+    mid = 0.5 * swe.h2
+    frames = []
+    for t in scene.times:
+        c = float(swe.contact(t))
+        X, Y = np.meshgrid(c - 40 + (np.arange(round(80 / dr)) + 0.5) * dr, (np.arange(round(swe.h2 / dr)) + 0.5) * dr)
+        x, y = X.ravel(), Y.ravel()
+        reservoir = (x < c + offset(y, mid, min(t / GROWN, 1.0))).astype(float)
+        f = share_field(x, y, np.full(x.size, dr * dr), reservoir, scene.interface_smoothing, scene.length)
+        frames.append(pd.DataFrame(share_table(t, f)))
     x = np.linspace(0.0, scene.length, 4001)
     velocity = pd.DataFrame({"t": scene.end_time, "x": x, "u": 0.9 * swe.u2})
-    record = RunRecord(scene=scene.name, scene_file=str(SCENE), scene_digest="", solver="sph", status="ok")
-    run = Run(campaign="exact", tier="exact", scene=scene, solver="sph", overrides={})
-    tables = {"interface": pd.DataFrame(rows), "velocity": velocity}
-    span = (ys[-1] - mid) / math.tan(math.radians(ABOVE)) + (mid - ys[0]) / math.tan(math.radians(BELOW))
-    return RunResult(run=run, folder=Path("."), record=record, tables=tables), swe, span, ys[-1] - ys[0]
+    record = RunRecord(scene=scene.name, scene_file=str(SCENE), scene_digest="", solver="sph", status="ok",
+                       notes={"resolution_m": dr})
+    run = Run(campaign="exact", tier=tier, scene=scene, solver="sph", overrides={})
+    tables = {"share": pd.concat(frames, ignore_index=True), "velocity": velocity}
+    return RunResult(run=run, folder=Path("."), record=record, tables=tables), swe, scene
 
 
 def test_channel_row_of_exact_data():
-    result, swe, span, depth = exact_result()
+    result, swe, scene = exact_result()
     rows = channel_rows([result])
     assert len(rows) == 1
     row = rows.iloc[0]
+    h2, bed = swe.h2, scene.interface_bed_height
+    mid = 0.5 * h2
     assert row.velocity_deficit == pytest.approx(0.1, abs=1e-12)
     assert row.u2_swe_m_s == pytest.approx(swe.u2, rel=1e-12)
-    assert row.slope_below_deg == pytest.approx(BELOW, abs=1e-9)
-    assert row.slope_above_deg == pytest.approx(ABOVE, abs=1e-9)
+    assert row.slope_below_deg == pytest.approx(BELOW, abs=1.5)
+    assert row.slope_above_deg == pytest.approx(ABOVE, abs=1.5)
     assert (row.study_slope_below_deg, row.study_slope_above_deg) == (20.0, 32.0)
-    assert row.span_m == pytest.approx(span, rel=1e-9) and row.mixing_depth_m == pytest.approx(depth, rel=1e-12)
-    # the span is within 10 % of its last value from 18 s on: the first output time then is 20 s
+    span = (h2 - mid) / math.tan(math.radians(ABOVE)) + (mid - bed) / math.tan(math.radians(BELOW))
+    assert row.span_m == pytest.approx(span, abs=2 * DR)
+    assert row.mixing_depth_m == pytest.approx(h2 - bed, abs=DR)
+    # the smoothed span is within 10 % of its settled value from the output at 20 s on
     assert row.equilibrium_time_s == pytest.approx(20.0)
-    assert row.interface_speed_m_s == pytest.approx(swe.u2, rel=1e-9)  # the mid-depth point rides the contact
-    assert row.interface_minus_contact_m == pytest.approx(0.0, abs=1e-9)
+    assert row.interface_speed_m_s == pytest.approx(swe.u2, rel=0.01)  # the mid-depth point rides the contact
+    # the volume-equivalent contact is the depth-mean of the interface: (h2 / 8) (cot 32 - cot 20) from x0 + u2 t
+    mean_offset = h2 / 8 * (1 / math.tan(math.radians(ABOVE)) - 1 / math.tan(math.radians(BELOW)))
+    assert row.contact_minus_swe_m == pytest.approx(mean_offset, abs=0.1)
+    assert row.smoothing_m == pytest.approx(scene.interface_smoothing)
+
+
+def test_convergence_table_of_exact_data_at_two_spacings():
+    """The same exact interface sampled at 0.25 and 0.125 m: every slope changes by under CONVERGED_DEG and
+    every length by under 5 %, so each is converged; a run whose slopes are shifted by 6 deg is not."""
+    fine, _, _ = exact_result(0.125, "fine")
+    coarse, _, _ = exact_result(0.25, "coarse")
+    rows = channel_rows([fine, coarse])
+    table = convergence_rows(rows, pd.DataFrame())
+    for q in ("slope_below_deg", "slope_above_deg", "span_m", "interface_speed_m_s", "velocity_deficit"):
+        assert table[table.quantity == q].verdict.iloc[0] == "converged", q
+    rows.loc[rows.spacing_m == 0.25, "slope_above_deg"] += 6.0
+    shifted = convergence_rows(rows, pd.DataFrame())
+    assert shifted[shifted.quantity == "slope_above_deg"].verdict.iloc[0] == "not converged"
 
 
 def test_runs_without_an_interface_give_no_row():
-    result, *_ = exact_result()
-    del result.tables["interface"]
+    result, _, _ = exact_result()
+    result.tables.pop("share")
     assert channel_rows([result]).empty

@@ -1,132 +1,181 @@
-"""Interface measurements on synthetic inputs with known answers: known interface lines (slope, span,
-curvature) from particles through the real extraction, the normalisation of a known curve, a known settling
-history, a known surface layer and plunging-front share, and SWE's own velocity field."""
+"""Interface measurements on inputs with known answers, through the real field (comparisons.share) and the real
+line tracing: straight, kinked and curved interfaces from particle lattices at three spacings (the sampling
+noise of particles) and from VOF-like cells, their slopes, spans, contact and normalised slopes; a known
+settling history; a known surface layer and plunging-front share; and SWE's own velocity field."""
 import math
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from comparisons.adapters.sph_particles import fraction_grid, interface_from_fraction
-from comparisons.extract import field_table
-from comparisons.interfaces import (behind_bore_velocity, equilibrium_time, grid_at, inclination_deg,
-                                    interface_speed, near_field, normalised_slopes, shape, shapes, surface_layer,
-                                    uniform_state_window)
+from comparisons.interfaces import (behind_bore_velocity, contact_speed, equilibrium_time, near_field,
+                                    resample, shape, shape_of_line, share_at, shapes, surface_layer, tail_share_front, uniform_state_window)
+from comparisons.share import cell_samples, share_field, share_table
 from swe.dambreak import DamBreak
 
-RHO = 1000.0
+LENGTH, DEPTH, L = 60.0, 10.0, 0.5  # a channel 10 m deep, smoothed at 0.5 m (the section-5 scenes' L)
+BED = 0.2
 
 
-def particles(dr, length, depth, reservoir):
-    """A lattice of spacing dr, `depth` deep over [0, length]; body 0 where reservoir(x, y)."""
+def lattice(dr, reservoir, length=LENGTH, depth=DEPTH, jitter=0.0, seed=0):
+    """Particles of spacing dr filling [0, length] x [0, depth] (volume dr^2 each), optionally displaced by a
+    uniform random `jitter` (in dr), as SPH leaves them; share 1 where reservoir(x, y)."""
     X, Y = np.meshgrid((np.arange(round(length / dr)) + 0.5) * dr, (np.arange(round(depth / dr)) + 0.5) * dr)
     x, y = X.ravel(), Y.ravel()
-    return x, y, np.where(reservoir(x, y), 0, 1)
+    if jitter:
+        rng = np.random.default_rng(seed)
+        x = x + rng.uniform(-jitter, jitter, x.size) * dr
+        y = np.clip(y + rng.uniform(-jitter, jitter, y.size) * dr, 0.01 * dr, None)
+    return x, y, np.full(x.size, dr * dr), reservoir(x, y).astype(float)
 
 
-def extracted(dr, length, depth, reservoir):
-    x, y, body = particles(dr, length, depth, reservoir)
-    g = fraction_grid(x, y, np.full(x.size, RHO), body, RHO * dr * dr, 1.3 * dr, length, depth + 3 * dr, 0.5 * dr)
-    heights = np.arange(dr, depth - dr + 1e-9, dr)
-    return heights, interface_from_fraction(g, heights)
+def measured(x, y, vol, share, t=0.0, length=LENGTH):
+    f = share_field(x, y, vol, share, L, length)
+    return share_at(pd.DataFrame(share_table(t, f)), t)
 
 
-def test_straight_interface_slope_and_span():
-    """Reservoir water behind x = 1 + y / tan 30 deg, 0.5 m deep: both halves incline at 30 deg and the span
-    from the bed point to the surface point is their height difference / tan 30 deg, through the particle
-    extraction, to a few tenths of a degree and a fraction of dr."""
-    dr, theta = 0.01, math.radians(30.0)
-    y, x = extracted(dr, 3.0, 0.5, lambda x, y: x < 1.0 + y / math.tan(theta))
-    s = shape(0.0, y, x)
-    assert s.slope_below_deg == pytest.approx(30.0, abs=0.3)
-    assert s.slope_above_deg == pytest.approx(30.0, abs=0.3)
-    assert s.span == pytest.approx((s.y_surface - s.y_bed) / math.tan(theta), abs=0.5 * dr)
-    assert s.x_bed == pytest.approx(1.0 + s.y_bed / math.tan(theta), abs=0.3 * dr)
+def straight(theta_deg, x0=30.0):
+    """Reservoir behind x = x0 + (y - 5) / tan(theta): leaning downstream with height for theta < 90."""
+    cot = 1.0 / math.tan(math.radians(theta_deg))
+    return lambda x, y: x < x0 + (y - 0.5 * DEPTH) * cot
 
 
-def test_kinked_interface_slopes_above_and_below_mid_depth():
-    """An interface that inclines at 20 deg below y = 0.25 and 32 deg above (the study's h1 = 3 m values):
-    the two least-squares slopes split at mid-depth recover each."""
-    dr = 0.01
-    a_lo, a_hi = 1 / math.tan(math.radians(20)), 1 / math.tan(math.radians(32))
-    line = lambda y: 1.0 + np.where(y < 0.25, a_lo * y, a_lo * 0.25 + a_hi * (y - 0.25))  # noqa: E731
-    y, x = extracted(dr, 3.0, 0.5, lambda x, y: x < line(y))
-    np.testing.assert_allclose(x, line(y), atol=0.75 * dr)  # the lattice steps, worst at the kink
-    s = shape(0.0, y, x)
-    assert s.slope_below_deg == pytest.approx(20.0, abs=0.5)
-    assert s.slope_above_deg == pytest.approx(32.0, abs=0.5)
+@pytest.mark.parametrize("dr, tol", [(0.5, 2.0), (0.25, 1.0), (0.125, 1.0)])
+def test_straight_interface_at_three_spacings(dr, tol):
+    """A 40 deg interface, particles jittered by 0.2 dr: the band slopes within 2 deg where dr = L (the particle
+    noise a kernel of a few neighbours leaves) and 1 deg at dr <= L/2, the
+    span (from the bed point to where the line meets the surface) within L of (depth - bed) / tan 40, and the
+    volume-equivalent contact within dr/2 of the mid-depth position x0."""
+    s = shape(0.0, measured(*lattice(dr, straight(40.0), jitter=0.2, seed=int(1 / dr))), BED)
+    assert s is not None
+    for slope in (s.slope_below_deg, s.slope_above_deg, s.slope_whole_deg):
+        assert abs(slope - 40.0) < tol
+    expected_span = (s.y_surface - s.y_bed) / math.tan(math.radians(40.0))
+    assert abs(s.span - expected_span) < L
+    assert abs(s.x_mid - (30.0 + (0.5 * (s.y_bed + s.y_surface) - 5.0) / math.tan(math.radians(40.0)))) < 0.25
+    assert abs(s.contact_x - 30.0) < 0.5 * dr + 0.05
+    assert abs(s.normalised_slope_deg - 45.0) < tol  # a straight line is 45 deg in its own normalisation
 
 
-def test_curved_interface_normalised():
-    """A curved interface x = x_b + k y^2: the normalised curve runs from (0, 0) to (1, 1) (chord 45 deg), and
-    below/above 0.8 of the depth its slopes are those of the chords of xi = zeta^2 there: atan(0.8 / 0.64)
-    and atan(0.2 / 0.36) for zeta measured from the bed point."""
-    y = np.linspace(0.0, 1.0, 201)
-    x = 2.0 + 3.0 * y**2
-    s = shape(0.0, y, x)
-    xi, zeta = s.normalised(y, x)
-    assert (xi[0], zeta[0], xi[-1], zeta[-1]) == pytest.approx((0.0, 0.0, 1.0, 1.0), abs=1e-12)
-    assert inclination_deg(np.array([0.0, 1.0]), np.array([0.0, 1.0])) == pytest.approx(45.0, abs=1e-12)
-    lower, upper = normalised_slopes(s, y, x)
-    # least-squares lines of a parabola: compare with the same fit done directly
-    lo, hi = zeta <= 0.8, zeta >= 0.8
-    assert lower == pytest.approx(math.degrees(math.atan2(1, np.polyfit(zeta[lo], xi[lo], 1)[0])), abs=1e-9)
-    assert upper < lower  # the parabola is flatter (milder) near the top
-    assert upper == pytest.approx(math.degrees(math.atan2(0.2, 0.36)), abs=1.0)
+def test_spacing_changes_the_measurement_less_than_a_degree():
+    """The field's smoothing is L whatever the spacing, so the measured slopes of one interface at dr = 0.5,
+    0.25 and 0.125 m spread by under a degree (the convergence the report's table asks of a run)."""
+    found = [shape(0.0, measured(*lattice(dr, straight(25.0), jitter=0.2, seed=3)), BED) for dr in (0.5, 0.25, 0.125)]
+    for name in ("slope_below_deg", "slope_above_deg"):
+        values = [getattr(s, name) for s in found]
+        assert np.ptp(values) < 1.0, (name, values)
+
+
+def test_kinked_interface_slopes_below_and_above_mid_depth():
+    """20 deg below mid-depth, 60 deg above (the study's kind of kink, exaggerated): each band recovers its own
+    slope within 2 deg (the bands stop 10 % short of mid-depth's smoothed kink on one side only, so the
+    tolerance covers the L-wide rounding)."""
+    c20, c60 = 1 / math.tan(math.radians(20.0)), 1 / math.tan(math.radians(60.0))
+
+    def reservoir(x, y):
+        return x < 30.0 + np.where(y < 5.0, (y - 5.0) * c20, (y - 5.0) * c60)
+    s = shape(0.0, measured(*lattice(0.25, reservoir)), BED)
+    assert abs(s.slope_below_deg - 20.0) < 2.0 and abs(s.slope_above_deg - 60.0) < 3.0
+
+
+def test_curved_interface_normalised_slope_is_a_fit_not_a_chord():
+    """x = 10 + 0.04 y^3, an interface that flattens towards the surface: the definitions applied to the exact
+    curve give a normalised overall slope of 40 deg and a top slope of 22 deg (a chord would give 45 for both),
+    and the field of particles 0.125 m apart, smoothed at L, gives the same within 1 deg, so a normalised slope
+    forced to 45 deg fails here."""
+    def curve(y):
+        return 10.0 + 0.04 * y ** 3
+    y_exact = np.linspace(0.0, DEPTH, 4001)
+    exact = shape_of_line(0.0, *resample(curve(y_exact), y_exact, 0.01), BED, L)
+    assert abs(exact.normalised_slope_deg - 45.0) > 3.0 and exact.normalised_top_slope_deg < 25.0
+    s = shape(0.0, measured(*lattice(0.125, lambda x, y: x < curve(y), length=80.0), length=80.0), BED)
+    assert abs(s.normalised_slope_deg - exact.normalised_slope_deg) < 1.0
+    assert abs(s.normalised_top_slope_deg - exact.normalised_top_slope_deg) < 1.0
+    assert abs(s.span - exact.span) < 0.5 * L
+
+
+def test_vof_cells_coarser_than_the_smoothing_measure_the_same_interface():
+    """The same 40 deg interface as VOF cells of 2 m (wider than L/2, so split into sub-cells) and of 0.5 m:
+    slopes within 4 and 1.5 deg of 40 and the contact within 0.3 m of x0 (cells are squares of the exact
+    field's value at their centre, so the 2 m grid's staircase is what remains)."""
+    for cell, tol in ((2.0, 4.0), (0.5, 1.5)):
+        xc, yc = np.meshgrid((np.arange(round(LENGTH / cell)) + 0.5) * cell, (np.arange(round(DEPTH / cell)) + 0.5) * cell)
+        share = straight(40.0)(xc, yc).astype(float)
+        g = measured(*cell_samples(xc, yc, cell, cell, np.ones_like(xc), share, L))
+        s = shape(0.0, g, BED)
+        assert abs(s.slope_below_deg - 40.0) < tol and abs(s.slope_above_deg - 40.0) < tol, cell
+        assert abs(s.contact_x - 30.0) < 0.3, cell
+
+
+def test_field_conserves_the_water_and_the_reservoir():
+    """phi integrates to the water's area and phi psi to the reservoir's, inside the mixing zone (within 1 %),
+    with the bed mirrored: sums over the grid times its cell area."""
+    dr = 0.25
+    x, y, vol, share = lattice(dr, straight(40.0))
+    f = share_field(x, y, vol, share, L, LENGTH)
+    cell = (f.x[1] - f.x[0]) ** 2
+    inner = (f.x > f.x[0] + 2 * L) & (f.x < f.x[-1] - 2 * L)
+    half = 0.5 * (f.x[1] - f.x[0])
+    lo, hi = f.x[inner][0] - half, f.x[inner][-1] + half  # those columns' edges; particles on an edge count half
+    sel = np.where((x > lo + 1e-9) & (x < hi - 1e-9), 1.0, np.where(np.isclose(x, lo) | np.isclose(x, hi), 0.5, 0.0))
+    rows = np.where(np.arange(f.y.size) == 0, 0.5, 1.0)[:, None]  # the bed row holds half a cell
+    water = (rows * f.phi)[:, inner].sum() * cell
+    reservoir = (rows * f.phi * np.nan_to_num(f.psi))[:, inner].sum() * cell
+    assert water == pytest.approx((sel * vol).sum(), rel=0.01)
+    assert reservoir == pytest.approx((sel * vol * share).sum(), rel=0.01)
+
+
+def test_one_body_has_no_mixing_zone():
+    x, y, vol, _ = lattice(0.5, straight(40.0))
+    assert share_field(x, y, vol, np.ones_like(x), L, LENGTH) is None
 
 
 def test_equilibrium_time_of_a_known_settling():
-    """span(t) = 40 (1 - exp(-t / 5)) sampled every 2.5 s to 50 s: within 10 % of its last value from the
-    first t with exp(-t/5) <= 0.1 (1 - exp(-10)) + exp(-10), i.e. t >= 11.5 s, so the first sample is 12.5 s;
-    a span still growing at the end is not settled (NaN); the interface speed is the translation speed."""
+    """Span 20 (1 - exp(-t / 4)) + noise of +-3 % at every other output: within 10 % of its settled value from
+    t = 4 ln(10) = 9.2 s on; with a smoothed history the first output after it is found (10 s), without the
+    noise changing it. A span still growing linearly never settles."""
     t = np.arange(2.5, 50.01, 2.5)
-    spans = 40 * (1 - np.exp(-t / 5))
-    assert equilibrium_time(t, spans) == pytest.approx(12.5)
-    assert math.isnan(equilibrium_time(t, t))
-    rows = [(tk, hk, 100 + 4.4 * tk + 0.1 * hk) for tk in t for hk in np.linspace(0.2, 5.0, 25)]
-    found = shapes(pd.DataFrame(rows, columns=["t", "y", "x_interface"]))
-    assert interface_speed(found, 12.5) == pytest.approx(4.4, rel=1e-9)
+    noise = np.where(np.arange(t.size) % 2 == 0, 1.03, 0.97)
+    assert equilibrium_time(t, 20.0 * (1 - np.exp(-t / 4.0)) * noise) == pytest.approx(10.0)
+    assert math.isnan(equilibrium_time(t, 2.0 * t))
+
+
+def test_contact_speed_of_a_moving_interface():
+    """A 40 deg interface moving at 3 m/s: the contact speed over the window is 3 m/s within 2 %."""
+    frames = []
+    for t in (2.0, 4.0, 6.0, 8.0):
+        x, y, vol, share = lattice(0.25, straight(40.0, x0=20.0 + 3.0 * t))
+        frames.append(pd.DataFrame(share_table(t, share_field(x, y, vol, share, L, LENGTH))))
+    found = shapes(pd.concat(frames), BED)
+    assert len(found) == 4
+    assert contact_speed(found, (2.0, 8.0)) == pytest.approx(3.0, rel=0.02)
 
 
 def test_behind_bore_velocity_of_the_exact_solution_is_u2():
-    """On SWE's own velocity the mean over the middle half of the uniform state is u2 exactly (no deficit);
-    the window lies strictly between the fan and the bore."""
-    swe = DamBreak(10.0, 3.0, x0=1000.0)
-    x = np.arange(0.5, 2000.0, 1.0)
-    vel = pd.DataFrame({"t": 50.0, "x": x, "u": swe.velocity(x, 50.0)})
-    lo, hi = uniform_state_window(swe, 50.0)
-    assert swe.rarefaction_tail(50.0) < lo < hi < swe.front(50.0)
-    assert behind_bore_velocity(vel, swe, 50.0) == pytest.approx(swe.u2, rel=1e-12)
-    assert behind_bore_velocity(vel.assign(u=0.9 * vel.u), swe, 50.0) == pytest.approx(0.9 * swe.u2, rel=1e-12)
-
-
-def synthetic_field(dx=0.01):
-    """Water 0.1 m deep on [0, 2]; reservoir water except (a) a tail layer 3 cells thick on the surface over
-    0.5 <= x < 0.8, (b) the tail water x >= 1.2 below y = 0.03 (h1) and above it up to the front at 1.5.
-    Returns the field.csv table at t = 0.3 and the grid's layer and share by construction."""
-    xs = np.arange(0, 2.0 + 1e-9, dx)
-    ys = np.arange(0, 0.1 - 1e-9, dx)
-    Y, X = np.meshgrid(ys, xs, indexing="ij")
-    phi = np.where((X <= 1.5) | (Y < 0.03), 1.0, 0.0)
-    psi = np.ones_like(X)
-    psi[(X >= 0.5) & (X < 0.8 - 1e-9) & (Y >= ys[-3] - 1e-9)] = 0.0
-    psi[X >= 1.2] = 0.0
-    psi[(X >= 1.2) & (X <= 1.5) & (Y > 0.03) & (Y < 0.06)] = 0.5  # half mixed
-    psi = np.where(phi >= 0.5, psi, np.nan)
-    return pd.DataFrame(field_table(0.3, xs, ys, phi, psi, np.zeros_like(X), np.zeros_like(X)))
+    """SWE's own depth-averaged velocity over the uniform-state window is u2 exactly."""
+    db = DamBreak(h0=10.0, h1=3.0, x0=1000.0)
+    x = np.linspace(0.0, 2000.0, 4001)
+    t = 50.0
+    velocity = pd.DataFrame({"t": t, "x": x, "u": db.velocity(x, t)})
+    lo, hi = uniform_state_window(db, t)
+    assert db.rarefaction_tail(t) < lo < hi < db.front(t)
+    assert behind_bore_velocity(velocity, db, t) == pytest.approx(db.u2, rel=1e-12)
 
 
 def test_surface_layer_and_front_share_of_a_known_field():
-    """The tail layer is 0.3 m long (30 columns) and 3 cells = 0.03 m thick; the tail share of the water
-    above h1 within h0 = 0.15 behind the front: the columns 1.35-1.5 hold only x >= 1.2 water, whose cells
-    at 0.04-0.05 are half tail and 0.06-0.09 fully tail: (2 * 0.5 + 4) / 6 rows."""
-    field = synthetic_field()
-    g = grid_at(field, 0.3)
-    length, thickness = surface_layer(g, x_max=1.2)
-    assert length == pytest.approx(0.3, abs=1e-9)
-    assert thickness == pytest.approx(0.03, abs=1e-9)
-    interface = pd.DataFrame({"t": 0.3, "y": [0.01, 0.02, 0.03], "x_interface": [1.195, 1.195, 1.195]})
-    nf = near_field(0.3, interface, field, x_front=1.5, h0=0.15, h1=0.03)
-    assert nf.tail_share_front == pytest.approx((2 * 0.5 + 4) / 6, abs=1e-9)
-    assert nf.inclination_deg == pytest.approx(90.0, abs=1e-9)  # a vertical interface line
-    assert (nf.layer_length, nf.layer_thickness) == pytest.approx((length, thickness))
+    """Reservoir water 0.15 m deep with a tail layer 6 mm thick on its surface over 0.2 m upstream of a
+    front at x = 1.0 (section-4 scales, smoothed at 2 mm): the layer is found 0.2 m long (within 2 L) and
+    6 mm thick (within 2 mm), and the tail share of the water above h1 within h0 behind the front is the layer's."""
+    h0, h1, small = 0.15, 0.015, 0.002
+
+    def reservoir(x, y):
+        return ~((x > 0.8) & (x < 1.0) & (y > h0 - 0.006))
+    x, y, vol, share = lattice(0.0005, reservoir, length=1.0, depth=h0)
+    g = share_at(pd.DataFrame(share_table(0.0, share_field(x, y, vol, share, small, 1.5))), 0.0)
+    length, thickness = surface_layer(g, 1.0)
+    assert abs(length - 0.2) < 2 * small and abs(thickness - 0.006) < small
+    share_front = tail_share_front(g, 1.0, h0, h1)
+    assert share_front == pytest.approx(h0 * 0.006 / (h0 * (h0 - h1)), abs=0.005)  # the layer over the last h0
+    nf = near_field(0.0, g, 1.0, h0, h1)
+    assert nf.layer_length == length and math.isfinite(nf.inclination_deg)
+

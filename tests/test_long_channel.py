@@ -5,8 +5,8 @@ Checked against Stoker's solution, for both solvers, at every output time:
 - bore position within BORE_TOL of its travel x_S - x0 (measured at 1 m: SPH and VOF within 3 %). Later than
   about 13 s the SPH front jumps ahead: at this spacing one particle is 0.1 h0, the wet-bed front threshold,
   and particles thrown ahead of the breaking bore reach it (16 % ahead at 15 s); VOF stays within 5 % to 20 s;
-- the interface at mid-depth within CONTACT_TOL of the contact's travel u2 t (measured at 20 s: SPH 4 % ahead,
-  VOF 3.3 % behind);
+- the interface at mid-depth and its volume-equivalent contact (comparisons.interfaces) within CONTACT_TOL of the
+  contact's travel u2 t;
 - the depth-averaged velocity over the middle of the uniform state within U2_TOL of u2 at the end (measured
   at 20 s: SPH 2.5 % and VOF 1 % low).
 """
@@ -51,11 +51,12 @@ def test_long_channel_bore_and_interface_against_stoker(channel, solver):
     for t in scene.times:
         x = np.interp(t, fronts.t, fronts.x_front)
         assert abs(x - swe.front(t)) <= BORE_TOL * (swe.front(t) - scene.gate_x), (t, x, swe.front(t))
-    found = {round(s.t, 6): s for s in shapes(tables["interface"])}
+    found = {round(s.t, 6): s for s in shapes(tables["share"], scene.interface_bed_height)}
     for t in scene.times:
         s = found[round(t, 6)]
-        assert abs(s.x_mid - swe.contact(t)) <= CONTACT_TOL * swe.u2 * t, (t, s.x_mid, swe.contact(t))
-        assert s.y_bed <= 1.0 + 1e-9 and s.y_surface >= 0.5 * swe.h2  # traced from one spacing above the bed
+        for x in (s.x_mid, s.contact_x):
+            assert abs(x - swe.contact(t)) <= CONTACT_TOL * swe.u2 * t, (t, x, swe.contact(t))
+        assert s.y_surface >= 0.5 * swe.h2  # the line reaches the surface
     u = behind_bore_velocity(tables["velocity"], swe, scene.end_time)
     assert u == pytest.approx(swe.u2, rel=U2_TOL)
     field = tables["field"]

@@ -17,6 +17,7 @@ import pytest
 
 from comparisons.contract import COLUMNS, read_run
 from comparisons.extract import front_from_profile
+from comparisons.interfaces import shapes
 from comparisons.adapters.base import RunOptions
 from comparisons.runs import run_scene
 from comparisons.scene import load_scene
@@ -199,7 +200,7 @@ def test_wet_bed_scene_writes_the_contract(wet_run):
     scene, record, folder = wet_run
     assert record.status == "ok", record.reason
     rec, tables = read_run(folder, expect_version=record.code_version)
-    assert set(tables) == {"fronts", "profiles", "interface", "velocity"}
+    assert set(tables) == {"fronts", "profiles", "share", "velocity"}
     for name, table in tables.items():
         assert tuple(table.columns) == COLUMNS[name]
     assert rec.steps > 20 and rec.dof == 2400 and rec.notes["ranks"] == 1
@@ -246,16 +247,17 @@ def test_wet_bed_tracers_mark_the_two_bodies(wet_run):
     # the reservoir water by the label, alpha c, keeps its volume to 2 % (measured 0.95 % at 0.5 s: the
     # label smears over about a cell where the reservoir water rides over the tail water)
     assert record.notes["reservoir_volume_rel_error"] < 0.02
-    # the interface at the bed moves at Stoker's contact speed u2: positions 0.25 s apart, each read to
-    # within half a cell by the 0.5 crossing, so the speed to within one cell per 0.25 s
+    # the interface's volume-equivalent contact (comparisons.interfaces) moves at Stoker's contact speed u2:
+    # positions 0.25 s apart, each within a cell, so the speed to within one cell per 0.25 s
     _, tables = read_run(folder)
-    at_bed = tables["interface"][tables["interface"].y == tables["interface"].y.min()].set_index("t").x_interface
+    contact = {round(s.t, 6): s.contact_x for s in shapes(tables["share"], scene.interface_bed_height)}
+    assert sorted(contact) == [0.25, 0.5]
     u2 = DamBreak(1.0, 0.1, 1.0).u2
-    assert (at_bed[0.5] - at_bed[0.25]) / 0.25 == pytest.approx(u2, abs=CELL / 0.25)
+    assert (contact[0.5] - contact[0.25]) / 0.25 == pytest.approx(u2, abs=CELL / 0.25)
     # and it lies between the gate and the bore at both times
     fr = tables["fronts"].set_index("t").x_front
     for t in (0.25, 0.5):
-        assert 1.0 < at_bed[t] < fr[t]
+        assert 1.0 < contact[t] < fr[t]
 
 
 # ---------------------------------------------------------------------------------- failures

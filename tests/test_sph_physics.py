@@ -14,6 +14,7 @@ import pytest
 
 from comparisons.contract import read_run
 from comparisons.experiments import front_data
+from comparisons.interfaces import shapes
 from comparisons.runs import run_scene
 from comparisons.scene import load_scene
 from sph.config import SPHSettings
@@ -152,8 +153,9 @@ def test_wet_bed_against_stoker(tmp_path):
     """Bore position and the depth h2 behind it, once the initial jet has settled (t = 1.2 s, 8.4 sqrt(h0/g)).
     SWE ignores vertical accelerations and the bore's finite width; the study finds SPH bores lagging SWE.
     Tolerances: bore travel within 8 %, h2 within 10 %, u2 within 15 %. The interface leans (the study reports
-    20-32 degree slopes) where SWE has a vertical contact x0 + u2 t, so its mean position over mid-depths is
-    compared with the contact, within 5 dr (the bore's own lag at this resolution is about 5 dr)."""
+    20-32 degree slopes) where SWE has a vertical contact x0 + u2 t, so its mid-depth position and its
+    volume-equivalent contact (comparisons.interfaces) are compared with the contact, within 5 dr (the bore's own
+    lag at this resolution is about 5 dr)."""
     scene = _scene(tmp_path, WET_SCENE)
     record = run_scene(scene, "sph", tmp_path)
     assert record.status == "ok", record.reason
@@ -169,10 +171,10 @@ def test_wet_bed_against_stoker(tmp_path):
     tail, bore = float(sol.rarefaction_tail(t_end)), float(sol.front(t_end))
     plateau = (p.x > tail + 0.1 * (bore - tail)) & (p.x < bore - 0.2 * (bore - tail))
     assert p.eta[plateau].mean() == pytest.approx(sol.h2, rel=0.10)
-    i = tables["interface"]
-    mid = i[(i.t == t_end) & (i.y > 0.2 * sol.h2) & (i.y < 0.8 * sol.h2)]
-    assert mid.x_interface.notna().all() and len(mid) >= 4
-    assert abs(mid.x_interface.mean() - float(sol.contact(t_end))) < 5 * scene.settings["sph"].dr
+    last = shapes(tables["share"], scene.interface_bed_height)[-1]
+    assert last.t == t_end
+    for x in (last.x_mid, last.contact_x):
+        assert abs(x - float(sol.contact(t_end))) < 5 * scene.settings["sph"].dr
     v = tables["velocity"]
     v = v[(v.t == t_end) & (v.x > tail + 0.1 * (bore - tail)) & (v.x < bore - 0.2 * (bore - tail))]
     assert v.u.mean() == pytest.approx(sol.u2, rel=0.15)

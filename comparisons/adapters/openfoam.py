@@ -11,7 +11,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from comparisons.adapters.base import Adapter, Bound, Estimate, RunNotes, RunOptions, RunOutput, flow_work
-from comparisons.extract import field_table, front_from_profile, interface_in_rows
+from comparisons.extract import field_table, front_from_profile
+from comparisons.share import cell_samples, share_field, share_table
 from openfoam_cases.config import MIN_CELLS_H0, FoamSettings
 
 if TYPE_CHECKING:
@@ -162,15 +163,13 @@ class OpenFOAMAdapter(Adapter):
         if scene.wants("velocity"):
             tables["velocity"] = {"t": tt, "x": xx,
                                   "u": np.concatenate([mean_velocity(f.alpha, f.u, g.dy) for f in frames])}
-        if scene.wants("interface"):
-            ti, yi, xi = [], [], []
+        if scene.wants("interface"):  # the reservoir share at the scene's smoothing length (comparisons.share)
+            xc, yc = np.meshgrid(g.x, g.y)
+            rows = []
             for t, f in zip(scene.times, frames):
-                x_int = interface_in_rows(np.where(f.alpha > 0.5, f.label, np.nan), g.x)
-                keep = np.isfinite(x_int)
-                ti.append(np.full(keep.sum(), t))
-                yi.append(g.y[keep])
-                xi.append(x_int[keep])
-            tables["interface"] = {"t": np.concatenate(ti), "y": np.concatenate(yi), "x_interface": np.concatenate(xi)}
+                samples = cell_samples(xc, yc, g.dx, g.dy, f.alpha, f.label, scene.interface_smoothing)
+                rows.append(share_table(t, share_field(*samples, scene.interface_smoothing, scene.length)))
+            tables["share"] = {c: np.concatenate([r[c] for r in rows]) for c in rows[0]}
         field = []
         for t, f in zip(scene.times, frames):
             if scene.is_field_time(t):  # cell centres; psi: the normalised label

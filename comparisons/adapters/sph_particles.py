@@ -1,5 +1,5 @@
 """SPH particles -> fields on a grid: the kernel interpolation of the fluid fraction, the reservoir share and
-the velocity, with the free surface, the interface and the depth-averaged velocity taken from them. It uses the
+the velocity, with the free surface and the depth-averaged velocity taken from them. It uses the
 solver's own kernel (sph.kernel), so it sits with the adapters, the only path from the harness to a solver."""
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit
 
-from comparisons.extract import field_table, front_from_profile, interface_in_rows
+from comparisons.extract import field_table, front_from_profile
+from comparisons.share import share_field, share_table, smoothing_used
 from sph.kernel import w
 
 if TYPE_CHECKING:
@@ -94,12 +95,6 @@ def eta_from_fraction(grid: ParticleFields) -> np.ndarray:
     return eta
 
 
-def interface_from_fraction(grid: ParticleFields, heights: np.ndarray) -> np.ndarray:
-    """The interface (see `interface_in_rows`) at the given heights, from the grid rows nearest to them."""
-    rows = np.abs(grid.y[None, :] - np.asarray(heights, float)[:, None]).argmin(axis=1)
-    return interface_in_rows(grid.psi[rows], grid.x)
-
-
 def depth_averaged_velocity(x, u, columns: np.ndarray) -> np.ndarray:
     """Mean horizontal velocity of the (equal-mass) particles in each column bin centred on `columns`; with a
     uniform particle density this is the depth average. NaN for an empty column."""
@@ -113,7 +108,8 @@ def depth_averaged_velocity(x, u, columns: np.ndarray) -> np.ndarray:
 
 
 class Reducer:
-    """Particles -> free surface, front, interface and depth-averaged velocity, on a grid of spacing dr/2."""
+    """Particles -> free surface, front and depth-averaged velocity on a grid of spacing dr/2, and the reservoir
+    share at the scene's smoothing length (comparisons.share)."""
 
     def __init__(self, scene: Scene, dr: float, h: float, mass: float):
         self.scene, self.dr, self.h, self.mass = scene, dr, h, mass
@@ -128,9 +124,10 @@ class Reducer:
         return {"x_front": np.array(front_from_profile(g.x, eta_from_fraction(g), self.scene.h0, self.scene.h1))}
 
     def frame_tables(self, frames: list[str]) -> dict[str, dict[str, np.ndarray]]:
-        """profiles, interface, velocity and field tables from the particle frames at the output times."""
+        """profiles, share, velocity and field tables from the particle frames at the output times."""
         scene, dr = self.scene, self.dr
-        profiles, interface, velocity, fields = [], [], [], []
+        profiles, shares, velocity, fields = [], [], [], []
+        smoothing = smoothing_used(scene.interface_smoothing, dr)
         for path in frames:
             with np.load(path) as f:
                 state = {k: f[k] for k in ("x", "y", "u", "v", "rho", "body")}
@@ -138,9 +135,10 @@ class Reducer:
             g = self.grid(state)
             eta = eta_from_fraction(g)
             profiles.append((np.full(g.x.size, t), g.x, eta))
-            if scene.wants("interface"):
-                heights = np.arange(dr, max(float(eta.max()), dr) + 1e-9, dr)  # from one particle size above the bed
-                interface.append((np.full(heights.size, t), heights, interface_from_fraction(g, heights)))
+            if scene.wants("interface"):  # the reservoir share at the scene's smoothing length (comparisons.share)
+                share = share_field(state["x"], state["y"], self.mass / state["rho"], (state["body"] == 0) * 1.0,
+                                    smoothing, scene.length)
+                shares.append(share_table(t, share))
             if scene.wants("velocity"):
                 cols = np.arange(0.5 * dr, scene.length, dr)
                 velocity.append((np.full(cols.size, t), cols, depth_averaged_velocity(state["x"], state["u"], cols)))
@@ -148,10 +146,11 @@ class Reducer:
                 psi = g.psi if scene.wants("interface") else np.full_like(g.psi, np.nan)
                 fields.append(field_table(t, g.x[::2], g.y[::2], *(a[::2, ::2] for a in (g.phi, psi, g.u, g.v))))
         tables = {}
-        for name, rows, cols in (("profiles", profiles, ("t", "x", "eta")), ("interface", interface,
-                                 ("t", "y", "x_interface")), ("velocity", velocity, ("t", "x", "u"))):
+        for name, rows, cols in (("profiles", profiles, ("t", "x", "eta")), ("velocity", velocity, ("t", "x", "u"))):
             if rows and (name != "profiles" or scene.wants("profile")):
                 tables[name] = {c: np.concatenate([r[i] for r in rows]) for i, c in enumerate(cols)}
+        if shares:
+            tables["share"] = {c: np.concatenate([r[c] for r in shares]) for c in shares[0]}
         if fields:
             tables["field"] = {c: np.concatenate([r[c] for r in fields]) for c in fields[0]}
         return tables

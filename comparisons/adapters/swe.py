@@ -105,8 +105,4 @@ class SWEAdapter(Adapter):
                 tables["profiles"] = {"t": tt, "x": xx, "eta": np.concatenate([sol.depth(x, t) for t in valid])}
             if scene.wants("velocity"):
                 tables["velocity"] = {"t": tt, "x": xx, "u": np.concatenate([sol.velocity(x, t) for t in valid])}
-        if scene.wants("interface"):
-            ys = np.linspace(0.0, sol.h2, 11)
-            ti = np.repeat(scene.times, ys.size)
-            tables["interface"] = {"t": ti, "y": np.tile(ys, len(scene.times)), "x_interface": sol.contact(ti)}
         return RunOutput(tables, notes, steps=0, dof=int(x.size))
