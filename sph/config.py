@@ -8,6 +8,8 @@ of a scene file, so this dataclass is the one documented table of SPH defaults.
 """
 from dataclasses import dataclass, field
 
+BACKENDS = ("cpu", "cuda")
+
 
 def _f(default, unit, doc, **limits):
     return field(default=default, metadata={"unit": unit, "doc": doc, **limits})
@@ -58,11 +60,28 @@ class SPHSettings:
                                "column)", gt=0.0)
     activity_margin: float = _f(1.0, "h0", "activity: the long-wave reach from the gate and the extent of the moving "
                                 "water are widened by this", ge=0.0)
+    backend: str = _f("cpu", "-", "where the steps run: 'cpu' (Numba threads) or 'cuda' (one NVIDIA GPU through "
+                      "numba-cuda, float64, the same scheme; sph/cuda); a checkpoint of either resumes on either",
+                      choices=BACKENDS)
     threads: int = _f(0, "-", "Numba threads; 0 = all available", ge=0, le=4096)
     checkpoint_every_s: float = _f(300.0, "s (wall)", "checkpoint interval in wall-clock seconds; 0 = none", ge=0.0)
     vtk: bool = _f(True, "-", "write VTK frames with a .pvd index beside the .npz frames")
+
+    def __post_init__(self):
+        if self.backend not in BACKENDS:
+            raise ValueError(f"sph.backend = {self.backend!r} is not a backend: use one of "
+                             + ", ".join(repr(b) for b in BACKENDS))
 
     def spacing(self, h0: float) -> float:
         """The particle spacing a run uses: `dr`, or h0 / 20 when dr = 0 (the one place of that default)."""
         return self.dr or h0 / 20
 
+
+
+def backend_refusals(settings: SPHSettings) -> list[tuple[str, object, str]]:
+    """(key, value, why) of each setting that the chosen backend cannot run: the CUDA backend integrates every
+    particle from the release on, so activity tracking and settling behind the gate are the CPU backend's only."""
+    if settings.backend != "cuda":
+        return []
+    return [(f"sph.{key}", True, "runs on the CPU backend only (sph.backend = 'cpu'), not on 'cuda'")
+            for key in ("activity", "settle") if getattr(settings, key)]

@@ -3,6 +3,7 @@
 naming the value, the particle and the step."""
 from __future__ import annotations
 
+import math
 from typing import Callable
 
 import numpy as np
@@ -21,8 +22,9 @@ WORST_KEYS = ("energy_rise", "min_pair_over_dr", "max_density_deviation", "min_d
 def _verdict(x, y, u, v, rho, rho0, bound, length, bulk):
     """The guards on one particle: kind 0 good, 1 not finite, 2 outside the tank, 3 density beyond the bound
     (checked only for a particle in the bulk: a splash particle with a truncated kernel has no material density
-    to check); and its |rho/rho0 - 1| (0 outside the bulk or when not finite)."""
-    if not (np.isfinite(x) and np.isfinite(y) and np.isfinite(u) and np.isfinite(v) and np.isfinite(rho)):
+    to check); and its |rho/rho0 - 1| (0 outside the bulk or when not finite). The CUDA backend compiles it for the
+    device too (hence math.isfinite: numba-cuda has no np.isfinite)."""
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(u) and math.isfinite(v) and math.isfinite(rho)):
         return 1, 0.0
     if x < 0.0 or x > length or y < 0.0:
         return 2, 0.0
@@ -126,19 +128,20 @@ class Guards:
         springs = wall_potential(st.x, st.y, walls, c.lj_r0, c.lj_strength)
         return float(m * ((0.5 * (st.u**2 + st.v**2) + self.g * st.y + elastic).sum() + springs))
 
-    def check_invariants(self, walls: np.ndarray, nbr: np.ndarray, count: np.ndarray, gate_mode: str,
-                         dt_min: float, dt_first: float):
+    def check_invariants(self, walls: np.ndarray, closest: tuple[float, int], gate_mode: str, dt_min: float,
+                         dt_first: float):
         """The bounds checked at every output and sample step: particle count, energy not rising by more than
         energy_tolerance of the initial potential energy (recorded, not enforced, while a lifted gate does work
-        on the water), no pair in the bulk (on the Verlet list nbr, count) closer than clumping_bound * dr, and
-        (while the gate is closed) no particle on the wrong side of it. Worst values are kept in self.worst."""
+        on the water), no pair in the bulk closer than clumping_bound * dr (`closest`: the smallest distance and
+        its particle, as `min_pair_distance` gives them), and (while the gate is closed) no particle on the wrong
+        side of it. Worst values are kept in self.worst."""
         st, s = self.state, self.settings
         where = self.where()
         if self._energy0 is None:
             self._energy0 = self.energy(walls)
             self._potential0 = float(self.consts.mass * self.g * st.y.sum())
         rise = (self.energy(walls) - self._energy0) / self._potential0
-        gap, i = min_pair_distance(st.x, st.y, nbr, count, st.nnb, self.bulk)
+        gap, i = closest
         gap /= self.dr
         w = self.worst
         w["energy_rise"] = max(w.get("energy_rise", -np.inf), rise)

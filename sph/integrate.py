@@ -88,11 +88,14 @@ class TimeIntegration:
     def time_step(self, ax: np.ndarray, ay: np.ndarray, mu: np.ndarray) -> float:
         """The fixed `sph.dt`, or the adaptive step from the rates of the integrated particles; fails the run
         when it collapsed below dt_collapse x the first step."""
+        return self.limited(*(_largest_rates(ax, ay, mu) if self.settings.dt <= 0 else (0.0, 0.0)))
+
+    def limited(self, a2: float, mu_max: float) -> float:
+        """`time_step` from max_i |a_i|^2 and max |mu_ij| (ignored when `sph.dt` is fixed)."""
         s = self.settings
         if s.dt > 0:
             dt = s.dt
         else:
-            a2, mu_max = _largest_rates(ax, ay, mu)
             dt_f = math.sqrt(self.h / math.sqrt(a2)) if a2 > 0 else math.inf
             dt_cv = self.h / (self.c0 + mu_max)
             dt = s.cfl * min(dt_f, dt_cv)

@@ -41,8 +41,9 @@ def resolution(problem: Problem) -> Resolution:
     return Resolution(dr=dr, h=s.h_factor * dr, particle_mass=RHO0 * dr**2)
 
 
-# Settings that change how a run is carried out but not its answer: a run may resume with others.
-NOT_IN_FINGERPRINT = ("threads", "checkpoint_every_s", "vtk")
+# Settings that change how a run is carried out but not its answer (the backends agree to rounding): a run may
+# resume with others.
+NOT_IN_FINGERPRINT = ("threads", "checkpoint_every_s", "vtk", "backend")
 
 
 def fingerprint(problem: Problem) -> str:

@@ -17,7 +17,7 @@ from sph.record import Recorder
 from sph.solver import Solver
 
 __all__ = ["RHO0", "CheckpointError", "Problem", "Resolution", "RunFailed", "SimulationResult", "Solver",
-           "check_resume", "resolution", "simulate"]
+           "check_resume", "make_solver", "resolution", "simulate"]
 
 
 @dataclass
@@ -56,7 +56,7 @@ def simulate(problem: Problem, folder: Path, sampler: Callable[[float, dict], di
     s = problem.settings
     if s.threads:
         set_num_threads(min(s.threads, numba_config.NUMBA_NUM_THREADS))
-    solver = Solver(problem)
+    solver = make_solver(problem)
     record = Recorder(folder, s.vtk, fingerprint(problem), problem_stops(problem))
     if resume:
         record.restore(solver)
@@ -85,6 +85,14 @@ def simulate(problem: Problem, folder: Path, sampler: Callable[[float, dict], di
         wall_s=time.perf_counter() - record.clock.wall0, earlier_wall_s=record.earlier.wall_s,
         earlier_cpu_s=record.earlier.cpu_s, segments=record.earlier.count + 1, resumed_at=record.earlier.resumed_at,
         activity=solver.activity.summary(clock.step))
+
+
+def make_solver(problem: Problem) -> Solver:
+    """The solver of the problem's backend (`sph.backend`); numba.cuda is imported only for 'cuda'."""
+    if problem.settings.backend == "cuda":
+        from sph.cuda import CudaSolver
+        return CudaSolver(problem)
+    return Solver(problem)
 
 
 def check_resume(problem: Problem, folder: Path) -> str:

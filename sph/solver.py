@@ -9,7 +9,7 @@ import numpy as np
 
 from sph.activity import Activity
 from sph.geometry import build_particles
-from sph.guards import Guards
+from sph.guards import Guards, min_pair_distance
 from sph.integrate import TimeIntegration, _correct, _predict
 from sph.kernel import w
 from sph.lists import NeighbourLists
@@ -161,11 +161,11 @@ class Solver:
 
     def check_invariants(self):
         """The guards' bounds at an output or sample step (`Guards.check_invariants`), on the Verlet list."""
-        lists, clock = self.lists, self.time
+        lists, clock, st = self.lists, self.time, self.state
         if lists.built_at is None:
-            lists.build(self.state.x, self.state.y)
-        self.guards.check_invariants(self.boundary(clock.t), lists.nbr, lists.count, self.gate_mode, clock.dt_min,
-                                     clock.dt_first)
+            lists.build(st.x, st.y)
+        closest = min_pair_distance(st.x, st.y, lists.nbr, lists.count, st.nnb, self.guards.bulk)
+        self.guards.check_invariants(self.boundary(clock.t), closest, self.gate_mode, clock.dt_min, clock.dt_first)
 
     # --- phases ---------------------------------------------------------------------------------------------
     def settle(self) -> dict:

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from comparisons.adapters.base import Adapter, Bound, Estimate, RunNotes, RunOptions, RunOutput, flow_work
-from sph.config import SPHSettings
+from sph.config import SPHSettings, backend_refusals
 
 if TYPE_CHECKING:
     from comparisons.scene import Scene
@@ -126,8 +126,8 @@ class SPHAdapter(Adapter):
 
     def setting_refusals(self, scene: Scene) -> list[tuple[str, Any, str]]:
         """At least 4 particles across h0, at least one particle column in the reservoir
-        and in the tail water, and depths that are whole numbers of layers (the lattice holds whole layers, so
-        it would simulate another depth)."""
+        and in the tail water, depths that are whole numbers of layers (the lattice holds whole layers, so
+        it would simulate another depth), and only what the chosen sph.backend runs."""
         dr, value = self.resolution(scene), self.settings(scene).dr
         out = []
         if dr > scene.h0 / 4:
@@ -136,6 +136,7 @@ class SPHAdapter(Adapter):
             out.append(("sph.dr", value, f"must fit a particle column between the back wall and the gate "
                         f"(tank.gate_x = {scene.gate_x}) and between the gate and the far wall"))
         out += [("sph.dr", value, why) for why in unrepresented_depths(scene.h0, scene.h1, dr)]
+        out += backend_refusals(self.settings(scene))
         dt, limit = self.settings(scene).dt, self._acoustic_step(scene)
         if dt and not MIN_STEP * limit <= dt <= limit:
             out.append(("sph.dt", dt, f"must lie between {MIN_STEP:g} x and 1 x the acoustic limit h / c0 = "
