@@ -4,9 +4,9 @@ sph_cuda.json, naming the device.
 - the classic collapse (a 1 m x 2 m column in a 4 m x 3 m tank) at 64, 128 and 256 layers, 0.2 s of flow, on the
   GPU and on the CPU backend with all of the machine's cores (the baseline, in the same call);
 - the section-5 channel (sec5_channel_h1_3: h1 = 3 m, dr = 0.2 m, the scene's dt, alpha and delta-SPH): 2.5 s of
-  flow on the CPU backend with activity tracking (the scene's way) and on the GPU, which integrates every
-  particle (it refuses activity tracking); then the whole 50 s on the GPU when its 2.5 s rate says it ends
-  within --max-gpu-s.
+  flow on the CPU backend with activity tracking (the scene's way) and without (the answer to compare with), and
+  on the GPU, which integrates every particle (it refuses activity tracking); then the whole 50 s on the GPU
+  when its 2.5 s rate says it ends within --max-gpu-s.
 
 Each run goes through `sph.simulate.simulate` (frames, guards and all) in a process of its own, after a short run
 that compiles its kernels; a record holds particles, steps, wall seconds, particle-steps per second and, for each
@@ -20,6 +20,7 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -97,10 +98,10 @@ def device() -> dict:
     from numba import cuda
     gpu = cuda.get_current_device()
     smi = subprocess.run(["nvidia-smi", "--query-gpu=name,memory.total,driver_version", "--format=csv,noheader"],
-                         capture_output=True, text=True)
+                         capture_output=True, text=True) if shutil.which("nvidia-smi") else None
     import numba_cuda
     return {"gpu": gpu.name.decode() if isinstance(gpu.name, bytes) else str(gpu.name),
-            "compute_capability": list(gpu.compute_capability), "nvidia_smi": smi.stdout.strip(),
+            "compute_capability": list(gpu.compute_capability), "nvidia_smi": smi.stdout.strip() if smi else "",
             "cpu_cores": os.cpu_count(), "cpu": platform.processor() or platform.machine(),
             "numba_cuda": getattr(numba_cuda, "__version__", "?")}
 
@@ -140,19 +141,23 @@ def main(argv=None) -> int:
                    "agreement": agreement(Path(tmp) / f"c{layers}cpu", Path(tmp) / f"c{layers}cuda", dr)}
             record["collapse"].append(row)
             print(f"collapse {layers} layers: {runs['cuda']['particles']} particles, cpu ({cores} threads) "
-                  f"{runs['cpu']['wall_s']:.1f} s, gpu {runs['cuda']['wall_s']:.1f} s, gpu/cpu {row['gpu_over_cpu']:.1f}, "
-                  f"gpu/2-core {row['gpu_over_two_core']:.1f}, {row['agreement']}", flush=True)
+                  f"{runs['cpu']['wall_s']:.1f} s, gpu {runs['cuda']['wall_s']:.1f} s, gpu/cpu "
+                  f"{row['gpu_over_cpu']:.1f}, gpu/2-core {row['gpu_over_two_core']:.1f}, {row['agreement']}",
+                  flush=True)
             save()
         if not args.no_sec5:
-            short = {"cpu": {**SEC5_SETTINGS, "backend": "cpu", "activity": True},
-                     "cuda": {**SEC5_SETTINGS, "backend": "cuda"}}
-            runs = {b: _child("whole_run", SEC5, SEC5_DR, SEC5_SHORT, o, f"{tmp}/s5{b}", 1,
-                              threads=cores if b == "cpu" else None) for b, o in short.items()}
+            short = {"cpu tracked": {**SEC5_SETTINGS, "backend": "cpu", "activity": True},
+                     "cpu": {**SEC5_SETTINGS, "backend": "cpu"}, "cuda": {**SEC5_SETTINGS, "backend": "cuda"}}
+            runs = {b: _child("whole_run", SEC5, SEC5_DR, SEC5_SHORT, o, f"{tmp}/s5{b.replace(' ', '_')}", 1,
+                              threads=None if b == "cuda" else cores) for b, o in short.items()}
             row = {"case": f"sec5 h1=3 dr={SEC5_DR} {SEC5_SHORT}s", **runs,
-                   "agreement": agreement(Path(tmp) / "s5cpu", Path(tmp) / "s5cuda", SEC5_DR)}
+                   "agreement": agreement(Path(tmp) / "s5cpu", Path(tmp) / "s5cuda", SEC5_DR),
+                   "agreement_with_tracked_cpu": agreement(Path(tmp) / "s5cpu_tracked", Path(tmp) / "s5cuda",
+                                                           SEC5_DR)}
             record["sec5"].append(row)
-            print(f"sec5 {SEC5_SHORT} s: cpu (tracked, {cores} threads) {runs['cpu']['wall_s']:.1f} s, gpu "
-                  f"{runs['cuda']['wall_s']:.1f} s, {row['agreement']}", flush=True)
+            print(f"sec5 {SEC5_SHORT} s: cpu ({cores} threads) tracked {runs['cpu tracked']['wall_s']:.1f} s, "
+                  f"untracked {runs['cpu']['wall_s']:.1f} s, gpu {runs['cuda']['wall_s']:.1f} s, {row['agreement']}",
+                  flush=True)
             save()
             projected = runs["cuda"]["wall_s"] * SEC5_END / SEC5_SHORT
             if projected <= args.max_gpu_s:

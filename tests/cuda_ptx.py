@@ -16,7 +16,7 @@ from sph.scheme import Constants, Switches  # noqa: E402
 
 f8, i8, i1, F, I = nt.float64[::1], nt.int64[::1], nt.int8[::1], nt.float64, nt.int64
 SIGNATURES = {
-    "fill": (i8, I), "iota": (i8,), "reset": (f8, i8, I),
+    "fill": (i8, I), "reset": (f8, i8, I),
     "bin_cells": (f8, f8, F, F, F, I, I, i8, i8, i8),
     "scan_cells": (i8, i8), "place": (i8, i8, i8, i8), "sort_cells": (i8, i8),
     "take": (i8, f8, f8, f8, f8, f8, i1, i8, i8, i8, f8, f8, f8, f8, f8, i1, i8, i8, i8),

@@ -94,7 +94,7 @@ def test_every_kernel_compiles_for_an_h100():
     """The simulator runs the kernels as Python; this compiles them as the GPU would (PTX for sm_90), no GPU
     needed."""
     names = json.loads(_child("tests/cuda_ptx.py"))
-    assert len(names) == 16, names
+    assert len(names) == 15, names
 
 
 def test_an_unknown_backend_is_refused_naming_the_key():
@@ -110,6 +110,17 @@ def test_what_the_cuda_backend_cannot_run_is_refused_naming_key_and_value():
     assert backend_refusals(SPHSettings(activity=True)) == []
     with pytest.raises(ValueError, match=r"sph.activity = True: runs on the CPU backend only"):
         make_solver(Problem(Geometry(0.5, 0.4, 0.15, 0.3, 0.0), s, 1.0, (1.0,)))
+
+
+@pytest.mark.parametrize("table, message", [
+    ('backend = "gpu"', "key 'sph.backend' = 'gpu': must be one of 'cpu', 'cuda'"),
+    ('backend = "cuda"\nactivity = true', "key 'sph.activity' = True: runs on the CPU backend only")])
+def test_a_scene_asking_the_backend_for_what_it_cannot_run_is_refused(tmp_path, table, message):
+    from comparisons.scene import SceneError, load_scene
+    text = (ROOT / "scenes/sec3_dry_bed.toml").read_text().replace("[sph]\n", f"[sph]\n{table}\n")
+    (tmp_path / "s.toml").write_text(text)
+    with pytest.raises(SceneError, match=message):
+        load_scene(tmp_path / "s.toml")
 
 
 def test_a_cpu_run_never_imports_numba_cuda():
@@ -132,16 +143,27 @@ def _gpu() -> bool:
     return cuda.is_available()
 
 
+GPU_CASES = {  # name: (geometry, dr, flow time, settings): smoke-sized scenes, about 2000 steps each
+    "collapse": ((4.0, 3.0, 1.0, 2.0, 0.0), 2.0 / 32, 0.2, {}),
+    "wet bed, delta-SPH, fixed step": ((2.0, 1.0, 0.5, 0.4, 0.08), 0.02, 0.2,
+                                       {"alpha": 0.1, "density_diffusion": 0.1, "dt": 5e-5}),
+}
+
+
 @pytest.mark.gpu
 @pytest.mark.skipif(not _gpu(), reason="no CUDA GPU (with its driver) is available here")
-def test_a_whole_collapse_on_the_gpu_agrees_with_the_cpu(tmp_path):
-    """0.2 s of the 1 m x 2 m collapse at 32 layers on each backend, through `simulate`: the fronts (largest x)
-    within 2 dr and the free surfaces (highest particle of each dr/2... 4 dr column) within 2 dr on average; the
-    runs part by rounding over about 1700 steps (sph/bench_cuda.py measures the same at every size)."""
+@pytest.mark.parametrize("case", list(GPU_CASES))
+def test_a_whole_run_on_the_gpu_agrees_with_the_cpu(tmp_path, case):
+    """A whole run through `simulate` on each backend: the fronts (largest x) within 2 dr, the free surfaces
+    (highest particle of each 4 dr column) within 1 dr on average and the reservoir water's share of a column
+    within 0.05 on average at the end; the runs part only by rounding, which the flow amplifies over the steps
+    (sph/bench_cuda.py records the same at the bench's sizes)."""
     from sph.bench_cuda import agreement, whole_run
-    runs = {b: whole_run((4.0, 3.0, 1.0, 2.0, 0.0), 2.0 / 32, 0.2, {"backend": b}, tmp_path / b) for b in
-            ("cpu", "cuda")}
+    geometry, dr, flow_time, settings = GPU_CASES[case]
+    runs = {b: whole_run(geometry, dr, flow_time, {**settings, "backend": b}, tmp_path / b) for b in ("cpu", "cuda")}
     assert all(r["status"] == "ok" for r in runs.values()), runs
-    agree = agreement(tmp_path / "cpu", tmp_path / "cuda", 2.0 / 32)
+    assert runs["cpu"]["particles"] == runs["cuda"]["particles"]
+    agree = agreement(tmp_path / "cpu", tmp_path / "cuda", dr)
     assert agree["front_diff_over_dr"] <= 2.0, agree
-    assert agree["surface_mean_diff_over_dr"] <= 2.0, agree
+    assert agree["surface_mean_diff_over_dr"] <= 1.0, agree
+    assert agree["reservoir_share_mean_diff"] <= 0.05, agree

@@ -1,7 +1,10 @@
 """The CUDA kernels of the WCSPH step (numba-cuda, float64), one thread per particle or per cell.
 
 The physics is not written again: the kernels call the CPU backend's Numba functions (`sph.terms`, `sph.kernel`,
-`sph.scheme._per_particle`, `sph.guards._verdict`), which numba-cuda compiles for the device. What is the device's
+`sph.scheme._per_particle`, `sph.guards._verdict`), which numba-cuda compiles for the device. The rates kernel's
+pair body is the CPU loop's, statement for statement, around those calls; it is not one shared function because
+the CPU loop, with a pair function inlined into it, no longer gave the same bits (fastmath lets LLVM reassociate
+its sums differently for the new shape), and the CPU backend's answers must not move. What is the device's
 own is the neighbour search and the reductions:
 
 - the cell list: each particle's cell (as `sph.neighbours.bin_particles` numbers them), an atomic count per cell, a
@@ -28,7 +31,9 @@ from sph.terms import (artificial_viscosity, continuity, density_diffusion, lenn
 BLOCK = 32 if config.ENABLE_CUDASIM else 128
 SCAN = 32 if config.ENABLE_CUDASIM else 1024  # threads of the one-block scan of the cell counts
 MIN, SUM = 0, 1  # how `_combine` combines the integers
-F_A2, F_MU, F_MOVED, F_STEP, F_DEV, F_NONE = range(6)  # slots of the float reductions `red` (F_NONE: unused)
+# slots of the float reductions `red`, one set per phase of a step, so that a step resets them once: the rates at
+# its start, the predictor's (H), the corrector's; F_NONE is for values not wanted
+F_A2, F_MU, F_HMOVED, F_HSTEP, F_MOVED, F_STEP, F_DEV, F_NONE = range(8)
 I_FIRST, I_OUT, I_PAIRS, I_NONE = range(4)  # slots of the integer ones `redi` (I_PAIRS adds up over the run)
 
 
@@ -76,14 +81,6 @@ def fill(a, value):
     k = cuda.grid(1)
     if k < a.shape[0]:
         a[k] = value
-
-
-@cuda.jit
-def iota(a):
-    """a[k] = k."""
-    k = cuda.grid(1)
-    if k < a.shape[0]:
-        a[k] = k
 
 
 @cuda.jit
@@ -173,12 +170,14 @@ def sort_cells(start, order):
 
 @cuda.jit
 def take(order, x, y, u, v, rho, body, ids, nnb, cell, x2, y2, u2, v2, rho2, body2, ids2, nnb2, cell2):
-    """The particles in the order `order` (the k-th is the old order[k]), into the second set of arrays."""
+    """The particles in the order `order` (the k-th is the old order[k]), into the second set of arrays; `order`
+    is then the identity (each thread reads and writes its own entry)."""
     k = cuda.grid(1)
     if k < order.shape[0]:
         i = order[k]
         x2[k], y2[k], u2[k], v2[k], rho2[k] = x[i], y[i], u[i], v[i], rho[i]
         body2[k], ids2[k], nnb2[k], cell2[k] = body[i], ids[i], nnb[i], cell[i]
+        order[k] = k
 
 
 @lru_cache(maxsize=None)
@@ -282,7 +281,7 @@ def make_rates(switches: Switches):
 @cuda.jit
 def predict(x, y, u, v, rho, xu, xv, ax, ay, drho, half_dt, xh, yh, uh, vh, rh, x0, y0, red, redi):
     """Predictor, as `sph.integrate._predict`: q^(n+1/2) = q^n + dt/2 F(q^n); the largest squared distance of the
-    new positions from (x0, y0) into red[F_MOVED] and from the old ones into red[F_STEP]."""
+    new positions from (x0, y0) into red[F_HMOVED] and from the old ones into red[F_HSTEP]."""
     i = cuda.grid(1)
     d2 = 0.0
     s2 = 0.0
@@ -296,7 +295,7 @@ def predict(x, y, u, v, rho, xu, xv, ax, ay, drho, half_dt, xh, yh, uh, vh, rh, 
         s2 = (xh[i] - x[i]) ** 2 + (yh[i] - y[i]) ** 2
     sh = cuda.shared.array((3, BLOCK), float64)  # one per line: the simulator tells them apart by line
     shi = cuda.shared.array(BLOCK, int64)
-    _combine(sh, shi, d2, s2, 0.0, 0, SUM, red, F_MOVED, F_STEP, F_NONE, redi, I_NONE)
+    _combine(sh, shi, d2, s2, 0.0, 0, SUM, red, F_HMOVED, F_HSTEP, F_NONE, redi, I_NONE)
 
 
 @cuda.jit(device=True)

@@ -109,6 +109,8 @@ class CudaSolver(Solver):
                                "use sph.backend = 'cpu', or NUMBA_ENABLE_CUDASIM=1 for numba's slow simulator)")
         self.red = cuda.device_array(8)  # the reductions' slots (`sph.cuda.kernels`), before the pair count is set
         self.redi = cuda.to_device(np.zeros(4, np.int64))
+        self._red_host = cuda.pinned_array(8)  # page-locked: read three times a step
+        self._redi_host = cuda.pinned_array(4, np.int64)
         super().__init__(problem)
         st, n = self.state, self.state.size
         self.rates_kernel = k.make_rates(self.switches)
@@ -148,7 +150,8 @@ class CudaSolver(Solver):
 
     # --- the parts of a step --------------------------------------------------------------------------------
     def _reduced(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.red.copy_to_host(), self.redi.copy_to_host()
+        """The reductions' slots, read back (the arrays are reused: read them before the next call)."""
+        return self.red.copy_to_host(self._red_host), self.redi.copy_to_host(self._redi_host)
 
     def _reset(self):
         k.reset[1, k.BLOCK](self.red, self.redi, self.state.size)
@@ -161,9 +164,8 @@ class CudaSolver(Solver):
         return self._frames
 
     def _rates(self, x, y, u, v, rho, walls):
-        """The rates kernel at a state; returns (max |a|^2, max |mu_ij|)."""
+        """The rates kernel at a state, into the buffers, with max |a|^2 and max |mu_ij| into their slots."""
         lists, b, n = self.lists, self.buf, self.state.size
-        self._reset()
         self.rates_kernel[k.blocks(n), k.BLOCK](x, y, u, v, rho, lists.cell, lists.start, lists.order,
                                                 lists.grid.ncx, self._wall_frames(walls), self.consts, b["ax"],
                                                 b["ay"], b["drho"], b["xu"], b["xv"], self.d["nnb"], self.red,
@@ -178,7 +180,6 @@ class CudaSolver(Solver):
                                      lists.spare_cell)
         self.d, self._spare = spare, d
         lists.cell, lists.spare_cell = lists.spare_cell, lists.cell
-        k.iota[k.blocks(n), k.BLOCK](lists.order)
         lists.set_origin(spare["x"], spare["y"])
         lists.moved, lists.reach = 0.0, 0.0
 
@@ -209,24 +210,23 @@ class CudaSolver(Solver):
             self._reorder()
             d, reach = self.d, 0.0
         self._host_fresh = False
+        self._reset()  # the slots of every phase of the step
         self._rates(d["x"], d["y"], d["u"], d["v"], d["rho"], self.boundary(clock.t))
         red, _ = self._reduced()
-        dt_raw = clock.limited(red[k.F_A2], red[k.F_MU])
+        dt_raw = clock.limited(float(red[k.F_A2]), float(red[k.F_MU]))
         lands = dt_raw >= t_stop - clock.t
         dt = t_stop - clock.t if lands else dt_raw
         hd = 0.5 * dt
         b, half = self.buf, self.half
-        self._reset()
         k.predict[k.blocks(n), k.BLOCK](d["x"], d["y"], d["u"], d["v"], d["rho"], b["xu"], b["xv"], b["ax"], b["ay"],
                                         b["drho"], hd, *half, *lists.origin(), self.red, self.redi)
         red, _ = self._reduced()
-        moved, step_h = math.sqrt(red[k.F_MOVED]), math.sqrt(red[k.F_STEP])
+        moved, step_h = math.sqrt(red[k.F_HMOVED]), math.sqrt(red[k.F_HSTEP])
         reach_h = lists.bound(moved, reach + 2.0 * step_h)
         if reach_h == math.inf:  # rebuilt in place at the half step: the old list's bound no longer applies
-            lists.build(half[0], half[1], self.red, self.redi, d["id"])
+            lists.build(half[0], half[1], self.red, self.redi, d["id"])  # (the slots reset)
             reach, reach_h = math.inf, 0.0
         self._rates(*half, self.boundary(clock.t + hd))
-        self._reset()
         k.correct[k.blocks(n), k.BLOCK](d["x"], d["y"], d["u"], d["v"], d["rho"], b["xu"], b["xv"], b["ax"], b["ay"],
                                         b["drho"], hd, *lists.origin(), RHO0, self.problem.settings.density_bound,
                                         self.problem.geometry.length, d["nnb"], self.guards.bulk, self.red, self.redi)
@@ -268,9 +268,9 @@ class CudaSolver(Solver):
         closest bulk pair found on the device (`sph.cuda.kernels.closest`)."""
         lists, clock, d, n = self.lists, self.time, self.d, self.state.size
         self.pull()
-        if not lists.built:
+        if not lists.built:  # as `Solver.check_invariants`: built where the particles are, not reordered
             lists.build(d["x"], d["y"], self.red, self.redi, d["id"])
-            lists.moved, lists.reach = 0.0, 0.0
+            lists.moved = 0.0
         k.closest[k.blocks(n), k.BLOCK](d["x"], d["y"], lists.cell, lists.start, lists.order, lists.grid.ncx,
                                         d["nnb"], self.guards.bulk, self._best)
         best = self._best.copy_to_host()
