@@ -100,7 +100,8 @@ def device() -> dict:
     smi = subprocess.run(["nvidia-smi", "--query-gpu=name,memory.total,driver_version", "--format=csv,noheader"],
                          capture_output=True, text=True) if shutil.which("nvidia-smi") else None
     import numba_cuda
-    return {"gpu": gpu.name.decode() if isinstance(gpu.name, bytes) else str(gpu.name),
+    name = getattr(gpu, "name", "numba's CUDA simulator")  # the simulator's device has none
+    return {"gpu": name.decode() if isinstance(name, bytes) else str(name),
             "compute_capability": list(gpu.compute_capability), "nvidia_smi": smi.stdout.strip() if smi else "",
             "cpu_cores": os.cpu_count(), "cpu": platform.processor() or platform.machine(),
             "numba_cuda": getattr(numba_cuda, "__version__", "?")}
@@ -117,7 +118,7 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default="reports/bench/sph_cuda.json")
     parser.add_argument("--flow-time", type=float, default=0.2, help="collapse: seconds of flow")
     parser.add_argument("--layers", nargs="*", type=int, default=list(LAYERS))
-    parser.add_argument("--max-gpu-s", type=float, default=240.0,
+    parser.add_argument("--max-gpu-s", type=float, default=200.0,
                         help="run the whole section-5 channel on the GPU when its 2.5 s rate projects below this")
     parser.add_argument("--no-sec5", action="store_true")
     args = parser.parse_args(argv)
