@@ -12,7 +12,8 @@ Each run goes through `sph.simulate.simulate` (frames, guards and all) in a proc
 that compiles its kernels; a record holds particles, steps, wall seconds, particle-steps per second and, for each
 pair of runs, how far the two backends' answers are apart (`agreement`). The targets (issue 24): the 256-layer
 collapse >= 30 x the 2-core rate in reports/bench/sph.json (dr0.0075, 2 threads: the nearest size), and the whole
-section-5 run in <= 180 s.
+section-5 run in <= 180 s; the answers within AGREE_DR (`agrees`; the section-5 window against the untracked CPU
+run, activity tracking being a change of the answer).
 """
 from __future__ import annotations
 
@@ -34,6 +35,16 @@ SEC5 = (2000.0, 14.0, 1000.0, 10.0, 3.0)
 SEC5_SETTINGS = {"dt": 0.0004, "alpha": 0.1, "density_diffusion": 0.1}  # scenes/sec5_channel_h1_3.toml
 SEC5_SHORT, SEC5_END, SEC5_DR = 2.5, 50.0, 0.2
 TARGET_COLLAPSE_RATIO, TARGET_SEC5_S = 30.0, 180.0
+# Agreement of the two backends' whole runs: fronts and free surfaces within AGREE_DR dr, the reservoir water's
+# share of each column within AGREE_DR. Measured on the CPU: a start 1e-15 m off parts the runs by 5e-14 dr (front)
+# and 1e-13 dr (surface) after 0.2 s of the collapse and of a wet bed (1100 and 4000 steps); the backends' rounding
+# differs at that scale, so this leaves room for its growth, and a wrong term would show far above it.
+AGREE_DR = 1e-3
+
+
+def agrees(a: dict) -> bool:
+    """Whether an `agreement` is within AGREE_DR."""
+    return max(a["front_diff_over_dr"], a["surface_max_diff_over_dr"], a["reservoir_share_mean_diff"]) <= AGREE_DR
 
 
 def whole_run(geometry, dr: float, flow_time: float, overrides: dict, folder: str | Path, outputs: int = 4) -> dict:
@@ -140,6 +151,7 @@ def main(argv=None) -> int:
                    "gpu_over_cpu": runs["cuda"]["particle_steps_per_s"] / runs["cpu"]["particle_steps_per_s"],
                    "gpu_over_two_core": runs["cuda"]["particle_steps_per_s"] / record["two_core_rate"],
                    "agreement": agreement(Path(tmp) / f"c{layers}cpu", Path(tmp) / f"c{layers}cuda", dr)}
+            row["agrees"] = agrees(row["agreement"])
             record["collapse"].append(row)
             print(f"collapse {layers} layers: {runs['cuda']['particles']} particles, cpu ({cores} threads) "
                   f"{runs['cpu']['wall_s']:.1f} s, gpu {runs['cuda']['wall_s']:.1f} s, gpu/cpu "
@@ -155,6 +167,7 @@ def main(argv=None) -> int:
                    "agreement": agreement(Path(tmp) / "s5cpu", Path(tmp) / "s5cuda", SEC5_DR),
                    "agreement_with_tracked_cpu": agreement(Path(tmp) / "s5cpu_tracked", Path(tmp) / "s5cuda",
                                                            SEC5_DR)}
+            row["agrees"] = agrees(row["agreement"])
             record["sec5"].append(row)
             print(f"sec5 {SEC5_SHORT} s: cpu ({cores} threads) tracked {runs['cpu tracked']['wall_s']:.1f} s, "
                   f"untracked {runs['cpu']['wall_s']:.1f} s, gpu {runs['cuda']['wall_s']:.1f} s, {row['agreement']}",

@@ -96,13 +96,13 @@ def cell_list() -> dict:
     cell, start, order = np.empty(n, np.int64), np.empty(g.ncells + 1, np.int64), np.empty(n, np.int64)
     bin_particles(x, y, g.x0, g.y0, 1.0 / g.size, g.ncx, g.ncy, cell, start, order)
     lists = sol.lists
-    lists.bin(cuda.to_device(x), cuda.to_device(y), sol.red, sol.redi, sol.d["id"])
+    lists.bin(cuda.to_device(x), cuda.to_device(y), sol.red, sol.redi)
     out = {"start_equal": bool((lists.start.copy_to_host() == start).all()),
            "order_equal": bool((lists.order.copy_to_host() == order).all()),
            "cell_equal": bool((lists.cell.copy_to_host() == cell).all())}
     x[7] = -1.0
     try:
-        lists.bin(cuda.to_device(x), cuda.to_device(y), sol.red, sol.redi, sol.d["id"])
+        lists.bin(cuda.to_device(x), cuda.to_device(y), sol.red, sol.redi)
         out["outside"] = ""
     except RunFailed as exc:
         out["outside"] = str(exc)

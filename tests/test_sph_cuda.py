@@ -154,16 +154,15 @@ GPU_CASES = {  # name: (geometry, dr, flow time, settings): smoke-sized scenes, 
 @pytest.mark.skipif(not _gpu(), reason="no CUDA GPU (with its driver) is available here")
 @pytest.mark.parametrize("case", list(GPU_CASES))
 def test_a_whole_run_on_the_gpu_agrees_with_the_cpu(tmp_path, case):
-    """A whole run through `simulate` on each backend: the fronts (largest x) within 2 dr, the free surfaces
-    (highest particle of each 4 dr column) within 1 dr on average and the reservoir water's share of a column
-    within 0.05 on average at the end; the runs part only by rounding, which the flow amplifies over the steps
-    (sph/bench_cuda.py records the same at the bench's sizes)."""
-    from sph.bench_cuda import agreement, whole_run
+    """A whole run through `simulate` on each backend: the fronts (largest x) and the free surfaces (highest
+    particle of each 4 dr column) within 1e-3 dr and the reservoir water's share of each column within 1e-3 at the
+    end (`sph.bench_cuda.AGREE_DR`: on the CPU, a start 1e-15 m off parts these runs by about 1e-13 dr)."""
+    from sph.bench_cuda import AGREE_DR, agreement, whole_run
     geometry, dr, flow_time, settings = GPU_CASES[case]
     runs = {b: whole_run(geometry, dr, flow_time, {**settings, "backend": b}, tmp_path / b) for b in ("cpu", "cuda")}
     assert all(r["status"] == "ok" for r in runs.values()), runs
     assert runs["cpu"]["particles"] == runs["cuda"]["particles"]
     agree = agreement(tmp_path / "cpu", tmp_path / "cuda", dr)
-    assert agree["front_diff_over_dr"] <= 2.0, agree
-    assert agree["surface_mean_diff_over_dr"] <= 1.0, agree
-    assert agree["reservoir_share_mean_diff"] <= 0.05, agree
+    assert agree["front_diff_over_dr"] <= AGREE_DR, agree
+    assert agree["surface_max_diff_over_dr"] <= AGREE_DR, agree
+    assert agree["reservoir_share_mean_diff"] <= AGREE_DR, agree

@@ -52,14 +52,14 @@ class DeviceLists:
         self.reach = math.inf
         self.step_length = 0.0
 
-    def build(self, x, y, red, redi, ids):
+    def build(self, x, y, red, redi):
         """The list at (x, y): `bin`, with (x, y) as its origin."""
-        self.bin(x, y, red, redi, ids)
+        self.bin(x, y, red, redi)
         self.set_origin(x, y)
 
-    def bin(self, x, y, red, redi, ids):
+    def bin(self, x, y, red, redi):
         """Sort the particles at (x, y) into the cells (`sph.cuda.kernels.bin_cells` ... `sort_cells`); fails the
-        run naming the first particle (by `ids`) outside the grid."""
+        run naming the first particle outside the grid, as `NeighbourLists.bin` does."""
         g, n = self.grid, x.shape[0]
         k.fill[k.blocks(g.ncells), k.BLOCK](self._count, 0)
         k.fill[k.blocks(g.ncells), k.BLOCK](self._taken, 0)
@@ -67,8 +67,7 @@ class DeviceLists:
         k.bin_cells[k.blocks(n), k.BLOCK](x, y, g.x0, g.y0, 1.0 / g.size, g.ncx, g.ncy, self.cell, self._count, redi)
         out = int(redi[k.I_OUT])
         if out < n:
-            i = int(ids[out])
-            raise RunFailed(f"particle {i} left the tank at ({float(x[out]):.4g}, {float(y[out]):.4g}) m")
+            raise RunFailed(f"particle {out} left the tank at ({float(x[out]):.4g}, {float(y[out]):.4g}) m")
         k.scan_cells[1, k.SCAN](self._count, self.start)
         k.place[k.blocks(n), k.BLOCK](self.cell, self.start, self._taken, self.order)
         k.sort_cells[k.blocks(g.ncells), k.BLOCK](self.start, self.order)
@@ -84,7 +83,7 @@ class DeviceLists:
     def bound(self, moved: float | None, reach: float, spare: float = 0.0) -> float:
         """A bound on how far two particles that may be neighbours have moved relative to each other since the
         list was built, at least `spare` below the skin, or inf when there is none and the list must be rebuilt:
-        min(2 moved, reach) (`moved` None: measured first by the caller, `DeviceSolver._moved`)."""
+        min(2 moved, reach) (`moved` None: measured first by the caller, `CudaSolver._moved`)."""
         if not self.built or moved is None:
             return math.inf
         bound = min(2.0 * moved, reach)
@@ -175,7 +174,7 @@ class CudaSolver(Solver):
         """Bin the particles and reorder them into cell order on the device (`NeighbourLists.reorder`); the list
         is then built where they are."""
         d, spare, lists, n = self.d, self._spare, self.lists, self.state.size
-        lists.bin(d["x"], d["y"], self.red, self.redi, d["id"])
+        lists.bin(d["x"], d["y"], self.red, self.redi)
         k.take[k.blocks(n), k.BLOCK](lists.order, *(d[f] for f in FIELDS), lists.cell, *(spare[f] for f in FIELDS),
                                      lists.spare_cell)
         self.d, self._spare = spare, d
@@ -224,7 +223,7 @@ class CudaSolver(Solver):
         moved, step_h = math.sqrt(red[k.F_HMOVED]), math.sqrt(red[k.F_HSTEP])
         reach_h = lists.bound(moved, reach + 2.0 * step_h)
         if reach_h == math.inf:  # rebuilt in place at the half step: the old list's bound no longer applies
-            lists.build(half[0], half[1], self.red, self.redi, d["id"])  # (the slots reset)
+            lists.build(half[0], half[1], self.red, self.redi)  # (the slots reset)
             reach, reach_h = math.inf, 0.0
         self._rates(*half, self.boundary(clock.t + hd))
         k.correct[k.blocks(n), k.BLOCK](d["x"], d["y"], d["u"], d["v"], d["rho"], b["xu"], b["xv"], b["ax"], b["ay"],
@@ -269,7 +268,7 @@ class CudaSolver(Solver):
         lists, clock, d, n = self.lists, self.time, self.d, self.state.size
         self.pull()
         if not lists.built:  # as `Solver.check_invariants`: built where the particles are, not reordered
-            lists.build(d["x"], d["y"], self.red, self.redi, d["id"])
+            lists.build(d["x"], d["y"], self.red, self.redi)
             lists.moved = 0.0
         k.closest[k.blocks(n), k.BLOCK](d["x"], d["y"], lists.cell, lists.start, lists.order, lists.grid.ncx,
                                         d["nnb"], self.guards.bulk, self._best)
@@ -294,8 +293,7 @@ class CudaSolver(Solver):
         self.push()
         if "list_x" in data:
             lists = self.lists
-            lists.build(cuda.to_device(data["list_x"]), cuda.to_device(data["list_y"]), self.red, self.redi,
-                        self.d["id"])
+            lists.build(cuda.to_device(data["list_x"]), cuda.to_device(data["list_y"]), self.red, self.redi)
             lists.moved = None
         self.lists.reach = float(data.get("reach", math.inf))
         self.lists.step_length = float(data.get("step_length", 0.0))
