@@ -84,8 +84,8 @@ def case(name) -> dict:
 
 
 def cell_list() -> dict:
-    """The device's cell list of a jittered lattice against `sph.neighbours.bin_particles`, and the run failure
-    for a particle outside the grid."""
+    """The device's cell list of particles at random against `sph.neighbours.bin_particles`, the reordering into
+    that order, and the run failure for a particle outside the grid."""
     from numba import cuda
 
     sol = solver(Geometry(0.5, 0.4, 0.15, 0.3, 0.0), "cuda", {"dr": 0.025}, None)
@@ -100,6 +100,16 @@ def cell_list() -> dict:
     out = {"start_equal": bool((lists.start.copy_to_host() == start).all()),
            "order_equal": bool((lists.order.copy_to_host() == order).all()),
            "cell_equal": bool((lists.cell.copy_to_host() == cell).all())}
+    # the reordering: the particles in the CPU's cell order, and the order the identity after it
+    sol.state.x[:], sol.state.y[:] = x, y
+    sol.push()
+    sol._reorder()
+    before = {"x": x.copy(), "y": y.copy(), "id": sol.state.id.copy()}
+    sol._host_fresh = False
+    sol.pull()
+    out["reordered"] = bool(all((getattr(sol.state, f) == before[f][order]).all() for f in before)
+                            and (lists.order.copy_to_host() == np.arange(n)).all()
+                            and (lists.cell.copy_to_host() == cell[order]).all())
     x[7] = -1.0
     try:
         lists.bin(cuda.to_device(x), cuda.to_device(y), sol.red, sol.redi)

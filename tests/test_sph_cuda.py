@@ -47,9 +47,9 @@ def sim():
 
 
 @needs_numba_cuda
-def test_the_device_cell_list_is_the_cpu_counting_sort(sim):
+def test_the_device_cell_list_and_reordering_are_the_cpu_counting_sort(sim):
     cells = sim["cells"]
-    assert cells["cell_equal"] and cells["start_equal"] and cells["order_equal"]
+    assert cells["cell_equal"] and cells["start_equal"] and cells["order_equal"] and cells["reordered"]
     assert cells["outside"] == "particle 7 left the tank at (-1, 0.3435) m"
 
 
