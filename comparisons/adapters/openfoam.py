@@ -12,7 +12,6 @@ import numpy as np
 
 from comparisons.adapters.base import Adapter, Bound, Estimate, RunNotes, RunOptions, RunOutput, flow_work
 from comparisons.extract import field_table, front_from_profile
-from comparisons.share import cell_samples, share_field, share_table
 from openfoam_cases.config import MIN_CELLS_H0, FoamSettings
 
 if TYPE_CHECKING:
@@ -134,6 +133,7 @@ class OpenFOAMAdapter(Adapter):
 
     def _tables(self, scene: Scene, case_folder: Path, notes: FoamNotes) -> dict[str, dict[str, np.ndarray]]:
         """The contract tables from the written fields; fills the notes' volume and output-time errors."""
+        from comparisons.share import cell_samples, share_field, share_table  # numba: loaded when a run needs it
         from openfoam_cases.reader import CaseFields, depth, mean_velocity, water_volume
         res = CaseFields(case_folder)
         g = res.grid
