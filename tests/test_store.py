@@ -107,17 +107,21 @@ def test_a_budget_stop_leaves_a_consistent_store_that_a_second_call_completes(tm
 
 def test_a_deadline_that_passes_while_runs_go_on_stops_the_call_cleanly(tmp_path, capsys):
     """A budget of 1 s, which the SWE run's estimate (a fraction of a second) fits, ends before the run does (the
-    local cluster alone takes longer than that to start its worker processes): the call returns, naming the run stopped at the end of the budget, exits 0 (a budget stop is not an
-    error) and leaves no entry or half entry; a second call stores it."""
+    local cluster alone takes longer than that to start its worker processes): the call returns, naming the run
+    stopped at the end of the budget, and exits 0 (a budget stop is not an error). The store holds no half entry:
+    the worker may still have stored the run before the cluster closed, and then the entry reads back whole; a
+    second call stores or reuses it."""
     path = write_campaign(tmp_path, 'scenes = ["TINY"]\nsolvers = ["swe"]\n[tiers.a]\n')
     campaign = load_campaign(path)
     out, results = tmp_path / "runs", tmp_path / "store"
     (run,) = campaign.runs
     assert main(["validate", str(path), "--store", str(results), "--out", str(out), "--budget", "1s"]) == 0
     assert "stopped at the end of the budget" in capsys.readouterr().out
-    assert not (run.folder(results) / "run.json").exists() and not list(run.folder(results).parent.glob(".*"))
+    entry = run.folder(results)
+    assert not entry.exists() or read_run(entry)[0].status == "ok"
+    assert not (entry.parent.exists() and list(entry.parent.glob(".*")))  # no staging folder left
     second = validate(campaign, out, results, progress=False)
-    assert second[0].record.status == "ok" and read_run(run.folder(results))[0].status == "ok"
+    assert second[0].record.status == "ok" and read_run(entry)[0].status == "ok"
 
 
 def test_a_corrupt_or_edited_entry_is_refused(smoke, tmp_path):
