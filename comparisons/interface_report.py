@@ -14,7 +14,7 @@ import pandas as pd
 
 from comparisons.interfaces import (EQUILIBRIUM_TOLERANCE, NORMALISED_TOP, behind_bore_velocity, contact_speed,
                                     equilibrium_time, grid_at, interface_line, interface_speed, near_field,
-                                    share_at, shapes, smoothed, uniform_state_window)
+                                    share_at, smoothed, uniform_state_window)
 from comparisons.adapters import REGISTRY
 from comparisons.adapters.swe import solution
 from comparisons.results import RunResult
@@ -117,7 +117,7 @@ def channel_rows(results: list[RunResult]) -> pd.DataFrame:
         if not s.name.startswith("sec5_") or not has_tables(r, "share"):
             continue
         swe = solution(s)
-        found = shapes(r.tables["share"], s.interface_bed_height)
+        found = r.interface_shapes
         if len(found) < 2:
             continue
         t = np.array([f.t for f in found])
@@ -127,7 +127,7 @@ def channel_rows(results: list[RunResult]) -> pd.DataFrame:
         study = STUDY_C.get(s.h1, {})
         rows.append({
             "scene": s.name, "tier": r.run.tier, "solver": r.run.solver, "h1_m": s.h1, "spacing_m": r.resolution,
-            "smoothing_m": 2.0 * float(np.min(np.diff(np.unique(r.tables["share"].x)))),
+            "smoothing_m": last.smoothing,
             "u2_swe_m_s": swe.u2, "u_behind_bore_m_s": u, "velocity_deficit": 1.0 - u / swe.u2,
             "study_deficit": study.get("deficit"),
             "interface_speed_m_s": interface_speed(found, t_eq), "study_u_equilibrium_m_s": study.get("u_equilibrium"),
@@ -203,7 +203,7 @@ def interface_history_figure(scene, runs: dict[str, RunResult]):
     fig, axes = plt.subplots(len(solvers), 2, figsize=(11, 3.2 * len(solvers)), squeeze=False)
     cmap = plt.get_cmap("viridis")
     for (ax, ax_s), solver in zip(axes, solvers):
-        found = shapes(runs[solver].tables["share"], scene.interface_bed_height)
+        found = runs[solver].interface_shapes
         for f in found:
             ax.plot(f.line_x - float(swe.contact(f.t)), f.line_y, color=cmap(f.t / scene.end_time), lw=1)
         ax.axvline(0.0, color="tab:red", ls="--", lw=0.8, label="SWE contact x0 + u2 t")
@@ -240,7 +240,7 @@ def final_interfaces_figure(results: list[RunResult]):
     cmap = plt.get_cmap("plasma")
     for (ax, ax_n), (solver, runs) in zip(axes, by_solver.items()):
         for r in runs:
-            found = shapes(r.tables["share"], r.run.scene.interface_bed_height)
+            found = r.interface_shapes
             if not found:
                 continue
             last = found[-1]

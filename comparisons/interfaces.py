@@ -167,6 +167,7 @@ class Shape:
     normalised_slope_deg: float
     normalised_top_slope_deg: float
     contact_x: float
+    smoothing: float  # L of the field it was measured on
     line_x: np.ndarray
     line_y: np.ndarray
 
@@ -228,7 +229,8 @@ def shape_of_line(t: float, x: np.ndarray, y: np.ndarray, bed_height: float, smo
     return Shape(t=float(t), x_bed=x_bed, y_bed=y_bed, x_surface=x_surface, y_surface=y_surface,
                  x_mid=crossing(x, y, y_bed + 0.5 * depth), slope_below_deg=slopes["below"],
                  slope_above_deg=slopes["above"], slope_whole_deg=slopes["whole"], normalised_slope_deg=norm_all,
-                 normalised_top_slope_deg=norm_top, contact_x=contact_x, line_x=x, line_y=y)
+                 normalised_top_slope_deg=norm_top, contact_x=contact_x, smoothing=smoothing, line_x=x,
+                 line_y=y)
 
 
 def shapes(table: pd.DataFrame, bed_height: float) -> list[Shape]:

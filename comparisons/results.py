@@ -8,6 +8,7 @@ result: the report lists it apart and a check on it fails.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +61,14 @@ class RunResult:
         adapter = REGISTRY[self.run.solver]
         return adapter.notes(self.record.notes if self.record else {})
 
+    @cached_property
+    def interface_shapes(self) -> list:
+        """The interface's shape at each output time (comparisons.interfaces.shapes), measured once per result:
+        the errors, the report's table and its figures all read it; [] without a share table."""
+        if "share" not in self.tables:
+            return []
+        return shapes(self.tables["share"], self.run.scene.interface_bed_height)
+
     @property
     def resolution(self) -> float:
         """The grid size (m) the solver reported using; the scene's, as the adapter reads it, for a run that
@@ -105,8 +114,7 @@ def errors(result: RunResult, swe: RunResult | None) -> Errors | None:
     l1 = float(np.mean(list(by_time.values()))) if by_time else float("nan")
     contact = (float("nan"), float("nan"))
     if "share" in result.tables:
-        found = shapes(result.tables["share"], scene.interface_bed_height)
-        contact = contact_errors(found, solution(scene), scene.window)
+        contact = contact_errors(result.interface_shapes, solution(scene), scene.window)
     return Errors(label, u, speed_ref, rel, pos, l1, by_time, *contact)
 
 
