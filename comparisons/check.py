@@ -17,6 +17,8 @@ MEASURES: dict[str, Callable[[Errors], float]] = {
     "profile_l1": lambda e: e.profile_l1,
     "contact_position_rel_error": lambda e: e.contact_position_rel_error,
     "contact_speed_rel_error": lambda e: e.contact_speed_rel_error,
+    "impact_time_rel_error": lambda e: e.impact_time_rel_error,
+    "pressure_mean_rel_error": lambda e: e.pressure_mean_rel_error,
 }
 
 

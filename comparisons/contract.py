@@ -11,6 +11,9 @@ Under `<out>/<scene name>/<solver>/`:
 - `velocity.csv`   t, x, u                   (depth-averaged, when the scene asks for velocity)
 - `field.csv`      t, x, y, phi, psi, u, v   (at the scene's field times, wet grid points only: water fraction,
                                               reservoir share of the water (NaN without tracking), velocity)
+- `pressure.csv`   t, probe, x, y, p         (when the scene has output.probes, at every front sample: the
+                                              pressure (Pa, gauge) at each probe, numbered from 0 in the scene's
+                                              order; SPH kernel sum, VOF cell value, SWE hydrostatic)
 `run.json` is written last, so a folder without it (or whose checksums disagree) is never read as a result.
 """
 from __future__ import annotations
@@ -36,6 +39,7 @@ COLUMNS = {
     "share": ("t", "x", "y", "phi", "psi"),
     "velocity": ("t", "x", "u"),
     "field": ("t", "x", "y", "phi", "psi", "u", "v"),
+    "pressure": ("t", "probe", "x", "y", "p"),
 }
 
 

@@ -53,3 +53,12 @@ def field_table(t: float, x: np.ndarray, y: np.ndarray, phi, psi, u, v, max_colu
     wet = phi >= 0.5
     return {"t": np.full(int(wet.sum()), float(t)), "x": xx[wet], "y": yy[wet], "phi": phi[wet], "psi": psi[wet],
             "u": u[wet], "v": v[wet]}
+
+
+def pressure_table(t: np.ndarray, probes, p: np.ndarray) -> dict[str, np.ndarray]:
+    """The contract's pressure table from the pressure p (nt, probes) at the times t of every probe (x, y)."""
+    t, p = np.asarray(t, float), np.asarray(p, float).reshape(len(t), len(probes))
+    n = t.size
+    return {"t": np.tile(t, len(probes)), "probe": np.repeat(np.arange(len(probes)), n),
+            "x": np.repeat([x for x, _ in probes], n).astype(float),
+            "y": np.repeat([y for _, y in probes], n).astype(float), "p": p.T.ravel()}

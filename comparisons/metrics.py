@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pandas as pd
 
-from comparisons.experiments import front_data
+from comparisons.experiments import WATER_DENSITY, front_data, pressure_data
 from comparisons.extract import front_speed
 from comparisons.scene import Scene
 
@@ -100,3 +100,62 @@ def pareto(cost, error) -> np.ndarray:
         better = ok & (c <= c[i]) & (e <= e[i]) & ((c < c[i]) | (e < e[i]))
         out[i] = not better.any()
     return out
+
+
+PRESSURE_FILTER = 0.1  # sqrt(H/g): the running mean of a simulated pressure history (`filtered_pressure`)
+IMPACT_LEVEL = 0.25  # rho g H: the level whose first crossing is the impact (above the experiment's +-0.16 noise)
+
+
+def filtered_pressure(t, p, height: float, g: float) -> np.ndarray:
+    """Centred running mean of p over PRESSURE_FILTER sqrt(H/g). A weakly compressible solver's pressure carries
+    acoustic waves of period about 2 H / c0 = 0.1 sqrt(H/g) at c0 = 20 sqrt(g H), which an incompressible
+    experiment has not, and an SPH probe the sampling noise of its particles; the mean over one such period keeps
+    the impact's rise (it moves a crossing by at most half the window) and drops them. Uniform samples assumed."""
+    t, p = np.asarray(t, float), np.asarray(p, float)
+    if t.size < 3:
+        return p
+    n = max(1, int(round(PRESSURE_FILTER * math.sqrt(height / g) / (t[1] - t[0]))))
+    if n <= 1:
+        return p
+    valid = np.isfinite(p)
+    kernel = np.ones(n)
+    num = np.convolve(np.where(valid, p, 0.0), kernel, mode="same")
+    den = np.convolve(valid.astype(float), kernel, mode="same")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(den > 0, num / den, np.nan)
+
+
+def impact_time(t, p, level: float) -> float:
+    """First time p reaches `level` (linear between samples); NaN when it never does."""
+    t, p = np.asarray(t, float), np.asarray(p, float)
+    above = np.nonzero(p >= level)[0]
+    if above.size == 0:
+        return float("nan")
+    i = above[0]
+    if i == 0:
+        return float(t[0])
+    return float(t[i - 1] + (level - p[i - 1]) * (t[i] - t[i - 1]) / (p[i] - p[i - 1]))
+
+
+def window_mean(t, p, window) -> float:
+    """Time-weighted mean of p over the window [t0, t1] (trapezoids on the samples inside it)."""
+    t, p = np.asarray(t, float), np.asarray(p, float)
+    sel = (t >= window[0]) & (t <= window[1]) & np.isfinite(p)
+    if sel.sum() < 2:
+        return float("nan")
+    ts, ps = t[sel], p[sel]
+    return float(np.sum(0.5 * (ps[1:] + ps[:-1]) * np.diff(ts)) / (ts[-1] - ts[0]))
+
+
+def pressure_errors(scene: Scene, pressure: pd.DataFrame) -> tuple[float, float]:
+    """(impact-time relative error, post-impact mean relative error) of the first probe's filtered pressure
+    against the scene's pressure experiment; NaN where the scene has none or the run never reaches the level."""
+    if not scene.pressure_window:
+        return float("nan"), float("nan")
+    t_exp, p_exp = pressure_data(scene.experiment, scene.h0, scene.g)
+    level = IMPACT_LEVEL * WATER_DENSITY * scene.g * scene.h0
+    first = pressure[pressure.probe == 0].sort_values("t")
+    p = filtered_pressure(first.t, first.p, scene.h0, scene.g)
+    t_ref, t_run = impact_time(t_exp, p_exp, level), impact_time(first.t, p, level)
+    m_ref, m_run = window_mean(t_exp, p_exp, scene.pressure_window), window_mean(first.t, p, scene.pressure_window)
+    return abs(t_run - t_ref) / t_ref, abs(m_run - m_ref) / abs(m_ref)

@@ -184,7 +184,7 @@ def surface_figure(scene: Scene, runs: dict[str, RunResult]):
     fig, axes = plt.subplots(len(times), 1, figsize=(10, 1.9 * len(times) + 0.4), sharex=True, squeeze=False)
     sph = runs.get("sph")
     frames = _sph_frames(sph) if sph and sph.status == "ok" else {}
-    exp = front_data(scene.experiment, scene.gate_x, scene.g) if scene.experiment else None
+    exp = front_data(scene.experiment, scene.gate_x, scene.g) if scene.front_experiment else None
     top = min(scene.height, 1.5 * scene.h0)
     for ax, t in zip(axes[:, 0], times):
         frame = frames.get(round(t, 9))
@@ -236,7 +236,7 @@ def front_figure(scene: Scene, runs: dict[str, RunResult]):
             f = r.tables["fronts"]
             ax.plot(f.t, f.x_front, REGISTRY[solver].line_style, color=REGISTRY[solver].colour,
                     label=solver_label(solver, scene))
-    if scene.experiment:
+    if scene.front_experiment:
         t, x = front_data(scene.experiment, scene.gate_x, scene.g)
         ax.plot(t, x, "^", color="tab:green", label=EXPERIMENTS[scene.experiment].citation)
     if scene.window:

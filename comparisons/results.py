@@ -20,7 +20,8 @@ from comparisons.campaign import Campaign, Run
 from comparisons.contract import OutputError, RunRecord, code_version, read_run
 from comparisons.adapters.swe import solution
 from comparisons.interfaces import contact_errors, shapes
-from comparisons.metrics import front_position_error, front_speed_error, profile_l1, reference_front
+from comparisons.metrics import (front_position_error, front_speed_error, pressure_errors, profile_l1,
+                                 reference_front)
 
 
 @dataclass
@@ -35,6 +36,8 @@ class Errors:
     profile_l1_by_time: dict = field(default_factory=dict)
     contact_position_rel_error: float = float("nan")  # against SWE's x0 + u2 t (comparisons.interfaces)
     contact_speed_rel_error: float = float("nan")
+    impact_time_rel_error: float = float("nan")  # the first probe against the pressure experiment
+    pressure_mean_rel_error: float = float("nan")
 
 
 @dataclass
@@ -115,7 +118,10 @@ def errors(result: RunResult, swe: RunResult | None) -> Errors | None:
     contact = (float("nan"), float("nan"))
     if "share" in result.tables:
         contact = contact_errors(result.interface_shapes, solution(scene), scene.window)
-    return Errors(label, u, speed_ref, rel, pos, l1, by_time, *contact)
+    impact = (float("nan"), float("nan"))
+    if "pressure" in result.tables:
+        impact = pressure_errors(scene, result.tables["pressure"])
+    return Errors(label, u, speed_ref, rel, pos, l1, by_time, *contact, *impact)
 
 
 def load_results(campaign: Campaign, root: str | Path) -> list[RunResult]:

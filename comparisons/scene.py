@@ -25,6 +25,7 @@ from comparisons.experiments import EXPERIMENTS
 QUANTITIES = ("profile", "front", "interface", "velocity")
 REQUIRED = object()
 MAX_OUTPUT_TIMES = 1000  # output times of a scene: each writes a frame and a row of every table
+MAX_PROBES = 100  # pressure probes of a scene: each writes a row at every front sample
 MAX_FILE_BYTES = 1 << 20  # a scene or campaign file is a few kB; a larger one is not a scene
 FOLDER_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,127}")
 FOLDER_NAME_RULE = ("must be a safe folder name: 1-128 letters, digits, '.', '_' or '-', starting with a letter or "
@@ -80,6 +81,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
                            "field.csv holds the water fraction, reservoir share and velocity on a grid"),
         "figure_times": Key(("list", float), [], "s", "output times drawn in the report's snapshot figures "
                             "(each one of output.times); [] = all"),
+        "probes": Key(("list", ("list", float)), [], "m", "pressure probes [[x, y], ...] inside the tank (a probe on "
+                      "a wall lies on it: x = 0 or tank.length, y = 0); each writes its pressure at every front "
+                      "sample to pressure.csv", {"max_items": MAX_PROBES}),
     },
     "interface": {
         "smoothing": Key(float, 0.0, "m", "smoothing length L of the reservoir-share field that the water-water "
@@ -96,6 +100,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "front": Key(str, "swe", "-", "reference of the front-speed check: 'swe' or 'experiment'",
                      {"choices": ("swe", "experiment")}),
         "window": Key(("list", float), [], "s", "[t0, t1] over which front speeds are fitted; [] = whole run"),
+        "pressure_window": Key(("list", float), [], "s", "[t0, t1] after the impact over which the first probe's "
+                               "mean pressure is compared with the experiment's; [] = not compared"),
     },
 }
 
@@ -111,6 +117,11 @@ CHECK_KEYS: dict[str, Key] = {
                                       "window (comparisons.interfaces); 0 = not checked", {"ge": 0.0}),
     "contact_speed_rel_error": Key(float, 0.0, "-", "relative error of the contact's fitted speed against "
                                    "Stoker's u2 over the window; 0 = not checked", {"ge": 0.0}),
+    "impact_time_rel_error": Key(float, 0.0, "-", "relative error of the time the first probe's filtered pressure "
+                                 "first reaches the impact level against the experiment's (comparisons.metrics."
+                                 "impact_time); 0 = not checked", {"ge": 0.0}),
+    "pressure_mean_rel_error": Key(float, 0.0, "-", "relative error of the first probe's mean pressure over "
+                                   "reference.pressure_window against the experiment's; 0 = not checked", {"ge": 0.0}),
     "why": Key(str, REQUIRED, "-", "where the thresholds come from (physics or measurement)"),
 }
 
@@ -136,9 +147,11 @@ class Scene:
     figure_times: tuple[float, ...]
     interface_smoothing: float  # m (comparisons.share)
     interface_bed_height: float  # m
+    probes: tuple[tuple[float, float], ...]  # pressure probes (x, y), m
     experiment: str
     front_reference: str
     window: tuple[float, ...]
+    pressure_window: tuple[float, ...]
     checks: dict[str, dict[str, Any]]
     settings: dict[str, Any]  # solver name -> its settings (the adapter's settings_class)
     raw: dict
@@ -146,6 +159,11 @@ class Scene:
     @property
     def wet_bed(self) -> bool:
         return self.h1 > 0.0
+
+    @property
+    def front_experiment(self) -> bool:
+        """Whether reference.experiment names a front data set (rather than a pressure one)."""
+        return bool(self.experiment) and EXPERIMENTS[self.experiment].kind == "front"
 
     def wants(self, quantity: str) -> bool:
         return quantity in self.quantities
@@ -163,7 +181,8 @@ class Scene:
 
 def _kind_name(kind) -> str:
     if isinstance(kind, tuple):
-        return f"a list of {kind[1].__name__}"
+        inner = kind[1]
+        return f"a list of {'lists of ' + inner[1].__name__ if isinstance(inner, tuple) else inner.__name__}"
     return {float: "a number", int: "an integer", str: "a string", bool: "true or false"}[kind]
 
 
@@ -398,10 +417,31 @@ def scene_from_data(path: Path, raw: dict, overrides: dict | None = None, solver
             col.bad("reference.window", window, "must be [t0, t1] with 0 <= t0 < t1")
         elif end is not None and window[1] > end:
             col.bad("reference.window", window, f"must end by output.end_time ({end})")
+    probes = output.get("probes") or []
+    for probe in probes:
+        if len(probe) != 2:
+            col.bad("output.probes", probe, "each probe must be [x, y]")
+        elif L is not None and H is not None and not (0.0 <= probe[0] <= L and 0.0 <= probe[1] <= H):
+            col.bad("output.probes", probe, f"must lie in the tank, 0 <= x <= tank.length ({L}), 0 <= y <= "
+                    f"tank.height ({H})")
+    pressure_window = reference.get("pressure_window")
+    if pressure_window:
+        if len(pressure_window) != 2 or pressure_window[1] <= pressure_window[0] or pressure_window[0] < 0:
+            col.bad("reference.pressure_window", pressure_window, "must be [t0, t1] with 0 <= t0 < t1")
+        elif end is not None and pressure_window[1] > end:
+            col.bad("reference.pressure_window", pressure_window, f"must end by output.end_time ({end})")
+        elif not probes:
+            col.bad("reference.pressure_window", pressure_window, "needs output.probes")
     if reference.get("front") == "experiment" and not reference.get("experiment"):
         col.bad("reference.front", "experiment", "needs reference.experiment naming the data set")
-    if reference.get("experiment") and reference["experiment"] not in EXPERIMENTS:
-        col.bad("reference.experiment", reference["experiment"], "must be one of " + ", ".join(sorted(EXPERIMENTS)))
+    experiment = reference.get("experiment")
+    if experiment and experiment not in EXPERIMENTS:
+        col.bad("reference.experiment", experiment, "must be one of " + ", ".join(sorted(EXPERIMENTS)))
+    elif experiment and reference.get("front") == "experiment" and EXPERIMENTS[experiment].kind != "front":
+        col.bad("reference.front", "experiment", f"needs a front data set; {experiment} measures "
+                f"{EXPERIMENTS[experiment].kind}")
+    elif pressure_window and (not experiment or EXPERIMENTS[experiment].kind != "pressure"):
+        col.bad("reference.pressure_window", pressure_window, "needs reference.experiment naming a pressure data set")
     if col.problems:
         raise SceneError("\n".join(col.problems))
 
@@ -415,6 +455,8 @@ def scene_from_data(path: Path, raw: dict, overrides: dict | None = None, solver
         interface_smoothing=interface["smoothing"] or water["h0"] / 20,
         interface_bed_height=interface["bed_height"] or water["h0"] / 50, experiment=reference["experiment"],
         front_reference=reference["front"], window=tuple(reference["window"]),
+        probes=tuple((float(p[0]), float(p[1])) for p in probes),
+        pressure_window=tuple(reference["pressure_window"]),
         checks=checks,
         settings={name: cls(**solver_settings[name]) for name, cls in SOLVER_TABLES.items()}, raw=data,
     )

@@ -110,7 +110,8 @@ def headline(record: RunRecord, errors, stored: str = "") -> dict:
             "front_position_error": number(getattr(errors, "front_position_error", None)),
             "profile_l1": number(getattr(errors, "profile_l1", None)),
             "contact_position_rel_error": number(getattr(errors, "contact_position_rel_error", None)),
-            "contact_speed_rel_error": number(getattr(errors, "contact_speed_rel_error", None))}
+            **{k: number(getattr(errors, k, None)) for k in ("contact_speed_rel_error", "impact_time_rel_error",
+                                                              "pressure_mean_rel_error")}}
 
 
 def current_record(entry: Path, version: str, digest: str) -> RunRecord | None:

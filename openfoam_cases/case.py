@@ -39,6 +39,7 @@ WATER = {"nu": 1e-6, "rho": 1000.0}
 AIR = {"nu": 1.48e-5, "rho": 1.0}
 SIGMA = 0.07  # N/m, water-air surface tension
 TRACERS = ("tracer.reservoir", "tracer.tail")
+PROBE_INSET = 1e-3  # of a cell: how far a probe on a boundary is moved into the mesh
 
 
 class CaseError(ValueError):
@@ -50,7 +51,8 @@ class DamBreakCase:
     """A 2D dam break in a closed-ended tank open at the top; lengths in m, times in s.
 
     `output_times` are written exactly; `samples` more writes are spread over the run (for the front
-    history). `tracer` adds the two water-body tracers (needs h1 > 0). `fixed_dt` switches the adjustable
+    history). `tracer` adds the two water-body tracers (needs h1 > 0). `probes` (x, y) record p and p_rgh at
+    every time step (`probe_locations`). `fixed_dt` switches the adjustable
     time step off (for tests of what a too-large step does); None = adjustable with the settings' limits.
     """
     length: float
@@ -65,9 +67,11 @@ class DamBreakCase:
     settings: FoamSettings = field(default_factory=FoamSettings)
     g: float = 9.81
     fixed_dt: float | None = None
+    probes: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self):
         object.__setattr__(self, "output_times", tuple(float(t) for t in self.output_times))
+        object.__setattr__(self, "probes", tuple((float(x), float(y)) for x, y in self.probes))
         problems = self.problems()
         if problems:
             raise CaseError("\n".join(problems))
@@ -96,6 +100,10 @@ class DamBreakCase:
             out.append(f"samples = {self.samples!r}: must be an integer >= 1")
         if self.tracer and self.h1 == 0:
             out.append("tracer = True: needs tail water (h1 > 0) to tell the two water bodies apart")
+        for x, y in self.probes:
+            if not (0.0 <= x <= self.length and 0.0 <= y <= self.height):
+                out.append(f"probes: ({x}, {y}) must lie in the tank, 0 <= x <= length ({self.length}), "
+                           f"0 <= y <= height ({self.height})")
         if self.fixed_dt is not None and not (math.isfinite(self.fixed_dt) and self.fixed_dt > 0):
             out.append(f"fixed_dt = {self.fixed_dt!r}: must be a number > 0, or None for an adjustable step")
         out += settings_problems(self.settings)
@@ -106,6 +114,15 @@ class DamBreakCase:
             out.append(f"settings.cell = {self.settings.cell}: gives {self.h0 / self.dy:.2g} cells across "
                        f"h0 = {self.h0}; needs at least {MIN_CELLS_H0}")
         return out
+
+    def probe_locations(self) -> list[list[float]]:
+        """Where OpenFOAM samples each probe, on the mid-plane of the one-cell-thick 2D mesh: a point on a boundary
+        lies in no cell, so one closer to a boundary than PROBE_INSET of a cell is moved in to that distance; the
+        probes interpolate cell-point (from the point values, which reach the walls), so a wall probe reads the
+        wall's pressure."""
+        dx, dy, e = self.dx, self.dy, PROBE_INSET
+        return [[min(max(x, e * dx), self.length - e * dx), min(max(y, e * dy), self.height - e * dy), 0.5 * dx]
+                for x, y in self.probes]
 
     @property
     def cell(self) -> float:
@@ -267,6 +284,16 @@ def control_dict(case: DamBreakCase, start: float, end: float, interval: float) 
                 "resetOnStartUp": False,
                 "writeControl": "writeTime",
             } for name in TRACERS}
+    if case.probes:
+        entries.setdefault("functions", {})["probes"] = {
+            "type": "probes",
+            "libs": ['"libsampling.so"'],
+            "writeControl": "timeStep",
+            "writeInterval": 1,
+            "fields": ["p", "p_rgh"],
+            "interpolationScheme": "cellPoint",
+            "probeLocations": case.probe_locations(),
+        }
     return entries
 
 

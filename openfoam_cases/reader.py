@@ -87,6 +87,28 @@ class CaseFields:
                      v=g.to_grid(U[:, 1]), tracers=tracers)
 
 
+def probe_history(folder: str | Path, field: str = "p") -> tuple[np.ndarray, np.ndarray]:
+    """(t (nt,), values (nt, probes)) of the probes function object's `field`, over every segment of the run
+    (postProcessing/probes/<start time>/<field>, one folder per restart; a restart's first rows repeat times the
+    segment before wrote, and the later segment's values are kept)."""
+    root = Path(folder) / "postProcessing" / "probes"
+    starts = sorted((d for d in root.iterdir() if d.is_dir()), key=lambda d: float(d.name)) if root.is_dir() else []
+    if not starts:
+        raise FileNotFoundError(f"{root}: no probe output (the case has no probes, or it never ran)")
+    t_all, v_all = [], []
+    for d in starts:
+        rows = np.atleast_2d(np.loadtxt(d / field, comments="#"))
+        if rows.size == 0:
+            continue
+        if t_all:  # drop what this segment rewrote
+            keep = np.concatenate(t_all) < rows[0, 0]
+            t_all = [np.concatenate(t_all)[keep]]
+            v_all = [np.concatenate(v_all)[keep]]
+        t_all.append(rows[:, 0])
+        v_all.append(rows[:, 1:])
+    return np.concatenate(t_all), np.concatenate(v_all)
+
+
 def _grid(folder: Path) -> CellCentres:
     """The structured grid from the cell centres in 0/C (written by postProcess -func writeCellCentres)."""
     zero = FoamlibCase(folder)[0]

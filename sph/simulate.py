@@ -123,7 +123,7 @@ def _run(solver: Solver, record: Recorder, sampler: Callable[[float, dict], dict
         if clock.t == 0.0 and not resume:
             solver.check_invariants()  # the released state: the energy reference
             if 0.0 in problem.sample_times and sampler:
-                record.samples.append((0.0, sampler(0.0, st.arrays())))
+                record.samples.append((0.0, sampler(0.0, {**st.arrays(), "p": solver.pressure()})))
         for t_stop in stops[stop_index:]:
             while clock.t < t_stop:
                 # checkpoints only here, where every stop before t has been handled and t < t_stop
@@ -138,7 +138,7 @@ def _run(solver: Solver, record: Recorder, sampler: Callable[[float, dict], dict
             solver.check_invariants()
             state = st.arrays()
             if t_stop in problem.sample_times and sampler:
-                record.samples.append((t_stop, sampler(t_stop, state)))
+                record.samples.append((t_stop, sampler(t_stop, {**state, "p": solver.pressure()})))
             if t_stop in problem.output_times:
                 extra = {"active": st.active} if solver.activity.on else {}
                 record.frame(t_stop, {**state, "p": solver.pressure(), **extra})

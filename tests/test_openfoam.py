@@ -178,6 +178,7 @@ end_time = 0.5
 times = [0.25, 0.5]
 quantities = ["profile", "front", "interface", "velocity"]
 front_samples = 20
+probes = [[0.0, 0.0], [0.0, 0.5]]
 [openfoam]
 cell = 0.05
 """
@@ -200,7 +201,7 @@ def test_wet_bed_scene_writes_the_contract(wet_run):
     scene, record, folder = wet_run
     assert record.status == "ok", record.reason
     rec, tables = read_run(folder, expect_version=record.code_version)
-    assert set(tables) == {"fronts", "profiles", "share", "velocity"}
+    assert set(tables) == {"fronts", "profiles", "share", "velocity", "pressure"}
     for name, table in tables.items():
         assert tuple(table.columns) == COLUMNS[name]
     assert rec.steps > 20 and rec.dof == 2400 and rec.notes["ranks"] == 1
@@ -218,6 +219,46 @@ def test_wet_bed_scene_writes_the_contract(wet_run):
     for t, x in zip(f.t, f.x_front):
         if t >= 0.1:
             assert swe_front(0.1, t - 0.5 * T_STAR) <= x <= swe_front(0.1, t) + CELL
+
+
+LONG_RESERVOIR = """
+name = "long_reservoir"
+source = "tests/test_openfoam.py"
+[tank]
+length = 4.0
+height = 1.0
+gate_x = 3.0
+[water]
+h0 = 0.5
+[output]
+end_time = 0.3
+times = [0.3]
+front_samples = 7
+probes = [[0.0, 0.1], [0.0, 0.25], [3.5, 0.3]]
+[openfoam]
+cell = 0.05
+"""
+
+
+@foam
+def test_probes_at_the_back_wall_read_the_hydrostatic_pressure_until_the_long_wave_arrives(tmp_path):
+    """A reservoir six depths long: the release's pressure drop decays upstream as exp(-pi x / 2 h0) (a factor
+    1e-4 at the back wall), and the long wave reaches it at x0 / sqrt(g h0) = 1.35 s, so until a quarter of that
+    the water there is at rest and p = rho g (h0 - y) at the probe (interpolated cell-point, on the wall itself; in a
+    corner the point value mixes both walls' faces, so the probes are not there), to 0.5 % (measured: 0.1 %; by 0.6 s the drawdown ahead of the wave has lowered it by 0.6 %); a probe in
+    the air reads (about) 0."""
+    (tmp_path / "long.toml").write_text(LONG_RESERVOIR)
+    scene = load_scene(tmp_path / "long.toml")
+    record = run_scene(scene, "openfoam", tmp_path / "out", RunOptions(progress=False))
+    assert record.status == "ok", record.reason
+    _, tables = read_run(tmp_path / "out" / scene.name / "openfoam")
+    p = tables["pressure"]
+    assert sorted(set(p.probe)) == [0, 1, 2] and len(p) == 3 * scene.front_samples
+    later = p[p.t > 0.0]
+    for probe, y in ((0, 0.1), (1, 0.25)):
+        expected = 1000.0 * 9.81 * (0.5 - y)
+        assert np.abs(later[later.probe == probe].p / expected - 1).max() < 0.005
+    assert np.abs(later[later.probe == 2].p).max() < 0.01 * 1000.0 * 9.81 * 0.5
 
 
 @foam

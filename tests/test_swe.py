@@ -104,3 +104,38 @@ def test_invalid_depths_refused():
         DamBreak(1.0, 1.0)
     with pytest.raises(ValueError):
         intermediate_depth(1.0, 0.0)
+
+
+PROBE_SCENE = """
+name = "swe_probes"
+source = "tests/test_swe.py"
+[tank]
+length = 4.0
+height = 1.0
+gate_x = 2.0
+[water]
+h0 = 0.5
+[output]
+end_time = 0.5
+times = [0.5]
+front_samples = 11
+probes = [[0.0, 0.1], [2.0, 0.0], [2.0, 0.1]]
+"""
+
+
+def test_probe_pressure_is_hydrostatic_under_ritter_depths(tmp_path):
+    """The SWE probes read rho g (eta - y): at the back wall, before the rarefaction arrives (x0 / sqrt(g h0) =
+    0.9 s), eta = h0; at the gate Ritter's depth is 4/9 h0 at every t > 0."""
+    from comparisons.adapters.base import RunOptions
+    from comparisons.contract import read_run
+    from comparisons.runs import run_scene
+    from comparisons.scene import load_scene
+    (tmp_path / "s.toml").write_text(PROBE_SCENE)
+    scene = load_scene(tmp_path / "s.toml")
+    assert run_scene(scene, "swe", tmp_path / "out", RunOptions(progress=False)).status == "ok"
+    p = read_run(tmp_path / "out" / scene.name / "swe")[1]["pressure"]
+    later = p[p.t > 0]
+    rho_g = 1000.0 * 9.81
+    assert np.allclose(later[later.probe == 0].p, rho_g * 0.4, rtol=1e-12)
+    assert np.allclose(later[later.probe == 1].p, rho_g * 4 / 9 * 0.5, rtol=1e-9)
+    assert np.allclose(later[later.probe == 2].p, rho_g * (4 / 9 * 0.5 - 0.1), rtol=1e-9)

@@ -119,10 +119,6 @@ class Adapter(ABC):
     def resolution(self, scene: Scene) -> float:
         """The grid size (m) a run of `scene` uses, from the scene's settings."""
 
-    def work(self, scene: Scene) -> float:
-        """Relative cost of a run, for ordering runs and estimating the time left; 1 by default."""
-        return 1.0
-
     @abstractmethod
     def estimate(self, scene: Scene) -> Estimate:
         """The CPU time and memory a run of `scene` needs, roughly (an upper bound where it can be)."""
@@ -169,7 +165,3 @@ class Adapter(ABC):
     def run(self, scene: Scene, folder: Path, options: RunOptions) -> RunOutput:
         """Run `scene`, writing the solver's own files under `folder`; a failed run returns `failed`."""
 
-
-def flow_work(area: float, grid: float, scene: Scene) -> float:
-    """Cost ~ degrees of freedom x steps ~ (area / d^2) (T sqrt(g h0) / d), for ordering runs."""
-    return area / grid ** 2 * scene.end_time * math.sqrt(scene.g * scene.h0) / grid

@@ -10,8 +10,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from comparisons.adapters.base import Adapter, Bound, Estimate, RunNotes, RunOptions, RunOutput, flow_work
-from comparisons.extract import field_table, front_from_profile
+from comparisons.adapters.base import Adapter, Bound, Estimate, RunNotes, RunOptions, RunOutput
+from comparisons.extract import field_table, front_from_profile, pressure_table
 from openfoam_cases.config import MIN_CELLS_H0, FoamSettings
 
 if TYPE_CHECKING:
@@ -56,7 +56,8 @@ def make_case(scene: Scene) -> DamBreakCase:
     from openfoam_cases.case import DamBreakCase
     return DamBreakCase(length=scene.length, height=scene.height, gate_x=scene.gate_x, h0=scene.h0, h1=scene.h1,
                         end_time=scene.end_time, output_times=scene.times, samples=scene.front_samples,
-                        tracer=scene.wants("interface"), settings=scene.settings["openfoam"], g=scene.g)
+                        tracer=scene.wants("interface"), settings=scene.settings["openfoam"], g=scene.g,
+                        probes=scene.probes)
 
 
 def _finite(v: float) -> float | None:
@@ -76,9 +77,6 @@ class OpenFOAMAdapter(Adapter):
 
     def resolution(self, scene: Scene) -> float:
         return self.settings(scene).cell_size(scene.h0)
-
-    def work(self, scene: Scene) -> float:
-        return flow_work(scene.length * scene.height, self.resolution(scene), scene)
 
     def estimate(self, scene: Scene) -> Estimate:
         """Cells x steps at SECONDS_PER_CELL_STEP; steps = end_time / dt with dt = min(max_dt, maxCo cell /
@@ -177,4 +175,20 @@ class OpenFOAMAdapter(Adapter):
                 field.append(field_table(t, g.x, g.y, f.alpha, psi, f.u, f.v))
         if field:
             tables["field"] = {c: np.concatenate([r[c] for r in field]) for c in field[0]}
+        if scene.probes:
+            tables["pressure"] = probe_table(scene, case_folder)
         return tables
+
+
+def probe_table(scene: Scene, case_folder: Path) -> dict[str, np.ndarray]:
+    """The pressure table at the scene's front samples: OpenFOAM's p at every step (openfoam_cases.reader.
+    probe_history, the value of the cell holding the probe) interpolated linearly in time, as gauge pressure
+    against the open top: p + rho_air g H (interFoam's p is 0 at the top less the air column's weight there,
+    -rho_air g H, since p_rgh = p + rho g y is held at 0 by the atmosphere's totalPressure)."""
+    from openfoam_cases.case import AIR
+    from openfoam_cases.reader import probe_history
+    t, p = probe_history(case_folder, "p")
+    samples = np.linspace(0.0, scene.end_time, scene.front_samples)
+    gauge = p + AIR["rho"] * scene.g * scene.height
+    return pressure_table(samples, scene.probes, np.column_stack([np.interp(samples, t, gauge[:, k])
+                                                                   for k in range(len(scene.probes))]))

@@ -10,7 +10,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from comparisons.adapters.base import Adapter, Bound, Estimate, RunNotes, RunOptions, RunOutput, flow_work
+from comparisons.adapters.base import Adapter, Bound, Estimate, RunNotes, RunOptions, RunOutput
+from comparisons.extract import pressure_table
 from sph.config import SPHSettings, backend_refusals
 
 if TYPE_CHECKING:
@@ -98,9 +99,6 @@ class SPHAdapter(Adapter):
     def _area(self, scene: Scene) -> float:
         return scene.h0 * scene.gate_x + scene.h1 * (scene.length - scene.gate_x)
 
-    def work(self, scene: Scene) -> float:
-        return flow_work(self._area(scene), self.resolution(scene), scene)
-
     def estimate(self, scene: Scene) -> Estimate:
         """Steps x (particles x SECONDS_PER_PARTICLE_STEP + SECONDS_PER_STEP), every particle active (an upper
         bound with activity tracking); steps = end_time / dt, dt the fixed one or cfl h / c0 (the adaptive step's
@@ -169,6 +167,9 @@ class SPHAdapter(Adapter):
         if result.samples:
             tables["fronts"] = {"t": np.array([t for t, _ in result.samples]),
                                 "x_front": np.array([float(d["x_front"]) for _, d in result.samples])}
+        if result.samples and scene.probes:
+            tables["pressure"] = pressure_table(tables["fronts"]["t"], scene.probes,
+                                                np.array([d["p"] for _, d in result.samples]))
         tables.update(red.frame_tables(result.frames))
         write_figure_particles(folder / FIGURE_PARTICLES, result.frames, scene.figure_times + scene.field_times,
                                scene.length, scene.height)

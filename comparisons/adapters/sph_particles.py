@@ -50,6 +50,30 @@ def _scatter_fractions(px, py, pu, pv, vol, reservoir, h, x0, y0, dx, nx, ny, ph
                     res[j, i] += wk
 
 
+@njit(cache=True)
+def probe_pressure(x, y, p, vol, px, py, h):
+    """Pressure at each probe (px, py): the Shepard-normalised kernel sum over the fluid particles within 2h,
+    sum_j p_j V_j W_j / sum_j V_j W_j (V_j = m/rho_j), the usual SPH probe (DualSPHysics' MeasureTool, SPHinXsys'
+    probes); the normalisation keeps a probe on a wall, whose support is half outside the water, unbiased. NaN
+    where no particle is within 2h (the probe is dry)."""
+    out = np.full(px.shape[0], np.nan)
+    reach2 = 4.0 * h * h
+    for k in range(px.shape[0]):
+        num = 0.0
+        den = 0.0
+        for j in range(x.shape[0]):
+            dx = x[j] - px[k]
+            dy = y[j] - py[k]
+            r2 = dx * dx + dy * dy
+            if r2 < reach2:
+                wj = vol[j] * w(np.sqrt(r2), h)
+                num += wj * p[j]
+                den += wj
+        if den > 0.0:
+            out[k] = num / den
+    return out
+
+
 def fraction_grid(x, y, rho, body, mass: float, h: float, length: float, top: float, spacing: float,
                   u=None, v=None) -> ParticleFields:
     """phi, psi, u and v on a grid of the given spacing over [0, length] x [0, top]. Particles are mirrored
@@ -120,8 +144,13 @@ class Reducer:
                              self.scene.length, top, 0.5 * self.dr, state.get("u"), state.get("v"))
 
     def front(self, t, state) -> dict:
+        """The sampler of the run (every front sample): the front, and the pressure at each probe."""
         g = self.grid(state)
-        return {"x_front": np.array(front_from_profile(g.x, eta_from_fraction(g), self.scene.h0, self.scene.h1))}
+        out = {"x_front": np.array(front_from_profile(g.x, eta_from_fraction(g), self.scene.h0, self.scene.h1))}
+        if self.scene.probes:
+            px, py = np.array(self.scene.probes).T
+            out["p"] = probe_pressure(state["x"], state["y"], state["p"], self.mass / state["rho"], px, py, self.h)
+        return out
 
     def frame_tables(self, frames: list[str]) -> dict[str, dict[str, np.ndarray]]:
         """profiles, share, velocity and field tables from the particle frames at the output times."""

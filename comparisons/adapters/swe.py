@@ -10,7 +10,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from comparisons.adapters.base import Adapter, Estimate, RunNotes, RunOptions, RunOutput
-from comparisons.extract import front_from_profile
+from comparisons.experiments import WATER_DENSITY
+from comparisons.extract import front_from_profile, pressure_table
 from swe.config import SWESettings
 from swe.dambreak import DamBreak
 
@@ -83,8 +84,10 @@ class SWEAdapter(Adapter):
                         f"{samples:.3g} samples x {scene.front_samples + len(scene.times)} times")
 
     def run(self, scene: Scene, folder: Path, options: RunOptions) -> RunOutput:
-        """The solution has no walls: profiles are written only while it holds (before the rarefaction reaches
-        the back wall and the front the far wall), fronts until the far wall."""
+        """The solution has no walls: profiles and probe pressures are written only while it holds (before the
+        rarefaction reaches the back wall and the front the far wall), fronts until the far wall. A probe's
+        pressure is the hydrostatic one of the depth above it, rho g max(eta(x) - y, 0) (shallow water has no
+        vertical acceleration)."""
         sol = solution(scene)
         dx = self.resolution(scene)
         x = np.arange(0.0, scene.length + 0.5 * dx, dx)
@@ -105,4 +108,9 @@ class SWEAdapter(Adapter):
                 tables["profiles"] = {"t": tt, "x": xx, "eta": np.concatenate([sol.depth(x, t) for t in valid])}
             if scene.wants("velocity"):
                 tables["velocity"] = {"t": tt, "x": xx, "u": np.concatenate([sol.velocity(x, t) for t in valid])}
+        held = tf[tf <= min(t_back, t_front_end)]
+        if scene.probes and held.size:
+            px, py = np.array(scene.probes).T
+            p = [WATER_DENSITY * scene.g * np.maximum(sol.depth(px, t) - py, 0.0) for t in held]
+            tables["pressure"] = pressure_table(held, scene.probes, np.array(p))
         return RunOutput(tables, notes, steps=0, dof=int(x.size))
