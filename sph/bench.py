@@ -100,11 +100,11 @@ def term_costs(dr: float, rounds: int) -> list[dict]:
         ref.advance(1.0)
     st, lists, b = ref.state, ref.lists, ref._buf
     walls, out = ref.boundary(ref.time.t), np.empty_like(st.rho)
-    state = (st.x, st.y, st.u, st.v, st.rho, st.n_active, lists.nbr, lists.count, walls)
+    state = (st.x, st.y, st.u, st.v, st.rho, st.n_active, lists.nbr, lists.count, walls, ref.wall)
     buffers = (b["ax"], b["ay"], b["drho"], b["xu"], b["xv"], b["mu"], st.nnb)
 
     def shepard():
-        shepard_filter(st.x, st.y, st.rho, st.active, lists.nbr, lists.count, ref.h, ref.consts.mass, out)
+        shepard_filter(st.x, st.y, st.rho, st.active, lists.nbr, lists.count, ref.wall, ref.h, ref.consts.mass, out)
 
     # name -> (its pair loop's switches, shepard_every); switches -> timed call
     variants: dict[str, tuple] = {}

@@ -9,6 +9,8 @@ of a scene file, so this dataclass is the one documented table of SPH defaults.
 from dataclasses import dataclass, field
 
 BACKENDS = ("cpu", "cuda")
+WALLS = ("lennard-jones", "particles")
+WALL_SLIPS = ("free-slip", "no-slip")
 
 
 def _f(default, unit, doc, **limits):
@@ -39,6 +41,13 @@ class SPHSettings:
     pairing_fix: bool = _f(True, "-", "Thomas & Couchman (1992) kernel gradient (dW/dr held at q = 2/3 below it): "
                            "our one departure from the study; off, pairs settle 0.004 dr apart in a wall corner")
     shepard_every: int = _f(40, "steps", "Shepard density filter period; 0 = off", ge=0)
+    walls: str = _f("lennard-jones", "-", "wall model of the bed and end walls: 'lennard-jones' (the study's repulsive "
+                    "segments) or 'particles' (layers of fixed particles with the pressure extrapolated from the "
+                    "fluid, Adami et al. 2012; sph/wall_particles.py); the gate is a Lennard-Jones segment in both",
+                    choices=WALLS)
+    wall_slip: str = _f("free-slip", "-", "with walls = 'particles': 'free-slip' (no viscous term with the walls, the "
+                        "study's frictionless bed) or 'no-slip' (the artificial viscosity against the mirrored fluid "
+                        "velocity)", choices=WALL_SLIPS)
     lj_strength: float = _f(5.0, "g h0", "Lennard-Jones strength D in units of g*h0 (Monaghan 1994: D ~ 5 g H)", gt=0.0)
     settle: bool = _f(False, "-", "settle with the gate closed before release, until the kinetic energy is small")
     settle_max_time: float = _f(0.0, "s", "longest settling phase; 0 = 3 * h0 / c_long (c_long = sqrt(g h0))", ge=0.0)
@@ -68,9 +77,10 @@ class SPHSettings:
     vtk: bool = _f(True, "-", "write VTK frames with a .pvd index beside the .npz frames")
 
     def __post_init__(self):
-        if self.backend not in BACKENDS:
-            raise ValueError(f"sph.backend = {self.backend!r} is not a backend: use one of "
-                             + ", ".join(repr(b) for b in BACKENDS))
+        for key, allowed in (("backend", BACKENDS), ("walls", WALLS), ("wall_slip", WALL_SLIPS)):
+            if getattr(self, key) not in allowed:
+                raise ValueError(f"sph.{key} = {getattr(self, key)!r} is not one of "
+                                 + ", ".join(repr(b) for b in allowed))
 
     def spacing(self, h0: float) -> float:
         """The particle spacing a run uses: `dr`, or h0 / 20 when dr = 0 (the one place of that default)."""
@@ -80,8 +90,12 @@ class SPHSettings:
 
 def backend_refusals(settings: SPHSettings) -> list[tuple[str, object, str]]:
     """(key, value, why) of each setting that the chosen backend cannot run: the CUDA backend integrates every
-    particle from the release on, so activity tracking and settling behind the gate are the CPU backend's only."""
+    particle from the release on, so activity tracking and settling behind the gate are the CPU backend's only,
+    and so are wall particles."""
     if settings.backend != "cuda":
         return []
-    return [(f"sph.{key}", True, "runs on the CPU backend only (sph.backend = 'cpu'), not on 'cuda'")
-            for key in ("activity", "settle") if getattr(settings, key)]
+    out = [(f"sph.{key}", True, "runs on the CPU backend only (sph.backend = 'cpu'), not on 'cuda'")
+           for key in ("activity", "settle") if getattr(settings, key)]
+    if settings.walls != "lennard-jones":
+        out.append(("sph.walls", settings.walls, "the CUDA backend has the Lennard-Jones walls only"))
+    return out

@@ -15,6 +15,7 @@ from numba import njit, prange, types
 from numba.core.extending import intrinsic
 
 from sph.kernel import w, w_and_dw_dr, w_and_dw_dr_tc
+from sph.wall_particles import index_range
 from sph.terms import (artificial_viscosity, continuity, density_diffusion, lennard_jones, mu_ij, near_wall,
                        pressure_factor, sound_speed, tait_pressure, tensile_correction, tensile_share, wall_frames,
                        wall_offset, xsph_velocity)
@@ -31,6 +32,8 @@ class Switches:
     tensile_n: int = 4
     density_diffusion: bool = False  # delta-SPH (`sph.density_diffusion` > 0)
     time_step_limit: bool = True  # the largest |mu_ij| for the viscous step limit; off when `sph.dt` is fixed
+    wall_particles: bool = False  # walls of fixed particles (`sph.wall_particles`) instead of Lennard-Jones segments
+    no_slip: bool = False  # with wall particles: the viscous term with the walls (no slip); off = free slip
 
 
 class Constants(NamedTuple):
@@ -79,13 +82,16 @@ def make_rates(switches: Switches):
     """Compile the rates loop for one set of switches (cached per process)."""
     VISCOSITY, TENSILE, XSPH, TENSILE_N = switches.viscosity, switches.tensile, switches.xsph, switches.tensile_n
     DIFFUSION, LIMIT = switches.density_diffusion, switches.time_step_limit
+    WALL_PARTICLES, NO_SLIP = switches.wall_particles, switches.no_slip and switches.viscosity
     kernel_pair = w_and_dw_dr_tc if switches.pairing_fix else w_and_dw_dr
 
     @njit(parallel=True, fastmath=True, error_model="numpy", cache=False)
-    def rates(x, y, u, v, rho, n_own, nbr, count, walls, consts, ax, ay, drho, xu, xv, mu_max, n_neighbours):
+    def rates(x, y, u, v, rho, n_own, nbr, count, walls, wall, consts, ax, ay, drho, xu, xv, mu_max, n_neighbours):
         """Fill, for the first n_own fluid particles: acceleration (ax, ay), d rho/dt, XSPH velocity (xu, xv),
         the largest |mu_ij| (for the viscous time-step limit; 0 when that switch is off) and the number of
-        neighbours within 2h. Pairs come from the Verlet list (nbr, count) (`sph.neighbours.build_neighbour_list`).
+        fluid neighbours within 2h. Pairs come from the Verlet list (nbr, count) (`sph.neighbours.build_neighbour_list`),
+        the Lennard-Jones segments from `walls` and, with wall particles, those of `wall` (`sph.wall_particles`,
+        their pressure extrapolated before the call) from its lattices.
         With activity tracking the solver keeps the active particles first, so the still ones after them get no
         pair loop and act only as neighbours."""
         h, m, rho0, c0, b, g = consts.h, consts.mass, consts.rho0, consts.c0, consts.b, consts.g
@@ -97,6 +103,7 @@ def make_rates(switches: Switches):
         support2 = 4.0 * h * h
         r02 = r0 * r0
         frames = wall_frames(walls, r0)
+        wx, wy, wpr, wu, wv, rects = wall.x, wall.y, wall.pr, wall.u, wall.v, wall.rects
         for i in prange(n_own):
             xi, yi, ui, vi, ri = x[i], y[i], u[i], v[i], rho[i]
             pri, _ = _per_particle(ri, rho0, b, m)
@@ -145,6 +152,34 @@ def make_rates(switches: Switches):
                 fx -= m * coef * gx
                 fy -= m * coef * gy
                 n_in += inside
+            if WALL_PARTICLES:  # pressure and continuity as with a fluid neighbour at rest (sph.wall_particles)
+                for q in range(rects.shape[0]):
+                    x0, y0, ncol, nrow = rects[q, 0], rects[q, 1], int(rects[q, 2]), int(rects[q, 3])
+                    off, spacing = int(rects[q, 4]), rects[q, 5]
+                    a_lo, a_hi = index_range(xi, x0, ncol, 2.0 * h, spacing)
+                    b_lo, b_hi = index_range(yi, y0, nrow, 2.0 * h, spacing)
+                    for bb in range(b_lo, b_hi + 1):
+                        for aa in range(a_lo, a_hi + 1):
+                            k = off + bb * ncol + aa
+                            dx = xi - wx[k]
+                            dy = yi - wy[k]
+                            r2 = dx * dx + dy * dy
+                            if r2 < support2:
+                                r = np.sqrt(r2)
+                                _, dwij = kernel_pair(r, h)
+                                gx = dwij / r * dx
+                                gy = dwij / r * dy
+                                dr_ += continuity(m, ui, vi, gx, gy)
+                                coef = pri + wpr[k]
+                                if NO_SLIP:
+                                    du = ui - wu[k]
+                                    dv = vi - wv[k]
+                                    mu = mu_ij(du * dx + dv * dy, 1.0 / (r2 + eta2), h)
+                                    coef += artificial_viscosity(mu, ci, 1.0 / ri, alpha, beta)
+                                    if LIMIT:
+                                        mu_bits = max(mu_bits, _bits(abs(mu)))
+                                fx -= m * coef * gx
+                                fy -= m * coef * gy
             for s_ in range(frames.shape[0]):  # Lennard-Jones walls and gate, from the nearest point
                 if not near_wall(xi, yi, frames[s_]):
                     continue
@@ -166,10 +201,13 @@ def make_rates(switches: Switches):
 
 
 @njit(parallel=True, fastmath=True, error_model="numpy", cache=True)
-def shepard_filter(x, y, rho, active, nbr, count, h, m, out):
+def shepard_filter(x, y, rho, active, nbr, count, wall, h, m, out):
     """Shepard (zeroth-order) density filter: rho_i = sum_j m_j W_ij / sum_j (m_j / rho_j) W_ij, j including i,
-    the other j from the Verlet list (nbr, count); a still particle (active[i] == 0) keeps its density."""
+    the other j from the Verlet list (nbr, count) and the wall particles `wall` (`sph.wall_particles`, at their
+    extrapolated density; none with Lennard-Jones walls), so that a particle at a wall averages over a full kernel
+    instead of over the water above it alone; a still particle (active[i] == 0) keeps its density."""
     w0 = w(0.0, h)
+    wx, wy, wrho, rects = wall.x, wall.y, wall.rho, wall.rects
     for i in prange(x.shape[0]):
         if active[i] == 0:
             out[i] = rho[i]
@@ -183,4 +221,17 @@ def shepard_filter(x, y, rho, active, nbr, count, h, m, out):
             wij, _ = w_and_dw_dr(np.sqrt(dx * dx + dy * dy), h)  # zero from 2h on
             num += m * wij
             den += m / rho[j] * wij
+        for q in range(rects.shape[0]):  # no iteration without wall particles
+            x0, y0, ncol, nrow = rects[q, 0], rects[q, 1], int(rects[q, 2]), int(rects[q, 3])
+            off, spacing = int(rects[q, 4]), rects[q, 5]
+            a_lo, a_hi = index_range(x[i], x0, ncol, 2.0 * h, spacing)
+            b_lo, b_hi = index_range(y[i], y0, nrow, 2.0 * h, spacing)
+            for bb in range(b_lo, b_hi + 1):
+                for aa in range(a_lo, a_hi + 1):
+                    k = off + bb * ncol + aa
+                    dx = x[i] - wx[k]
+                    dy = y[i] - wy[k]
+                    wij, _ = w_and_dw_dr(np.sqrt(dx * dx + dy * dy), h)
+                    num += m * wij
+                    den += m / wrho[k] * wij
         out[i] = num / den

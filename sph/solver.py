@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from sph import wall_particles
 from sph.activity import Activity
 from sph.geometry import build_particles
 from sph.guards import Guards, min_pair_distance
@@ -39,9 +40,11 @@ def scheme_constants(problem: Problem, res: Resolution, c0: float) -> Constants:
 def scheme_switches(problem: Problem) -> Switches:
     """The terms the settings ask for (`sph.scheme.Switches`)."""
     s = problem.settings
+    particles = s.walls == "particles"
     return Switches(viscosity=s.alpha > 0 or s.beta > 0, tensile=s.tensile and s.tensile_eps > 0,
                     xsph=s.xsph_eps > 0, pairing_fix=s.pairing_fix, tensile_n=s.tensile_n,
-                    density_diffusion=s.density_diffusion > 0, time_step_limit=s.dt <= 0)
+                    density_diffusion=s.density_diffusion > 0, time_step_limit=s.dt <= 0,
+                    wall_particles=particles, no_slip=particles and s.wall_slip == "no-slip")
 
 
 class Solver:
@@ -68,14 +71,15 @@ class Solver:
         self.guards = Guards(problem, self.state, self.consts, self.dr, bulk, self.time.where)
         self.activity = Activity(self.state, geo, s, problem.g, self.lists.grid.size)
         self._buf = {k: np.empty(self.state.size) for k in ("ax", "ay", "drho", "xu", "xv", "mu")}
+        self.wall = wall_particles.build(geo, self.dr, self.h) if self.switches.wall_particles else wall_particles.none()
         self.interactions = 0  # pairs within 2h, summed over particles and force evaluations
 
     # --- walls and gate -------------------------------------------------------------------------------------
     def boundary(self, t: float) -> np.ndarray:
-        """Wall segments at time t; the gate is `closed` (settling), `lifting` (raised at lift_speed from
-        t = 0) or `none`."""
+        """Lennard-Jones segments at time t: the walls (none with wall particles) and the gate, which is `closed`
+        (settling), `lifting` (raised at lift_speed from t = 0) or `none`."""
         geo = self.problem.geometry
-        walls = geo.walls()
+        walls = np.empty((0, 4)) if self.switches.wall_particles else geo.walls()
         if self.gate_mode == "none":
             return walls
         lift = (self.problem.lift_speed or 0.0) * t if self.gate_mode == "lifting" else 0.0
@@ -91,7 +95,11 @@ class Solver:
         st, lists, b = self.state, self.lists, self._buf
         if lists.built_at is None:
             lists.build(x, y)
-        self.rates_fn(x, y, u, v, rho, st.n_active, lists.nbr, lists.count, walls, self.consts, b["ax"], b["ay"],
+        wall, c = self.wall, self.consts
+        if self.switches.wall_particles:  # every fluid particle, the still ones too, sets the wall pressure
+            wall_particles.extrapolate(x, y, u, v, rho, wall.x, wall.y, wall.pr, wall.p, wall.rho, wall.u, wall.v, wall.rects,
+                                       self.h, RHO0, c.b, c.g, self.switches.no_slip)
+        self.rates_fn(x, y, u, v, rho, st.n_active, lists.nbr, lists.count, walls, wall, c, b["ax"], b["ay"],
                       b["drho"], b["xu"], b["xv"], b["mu"], st.nnb)
         self.interactions += int(st.nnb[:st.n_active].sum())  # the still have none
         return b["ax"], b["ay"], b["drho"], b["xu"], b["xv"], b["mu"]
@@ -155,7 +163,7 @@ class Solver:
         if lists.reach == math.inf:
             lists.reorder()
         rho, out = st.rho, self._buf["drho"]  # free until the next evaluation
-        shepard_filter(st.x, st.y, rho, st.active, lists.nbr, lists.count, self.h, self.consts.mass, out)
+        shepard_filter(st.x, st.y, rho, st.active, lists.nbr, lists.count, self.wall, self.h, self.consts.mass, out)
         st.rho, self._buf["drho"] = out, rho
         return self.guards.first_bad()
 

@@ -165,7 +165,7 @@ def test_shepard_filter_matches_reference():
     st = s.state
     s.lists.build(st.x, st.y)
     out = np.empty(st.size)
-    shepard_filter(st.x, st.y, st.rho, st.active, s.lists.nbr, s.lists.count, s.h, s.consts.mass, out)
+    shepard_filter(st.x, st.y, st.rho, st.active, s.lists.nbr, s.lists.count, s.wall, s.h, s.consts.mass, out)
     np.testing.assert_allclose(out, shepard_reference(st.x, st.y, st.rho, s.h, s.consts.mass), rtol=1e-12)
 
 

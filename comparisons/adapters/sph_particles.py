@@ -51,11 +51,14 @@ def _scatter_fractions(px, py, pu, pv, vol, reservoir, h, x0, y0, dx, nx, ny, ph
 
 
 @njit(cache=True)
-def probe_pressure(x, y, p, vol, px, py, h):
-    """Pressure at each probe (px, py): the Shepard-normalised kernel sum over the fluid particles within 2h,
-    sum_j p_j V_j W_j / sum_j V_j W_j (V_j = m/rho_j), the usual SPH probe (DualSPHysics' MeasureTool, SPHinXsys'
-    probes); the normalisation keeps a probe on a wall, whose support is half outside the water, unbiased. NaN
-    where no particle is within 2h (the probe is dry)."""
+def probe_pressure(x, y, p, rho, vol, px, py, h, g):
+    """Pressure at each probe (px, py): the Shepard-normalised kernel sum over the fluid particles within 2h, the
+    usual SPH probe (DualSPHysics' MeasureTool, SPHinXsys' probes), with each particle's pressure carried to the
+    probe's height along the hydrostatic gradient, as a wall particle takes its pressure (Adami et al. 2012, eq. 27):
+        p(r) = sum_j (p_j + rho_j g (y_j - y)) V_j W(r - r_j) / sum_j V_j W(r - r_j),   V_j = m / rho_j.
+    A probe on a wall has half its support outside the water: without the carried gradient it would read the
+    pressure of the particles' mean height, about h above the wall (measured 7 % of rho g H low on the bed of a
+    16-layer tank). NaN where no particle is within 2h (the probe is dry)."""
     out = np.full(px.shape[0], np.nan)
     reach2 = 4.0 * h * h
     for k in range(px.shape[0]):
@@ -67,7 +70,7 @@ def probe_pressure(x, y, p, vol, px, py, h):
             r2 = dx * dx + dy * dy
             if r2 < reach2:
                 wj = vol[j] * w(np.sqrt(r2), h)
-                num += wj * p[j]
+                num += wj * (p[j] + rho[j] * g * dy)
                 den += wj
         if den > 0.0:
             out[k] = num / den
@@ -149,7 +152,8 @@ class Reducer:
         out = {"x_front": np.array(front_from_profile(g.x, eta_from_fraction(g), self.scene.h0, self.scene.h1))}
         if self.scene.probes:
             px, py = np.array(self.scene.probes).T
-            out["p"] = probe_pressure(state["x"], state["y"], state["p"], self.mass / state["rho"], px, py, self.h)
+            out["p"] = probe_pressure(state["x"], state["y"], state["p"], state["rho"], self.mass / state["rho"], px,
+                                      py, self.h, self.scene.g)
         return out
 
     def frame_tables(self, frames: list[str]) -> dict[str, dict[str, np.ndarray]]:
