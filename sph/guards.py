@@ -15,7 +15,7 @@ from sph.scheme import Constants
 from sph.state import State
 from sph.terms import GAMMA, wall_frames, wall_offset
 
-WORST_KEYS = ("energy_rise", "min_pair_over_dr", "max_density_deviation", "min_dt_over_first")
+WORST_KEYS = ("energy_rise", "min_pair_over_dr", "max_density_deviation", "min_dt_over_first", "min_wall_gap_over_dr")
 
 
 @njit(inline="always", cache=True)
@@ -130,7 +130,8 @@ class Guards:
 
     def check_invariants(self, walls: np.ndarray, closest: tuple[float, int], gate_mode: str, dt_min: float,
                          dt_first: float):
-        """The bounds checked at every output and sample step: particle count, energy not rising by more than
+        """The bounds checked at every output and sample step (and the closest approach of a particle to the bed or an
+        end wall, recorded): particle count, energy not rising by more than
         energy_tolerance of the initial potential energy (recorded, not enforced, while a lifted gate does work
         on the water), no pair in the bulk closer than clumping_bound * dr (`closest`: the smallest distance and
         its particle, as `min_pair_distance` gives them), and (while the gate is closed) no particle on the wrong
@@ -148,6 +149,8 @@ class Guards:
         w["min_pair_over_dr"] = min(w.get("min_pair_over_dr", np.inf), gap)
         w["max_density_deviation"] = self.max_dev
         w["min_dt_over_first"] = dt_min / dt_first if dt_first else 1.0
+        wall_gap = min(float(st.x.min()), self.geometry.length - float(st.x.max()), float(st.y.min())) / self.dr
+        w["min_wall_gap_over_dr"] = min(w.get("min_wall_gap_over_dr", np.inf), wall_gap)
         if st.x.size != st.body.size:
             raise RunFailed(f"particle count changed to {st.x.size} {where}")
         if rise > s.energy_tolerance and gate_mode != "lifting":  # a lifted gate does work on the water

@@ -76,10 +76,10 @@ class Solver:
 
     # --- walls and gate -------------------------------------------------------------------------------------
     def boundary(self, t: float) -> np.ndarray:
-        """Lennard-Jones segments at time t: the walls (none with wall particles) and the gate, which is `closed`
-        (settling), `lifting` (raised at lift_speed from t = 0) or `none`."""
+        """Lennard-Jones segments at time t: the walls (a backstop with wall particles, `sph.wall_particles`) and
+        the gate, which is `closed` (settling), `lifting` (raised at lift_speed from t = 0) or `none`."""
         geo = self.problem.geometry
-        walls = np.empty((0, 4)) if self.switches.wall_particles else geo.walls()
+        walls = geo.walls()
         if self.gate_mode == "none":
             return walls
         lift = (self.problem.lift_speed or 0.0) * t if self.gate_mode == "lifting" else 0.0

@@ -6,9 +6,10 @@ Layers of particles at spacing dr fill the outside of the bed and of both end wa
 2h, so that a fluid particle next to a wall has a full kernel. Before every force evaluation each wall particle w
 takes its pressure from the fluid particles f around it (Adami eq. 27, static walls):
     p_w = ( sum_f p_f W_wf + g . sum_f rho_f (r_w - r_f) W_wf ) / sum_f W_wf,   g = (0, -g),
-clamped at 0 (a wall pushes and never pulls: a film leaving a wall does not stick to it), and the density of
-that pressure from the Tait equation, rho_w = rho0 (1 + p_w / B)^(1/gamma). A fluid particle then feels the wall
-particles through the same pressure term and continuity as a fluid neighbour (wall velocity 0). Free slip: no
+clamped at 0, and the density of that pressure from the Tait equation, rho_w = rho0 (1 + p_w / B)^(1/gamma). A
+fluid particle then feels the wall particles through the same pressure term and continuity as a fluid neighbour
+(wall velocity 0), with its own pressure clamped at 0 in these pairs too: a wall pushes and never pulls, so a
+splash particle in tension (p < 0, its kernel cut by the free surface) is not drawn into the bed. Free slip: no
 viscous term with the wall, the study's frictionless wall. No slip: the artificial viscosity with the wall
 particle moving at 2 v_wall - u~ = -u~, u~ the Shepard average of the fluid velocity around it (Adami eq. 22-23).
 The gate stays a Lennard-Jones segment in both models: it is thin, with water on both sides.
@@ -64,7 +65,7 @@ def build(geometry: Geometry, dr: float, h: float) -> WallParticles:
         rects.append((x0, y0, nx, nyr, offset, dr))
         offset += nx * nyr
     xs, ys = [], []
-    for x0, y0, nx, nyr, _, _ in rects:
+    for x0, y0, nx, nyr, *_ in rects:
         X, Y = np.meshgrid(x0 + dr * np.arange(nx), y0 + dr * np.arange(nyr))
         xs.append(X.ravel())
         ys.append(Y.ravel())
