@@ -132,8 +132,8 @@ def impact_time(t, p, level: float) -> float:
     if above.size == 0:
         return float("nan")
     i = above[0]
-    if i == 0:
-        return float(t[0])
+    if i == 0 or not np.isfinite(p[i - 1]):  # from the first sample, or the first one the probe is wet
+        return float(t[i])
     return float(t[i - 1] + (level - p[i - 1]) * (t[i] - t[i - 1]) / (p[i] - p[i - 1]))
 
 

@@ -559,6 +559,7 @@ def write_report(campaign: Campaign, store: str | Path = "results", reports: str
                         "profile_l1", "pareto_front", "pareto_profile", "richardson_p", "richardson_speed_m_s"])
 
     _interface_sections(doc, results, read, version)
+    _wall_sections(doc, results, version)
 
     doc.heading("What each solver simulated")
     doc.text("The effects each scene calls for (comparisons.effects) and which solver represents which; a solver "
@@ -659,6 +660,59 @@ def _speed_section(doc: Document, folder: Path) -> None:
                   "particle-step, one thread, all variants interleaved in one process (sph.bench): a term that is off "
                   "costs nothing, and its ratio is its share of the step.",
                   show=[c for c in ("terms", "ns_per_particle_step", "ratio_to_all_terms") if c in read["terms"]])
+
+
+def _wall_sections(doc: Document, results: list[RunResult], version: str) -> None:
+    """The two SPH wall models side by side, where the campaign runs both, and the wall pressure against an
+    experiment, where a scene has one (comparisons.walls_report)."""
+    from comparisons import walls_report as wr
+    from comparisons.metrics import IMPACT_LEVEL, PRESSURE_FILTER
+
+    def frames_of(r):
+        return _sph_frames(r)
+    sph = wr.sph_rows(results, frames_of)
+    if not sph.empty and sph.walls.nunique() > 1:
+        doc.heading("SPH walls: Lennard-Jones segments and wall particles")
+        doc.text("The study's walls are repulsive Lennard-Jones segments: a particle next to one has a kernel cut "
+                 "by the wall, too little density and too little pressure. The second model (sph.walls = "
+                 "'particles', sph/wall_particles.py) fills the outside of the bed and end walls with fixed "
+                 "particles whose pressure is extrapolated from the water (Adami, Hu & Adams 2012), so the kernel "
+                 "is whole; the segments stay as a backstop at reach dr/2. Stack: the highest particle within "
+                 f"{wr.STACK_REACH:g} dr of the back wall minus the run's own free surface {wr.SURFACE_AT:g} dr from "
+                 "the wall, over h0, at the figure times (max and last). min_wall_gap_dr: the closest any particle "
+                 "came to the bed or an end wall at the output and sample steps. us_per_particle_step: CPU "
+                 "microseconds per particle and step of the whole run, on the machine named.")
+        doc.figure(wr.stack_figure(results, frames_of), "walls_stack", "The back-wall stack over time. "
+                   + caption([r for r in results if r.run.solver == "sph"], version),
+                   caption([r for r in results if r.run.solver == "sph"], version))
+        doc.table(sph, "walls", "Both wall models on every SPH run. " + caption(_flat(results, sph.scene), version),
+                  show=["scene", "tier", "walls", "dr_m", "stack_excess_max_h0", "stack_excess_last_h0",
+                        "min_wall_gap_dr", "energy_rise", "front_speed_rel_error", "front_position_error",
+                        "us_per_particle_step", "machine"])
+    pressure = wr.pressure_rows(results)
+    if pressure.empty:
+        return
+    doc.heading("Wall pressure")
+    doc.text("The first probe of each scene with a pressure experiment, P / (ρ g H) against T = t √(g/H), H = h0. "
+             f"Simulated histories are filtered by a centred running mean over {PRESSURE_FILTER:g} √(H/g): the "
+             "weakly compressible SPH pressure carries acoustic waves of period about 2H/c0 = 0.1 √(H/g) and the "
+             "sampling noise of the few particles by a wall, which the incompressible experiment has not; the "
+             "thin lines in the figure are the raw histories. Impact: the first time the filtered pressure reaches "
+             f"{IMPACT_LEVEL:g} ρ g H (above the experiment's ±0.16 before the water arrives); first peak: the "
+             "largest filtered pressure within 1 √(H/g) after it; post-impact mean: over the scene's pressure "
+             "window. SPH probes: Shepard kernel sum over the water within 2h, each particle's pressure carried "
+             "to the probe's height hydrostatically; VOF: OpenFOAM's probes (cell-point); SWE: the hydrostatic "
+             "pressure of its depth while its solution holds.")
+    for name in pressure.scene.unique():
+        runs = [r for r in results if r.run.scene.name == name and r.status == "ok" and "pressure" in r.tables]
+        scene = runs[0].run.scene
+        cap = caption(runs, version)
+        doc.figure(wr.pressure_figure(scene, [r for r in runs if r.run.solver != "swe"]), f"pressure_{name}",
+                   f"{name}: far-wall pressure against the experiment. {cap}", cap)
+    doc.table(pressure, "pressure", "Impact time, first peak and post-impact mean of every run and the experiment. "
+              + caption(_flat(results, pressure.scene), version),
+              show=["scene", "tier", "run", "spacing_m", "impact_T", "first_peak", "post_impact_mean",
+                    "impact_time_rel_error", "pressure_mean_rel_error"])
 
 
 def _interface_sections(doc: Document, results: list[RunResult], read: dict, version: str) -> None:

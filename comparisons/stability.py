@@ -19,6 +19,7 @@ from comparisons.runs import run_scene
 from comparisons.scene import load_scene
 
 SIMULATED = tuple(name for name, a in REGISTRY.items() if not a.reference)
+SPH_WALLS = ("lennard-jones", "particles")  # the suite runs SPH with each wall model (sph.walls)
 STABILITY_SCENES = Path(__file__).resolve().parent.parent / "scenes" / "stability"
 
 
@@ -66,20 +67,29 @@ def write_table(table: pd.DataFrame, folder: Path) -> Path:
     return path
 
 
-def run_suite(scene_paths, solvers: tuple[str, ...] = SIMULATED, out: Path = Path("runs/stability")) -> pd.DataFrame:
+def variants(solver: str, walls: tuple[str, ...] = SPH_WALLS) -> list[tuple[str, dict]]:
+    """The (name, scene overrides) a solver runs each hard scene with: SPH once per wall model ("sph" with the
+    study's, "sph:particles" with wall particles), every other solver once as the scene has it."""
+    if solver != "sph":
+        return [(solver, {})]
+    return [("sph" if w == "lennard-jones" else f"sph:{w}", {"sph": {"walls": w}}) for w in walls]
+
+
+def run_suite(scene_paths, solvers: tuple[str, ...] = SIMULATED, out: Path = Path("runs/stability"),
+              walls: tuple[str, ...] = SPH_WALLS) -> pd.DataFrame:
     """Run each scene with each of `solvers` (by default every simulating one: the registry's, less the
-    analytical reference) that applies and tabulate the bounds (not-applicable runs are listed
-    with their reason)."""
+    analytical reference), SPH with each of the wall models `walls`, where it applies, and tabulate the bounds
+    (not-applicable runs are listed with their reason)."""
     rows = []
     for path in scene_paths:
-        scene = load_scene(path)
         for solver in solvers:
-            record = run_scene(scene, solver, Path(out))
-            if record.status == "not-applicable":
-                rows.append({"scene": scene.name, "solver": solver, "bound": "not-applicable",
-                             "worst": record.reason, "limit": "", "ok": True})
-                continue
-            for row in bounds_of(record):
-                rows.append({"scene": scene.name, "solver": solver, **row,
-                             "reason": record.reason})
+            for name, overrides in variants(solver, walls):
+                scene = load_scene(path, overrides)
+                record = run_scene(scene, solver, Path(out) / name)
+                if record.status == "not-applicable":
+                    rows.append({"scene": scene.name, "solver": name, "bound": "not-applicable",
+                                 "worst": record.reason, "limit": "", "ok": True})
+                    continue
+                for row in bounds_of(record):
+                    rows.append({"scene": scene.name, "solver": name, **row, "reason": record.reason})
     return pd.DataFrame(rows)

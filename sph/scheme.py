@@ -170,7 +170,7 @@ def make_rates(switches: Switches):
                                 gx = dwij / r * dx
                                 gy = dwij / r * dy
                                 dr_ += continuity(m, ui, vi, gx, gy)
-                                coef = max(pri, 0.0) + wpr[k]  # a wall pushes, never pulls
+                                coef = pri + wpr[k]
                                 if NO_SLIP:
                                     du = ui - wu[k]
                                     dv = vi - wv[k]

@@ -6,13 +6,23 @@ Layers of particles at spacing dr fill the outside of the bed and of both end wa
 2h, so that a fluid particle next to a wall has a full kernel. Before every force evaluation each wall particle w
 takes its pressure from the fluid particles f around it (Adami eq. 27, static walls):
     p_w = ( sum_f p_f W_wf + g . sum_f rho_f (r_w - r_f) W_wf ) / sum_f W_wf,   g = (0, -g),
-clamped at 0, and the density of that pressure from the Tait equation, rho_w = rho0 (1 + p_w / B)^(1/gamma). A
-fluid particle then feels the wall particles through the same pressure term and continuity as a fluid neighbour
-(wall velocity 0), with its own pressure clamped at 0 in these pairs too: a wall pushes and never pulls, so a
-splash particle in tension (p < 0, its kernel cut by the free surface) is not drawn into the bed. Free slip: no
-viscous term with the wall, the study's frictionless wall. No slip: the artificial viscosity with the wall
-particle moving at 2 v_wall - u~ = -u~, u~ the Shepard average of the fluid velocity around it (Adami eq. 22-23).
-The gate stays a Lennard-Jones segment in both models: it is thin, with water on both sides.
+and the density of that pressure from the Tait equation, rho_w = rho0 (1 + p_w / B)^(1/gamma). A fluid particle
+then feels the wall particles through the same pressure term and continuity as a fluid neighbour (wall velocity
+0), and the Shepard filter averages over them too. Free slip: no viscous term with the wall, the study's
+frictionless wall. No slip: the artificial viscosity with the wall particle moving at 2 v_wall - u~ = -u~, u~ the
+Shepard average of the fluid velocity around it (Adami eq. 22-23). Neither pressure is clamped: clamping the
+fluid's at 0 in wall pairs (so that a wall would never pull) broke the balance of continuity and momentum and
+let a receding particle in tension gain energy (measured: the dry-bed run-back scene rose by 1.9 % of its
+potential energy and failed; unclamped 4e-5). The extrapolated wall is not derived from a potential, so it does
+a little work on the water (the hard scenes gain up to 5e-4 of their potential energy, against 5e-5 with the
+Lennard-Jones walls).
+
+A pressure-only wall has no restoring force where the water's pressure vanishes: a particle displaced toward the
+wall feels a push proportional to the ambient pressure, and in a thin fast front that is about 0 (measured: the
+Koshizuka & Oka front's bottom particles sank to 0.04 dr of the bed by 0.26 s, and at h0/20 a particle left
+through the bed at 0.17 s). So the study's Lennard-Jones segments stay in place as a backstop, at their reach
+dr/2: a particle at its lattice distance dr/2 or farther never feels them, and the kernel is whole either way.
+The gate is a Lennard-Jones segment in both models: it is thin, with water on both sides.
 
 The wall particles sit on regular lattices ("rects", one per wall), so the wall particles within reach of a
 point are found from its coordinates, without a neighbour list.
@@ -90,7 +100,7 @@ def index_range(c, first, n, reach, dr):
 
 @njit(cache=True)
 def extrapolate(x, y, u, v, rho, wx, wy, wpr, wp, wrho, wu, wv, rects, h, rho0, b, g, no_slip):
-    """Each wall particle's pressure (Adami eq. 27, clamped at 0), its P/rho^2 and the velocity the fluid sees
+    """Each wall particle's pressure (Adami eq. 27), its density and P/rho^2, and the velocity the fluid sees
     (-u~ with no slip, else 0), from every fluid particle (x, y, u, v, rho) within 2h. One thread, in particle
     order: the sums are scattered from the fluid, and only particles near a wall find any."""
     nw = wx.shape[0]
@@ -123,7 +133,7 @@ def extrapolate(x, y, u, v, rho, wx, wy, wpr, wp, wrho, wu, wv, rects, h, rho0, 
                         su[k] += u[j] * wk
                         sv[k] += v[j] * wk
     for k in range(nw):
-        p = max(sp[k] / sw[k], 0.0) if sw[k] > 0.0 else 0.0
+        p = sp[k] / sw[k] if sw[k] > 0.0 else 0.0
         rw = rho0 * (1.0 + p / b) ** (1.0 / GAMMA)
         wp[k] = p
         wrho[k] = rw

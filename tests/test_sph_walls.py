@@ -1,6 +1,7 @@
 """The wall-particle boundary (`sph.walls = "particles"`, sph/wall_particles.py, Adami, Hu & Adams 2012) against
 still water and a dam break, and the SPH pressure probe against the hydrostatic pressure."""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -82,3 +83,44 @@ def test_the_cuda_backend_refuses_wall_particles():
     assert [key for key, _, _ in refused] == ["sph.walls"]
     with pytest.raises(ValueError, match="sph.walls = 'sticky' is not one of"):
         SPHSettings(walls="sticky")
+
+
+def _back_wall_stack(walls: str, tmp_path) -> tuple[float, float, dict]:
+    """Koshizuka & Oka's column at h0/10 through the harness: at its last figure time (0.272 s) the highest particle
+    within 2 dr of the back wall and the run's own free surface 4 dr from it (profiles.csv), over dr; the run's
+    stability record."""
+    import pandas as pd
+
+    from comparisons.adapters.base import RunOptions
+    from comparisons.adapters.sph_particles import FIGURE_PARTICLES, read_figure_particles
+    from comparisons.runs import run_scene
+    from comparisons.scene import load_scene
+    path = Path(__file__).resolve().parent.parent / "scenes" / "exp_koshizuka_oka.toml"
+    dr = load_scene(path).h0 / 10
+    scene = load_scene(path, {"sph": {"dr": dr, "walls": walls, "dt": 0.0}, "output": {"probes": [[0.0, 0.1]]}})
+    record = run_scene(scene, "sph", tmp_path / walls, RunOptions(progress=False))
+    assert record.status == "ok", record.reason
+    folder = tmp_path / walls / scene.name / "sph"
+    t, frame = max(read_figure_particles(folder / FIGURE_PARTICLES).items())
+    profile = pd.read_csv(folder / "profiles.csv")
+    profile = profile[np.isclose(profile.t, t)].sort_values("x")
+    top = frame["y"][frame["x"] < 2 * dr].max()
+    pressure = pd.read_csv(folder / "pressure.csv")
+    assert len(pressure) == scene.front_samples and pressure.t.iloc[0] == 0.0
+    at_rest = pressure.p.iloc[0] / (RHO0 * G * (scene.h0 - 0.1))  # the released lattice is hydrostatic
+    return top / dr, np.interp(4 * dr, profile.x, profile.eta) / dr, {**record.notes["stability"], "p0": at_rest}
+
+
+def test_wall_particles_remove_the_back_wall_stack_of_the_lennard_jones_walls(tmp_path):
+    """The Lennard-Jones walls cut the kernel of the particles next to them, which then hold on to the back wall
+    above the water (measured at t = 0.272 s, h0/10: 3 dr above the surface 4 dr away); with wall particles the
+    particles at the wall stay within half a spacing of that surface (measured 0.15 dr), and no particle comes
+    within 0.45 dr of a wall in either model (measured 0.47 dr). A probe on the back wall reads the hydrostatic
+    pressure of the released column within 2 % (the wall-side half of its support is empty; each particle's
+    pressure is carried to the probe's height)."""
+    lj_top, lj_surface, lj = _back_wall_stack("lennard-jones", tmp_path)
+    wp_top, wp_surface, wp = _back_wall_stack("particles", tmp_path)
+    assert abs(wp_top - wp_surface) < 0.5
+    assert lj_top - lj_surface > 5 * abs(wp_top - wp_surface)
+    assert min(lj["min_wall_gap_over_dr"], wp["min_wall_gap_over_dr"]) > 0.45
+    assert abs(lj["p0"] - 1) < 0.02 and abs(wp["p0"] - 1) < 0.02, (lj["p0"], wp["p0"])

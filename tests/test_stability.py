@@ -5,7 +5,7 @@ import pytest
 
 from comparisons.runs import run_scene
 from comparisons.scene import load_scene
-from comparisons.stability import CI_SCENES, STABILITY_SCENES, run_suite
+from comparisons.stability import CI_SCENES, SPH_WALLS, STABILITY_SCENES, run_suite
 
 CI_SPH = list(CI_SCENES)
 CI_VOF = ["very_coarse", "tall_column"]
@@ -18,9 +18,10 @@ def _assert_all_bounds_hold(table):
     assert bad.empty, bad.to_string()
 
 
+@pytest.mark.parametrize("walls", SPH_WALLS)
 @pytest.mark.parametrize("name", CI_SPH)
-def test_sph_hard_scene_within_bounds(tmp_path, name):
-    table = run_suite([STABILITY_SCENES / f"{name}.toml"], solvers=("sph",), out=tmp_path)
+def test_sph_hard_scene_within_bounds(tmp_path, name, walls):
+    table = run_suite([STABILITY_SCENES / f"{name}.toml"], solvers=("sph",), out=tmp_path, walls=(walls,))
     assert len(table) == 5
     _assert_all_bounds_hold(table)
 

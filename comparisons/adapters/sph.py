@@ -57,6 +57,13 @@ STABILITY = {
     "min_dt_over_first": ("min dt / first dt", 0.25, "min", "the adaptive step falls when accelerations blow up; "
                           "the hard scenes keep at least 0.54 of the first step: a margin of 2"),
 }
+# With wall particles (sph.walls = "particles") the extrapolated walls are not derived from a potential and do work
+# on the water (sph/wall_particles.py), so the energy bound is the solver's own guard (sph.energy_tolerance).
+WALL_PARTICLE_STABILITY = {
+    "energy_rise": (1e-2, "the extrapolated walls do work on the water: the CI hard scenes gain up to 5e-4 of their "
+                          "potential energy with the default scheme and 5.9e-3 with the tensile term and Shepard "
+                          "filter off; bounded only by the solver's guard (sph.energy_tolerance, 1 %)"),
+}
 MIN_STEP = 1e-3  # a fixed step below this share of h / c0 gains no accuracy (the error is the space discretisation's)
 DEPTH_TOL = 1e-6  # relative: a depth is a whole number of spacings when h/dr is this close to an integer
 
@@ -142,10 +149,17 @@ class SPHAdapter(Adapter):
         return out
 
     def bounds(self, parameters: dict[str, Any], notes: RunNotes) -> list[Bound]:
-        """The stability suite's bounds (`STABILITY`), tighter than the solver's own guards, which stop a run."""
+        """The stability suite's bounds (`STABILITY`, with `WALL_PARTICLE_STABILITY` for wall particles), tighter
+        than the solver's own guards, which stop a run."""
         assert isinstance(notes, SPHNotes)
         w = notes.stability
-        return [Bound(name, w.get(key), limit, kind, why) for key, (name, limit, kind, why) in STABILITY.items()]
+        particles = parameters.get("walls") == "particles"
+        out = []
+        for key, (name, limit, kind, why) in STABILITY.items():
+            if particles and key in WALL_PARTICLE_STABILITY:
+                limit, why = WALL_PARTICLE_STABILITY[key]
+            out.append(Bound(name, w.get(key), limit, kind, why))
+        return out
 
     def run(self, scene: Scene, folder: Path, options: RunOptions) -> RunOutput:
         # numba: loaded only when a run needs it
