@@ -32,7 +32,7 @@ class Switches:
     tensile_n: int = 4
     density_diffusion: bool = False  # delta-SPH (`sph.density_diffusion` > 0)
     time_step_limit: bool = True  # the largest |mu_ij| for the viscous step limit; off when `sph.dt` is fixed
-    wall_particles: bool = False  # walls of fixed particles (`sph.wall_particles`) instead of Lennard-Jones segments
+    wall_particles: bool = False  # walls of fixed particles (`sph.wall_particles`) before the Lennard-Jones backstop
     no_slip: bool = False  # with wall particles: the viscous term with the walls (no slip); off = free slip
 
 
