@@ -679,7 +679,11 @@ def _wall_sections(doc: Document, results: list[RunResult], version: str) -> Non
                  "particles whose pressure is extrapolated from the water (Adami, Hu & Adams 2012), so the kernel "
                  "is whole; the segments stay as a backstop at reach dr/2. Stack: the highest particle within "
                  f"{wr.STACK_REACH:g} dr of the back wall minus the run's own free surface {wr.SURFACE_AT:g} dr from "
-                 "the wall, over h0, at the figure times (max and last). min_wall_gap_dr: the closest any particle "
+                 "the wall, over h0, at the figure times (max and last). front_data_error_T1_3: the mean of "
+                 "|x_front − x_data| / x_data over the experiment's front points with T = t √(2g/a) in [1, 3] "
+                 "(both models release the column instantly onto a frictionless bed, so the part of this error "
+                 "that is the model's and not the walls' is what VOF shows beside it). "
+                 "min_wall_gap_dr: the closest any particle "
                  "came to the bed or an end wall at the output and sample steps. us_per_particle_step: CPU "
                  "microseconds per particle and step of the whole run, on the machine named.")
         doc.figure(wr.stack_figure(results, frames_of), "walls_stack", "The back-wall stack over time. "
@@ -687,8 +691,8 @@ def _wall_sections(doc: Document, results: list[RunResult], version: str) -> Non
                    caption([r for r in results if r.run.solver == "sph"], version))
         doc.table(sph, "walls", "Both wall models on every SPH run. " + caption(_flat(results, sph.scene), version),
                   show=["scene", "tier", "walls", "dr_m", "stack_excess_max_h0", "stack_excess_last_h0",
-                        "min_wall_gap_dr", "energy_rise", "front_speed_rel_error", "front_position_error",
-                        "us_per_particle_step", "machine"])
+                        "min_wall_gap_dr", "energy_rise", "front_speed_rel_error", "front_data_error_T1_3",
+                        "vof_front_data_error_T1_3", "us_per_particle_step", "machine"])
     pressure = wr.pressure_rows(results)
     if pressure.empty:
         return

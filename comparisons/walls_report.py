@@ -16,13 +16,29 @@ import numpy as np
 import pandas as pd
 
 from comparisons.adapters import REGISTRY
-from comparisons.experiments import WATER_DENSITY, pressure_data
+from comparisons.experiments import EXPERIMENTS, WATER_DENSITY, front_data, pressure_data
 from comparisons.metrics import IMPACT_LEVEL, filtered_pressure, impact_time, window_mean
 from comparisons.results import RunResult
 
 STACK_REACH = 2.0  # dr: particles this close to the back wall belong to the stack
 SURFACE_AT = 4.0   # dr from the back wall: where the run's free surface is read, "a few centimetres" away
 PEAK_SPAN = 1.0    # sqrt(H/g) after the impact: where the first peak is sought
+DATA_T = (1.0, 3.0)  # T = t sqrt(2 g / a): the span of the dry-bed front data the models are compared over
+
+
+def front_data_error(r: RunResult) -> float:
+    """Mean of |x_run - x_data| / x_data over the experiment's front points with T in DATA_T (x from the back
+    wall, x_run interpolated at the data's times); NaN without front data."""
+    s = r.run.scene
+    if not s.front_experiment or "fronts" not in r.tables:
+        return float("nan")
+    t, x = front_data(s.experiment, s.gate_x, s.g)
+    T = t * math.sqrt(EXPERIMENTS[s.experiment].time_factor * s.g / s.gate_x)
+    sel = (T >= DATA_T[0]) & (T <= DATA_T[1]) & (t <= r.tables["fronts"].t.max())
+    if not sel.any():
+        return float("nan")
+    f = r.tables["fronts"].sort_values("t")
+    return float(np.mean(np.abs(np.interp(t[sel], f.t, f.x_front) / x[sel] - 1)))
 
 
 def wall_model(r: RunResult) -> str:
@@ -55,11 +71,15 @@ def back_wall_stack(r: RunResult, frames: dict[float, dict]) -> list[dict]:
 
 def sph_rows(results: list[RunResult], frames_of) -> pd.DataFrame:
     """One row per SPH run read ok: wall model, back-wall stack (largest excess over the figure times, and at the
-    last), closest approach to a wall, energy rise, front errors, cost per particle-step."""
+    last), closest approach to a wall, energy rise, front errors (and the VOF run's of the same spacing), cost per
+    particle-step."""
     rows = []
+    vof = {(r.run.scene.name, round(r.resolution, 9)): r for r in results if r.run.solver == "openfoam" and
+           r.status == "ok"}
     for r in results:
         if r.run.solver != "sph" or r.status != "ok":
             continue
+        beside = vof.get((r.run.scene.name, round(r.resolution, 9)))
         stack = back_wall_stack(r, frames_of(r))
         excess = [(s["stack_top_m"] - s["surface_m"]) / r.run.scene.h0 for s in stack]
         stability = r.notes.stability
@@ -74,6 +94,8 @@ def sph_rows(results: list[RunResult], frames_of) -> pd.DataFrame:
             "energy_rise": stability.get("energy_rise", np.nan),
             "front_speed_rel_error": e.front_speed_rel_error if e else np.nan,
             "front_position_error": e.front_position_error if e else np.nan,
+            "front_data_error_T1_3": front_data_error(r),
+            "vof_front_data_error_T1_3": front_data_error(beside) if beside else np.nan,
             "us_per_particle_step": 1e6 * r.record.cpu_s / (r.record.steps * r.record.dof)
             if r.record.steps and r.record.dof else np.nan,
             "cpu_s": r.record.cpu_s, "machine": r.record.machine.get("cpu", ""),
