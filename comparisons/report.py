@@ -671,7 +671,7 @@ def _wall_sections(doc: Document, results: list[RunResult], version: str) -> Non
     def frames_of(r):
         return _sph_frames(r)
     sph = wr.sph_rows(results, frames_of)
-    if not sph.empty and sph.walls.nunique() > 1:
+    if not sph.empty and (sph.groupby("scene").walls.nunique() > 1).any():  # a scene run with both models
         doc.heading("SPH walls: Lennard-Jones segments and wall particles")
         doc.text("The study's walls are repulsive Lennard-Jones segments: a particle next to one has a kernel cut "
                  "by the wall, too little density and too little pressure. The second model (sph.walls = "
