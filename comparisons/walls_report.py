@@ -74,12 +74,13 @@ def sph_rows(results: list[RunResult], frames_of) -> pd.DataFrame:
     last), closest approach to a wall, energy rise, front errors (and the VOF run's of the same spacing), cost per
     particle-step."""
     rows = []
-    vof = {(r.run.scene.name, round(r.resolution, 9)): r for r in results if r.run.solver == "openfoam" and
-           r.status == "ok"}
+    def key(r):  # scene and H / spacing (a VOF mesh fits the tank with cells near the asked size)
+        return r.run.scene.name, round(r.run.scene.h0 / r.resolution)
+    vof = {key(r): r for r in results if r.run.solver == "openfoam" and r.status == "ok"}
     for r in results:
         if r.run.solver != "sph" or r.status != "ok":
             continue
-        beside = vof.get((r.run.scene.name, round(r.resolution, 9)))
+        beside = vof.get(key(r))
         stack = back_wall_stack(r, frames_of(r))
         excess = [(s["stack_top_m"] - s["surface_m"]) / r.run.scene.h0 for s in stack]
         stability = r.notes.stability
@@ -137,15 +138,16 @@ def pressure_rows(results: list[RunResult]) -> pd.DataFrame:
 
 def pressure_figure(scene, runs: list[RunResult]):
     """P / (rho g H) on the first probe against T = t sqrt(g/H): the experiment's points, and each run's history
-    raw (thin) and filtered (thick), one panel per spacing."""
-    spacings = sorted({r.resolution for r in runs})
-    fig, axes = plt.subplots(len(spacings), 1, figsize=(9, 3.2 * len(spacings)), squeeze=False, sharex=True)
+    raw (thin) and filtered (thick), one panel per spacing (as H / spacing, rounded: a VOF mesh fits the tank
+    with cells near the asked size)."""
+    per_h = sorted({round(scene.h0 / r.resolution) for r in runs}, reverse=True)
+    fig, axes = plt.subplots(len(per_h), 1, figsize=(9, 3.2 * len(per_h)), squeeze=False, sharex=True)
     unit_t, unit_p = math.sqrt(scene.h0 / scene.g), WATER_DENSITY * scene.g * scene.h0
     t_exp, p_exp = pressure_data(scene.experiment, scene.h0, scene.g)
     colours = {"lennard-jones": "tab:blue", "particles": "tab:purple"}
-    for ax, spacing in zip(axes[:, 0], spacings):
+    for ax, n in zip(axes[:, 0], per_h):
         ax.plot(t_exp / unit_t, p_exp / unit_p, "^", color="tab:green", ms=4, label="experiment (Buchner 2002)")
-        for r in (r for r in runs if r.resolution == spacing):
+        for r in (r for r in runs if round(scene.h0 / r.resolution) == n):
             first = r.tables["pressure"][r.tables["pressure"].probe == 0].sort_values("t")
             colour = colours.get(wall_model(r), "tab:blue") if r.run.solver == "sph" else REGISTRY[r.run.solver].colour
             ax.plot(first.t / unit_t, first.p / unit_p, "-", color=colour, lw=0.4, alpha=0.5)
@@ -155,7 +157,7 @@ def pressure_figure(scene, runs: list[RunResult]):
         ax.axhline(IMPACT_LEVEL, color="0.6", lw=0.6, ls=":")
         ax.set_ylim(-0.5, 1.6)
         ax.set_ylabel("P / (ρ g H)")
-        ax.set_title(f"spacing {spacing:.3g} m (H/{scene.h0 / spacing:.0f})", fontsize=9, loc="left")
+        ax.set_title(f"spacing H/{n} ({scene.h0 / n:.3g} m)", fontsize=9, loc="left")
         ax.legend(fontsize=7, ncol=3, loc="upper left")
     axes[-1, 0].set_xlabel("T = t √(g/H)")
     fig.suptitle(f"{scene.name}: pressure on the far wall at {scene.probes[0][1] / scene.h0:.2g} H")

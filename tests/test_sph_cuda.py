@@ -98,7 +98,7 @@ def test_every_kernel_compiles_for_an_h100():
 
 
 def test_an_unknown_backend_is_refused_naming_the_key():
-    with pytest.raises(ValueError, match=r"sph.backend = 'gpu' is not a backend: use one of 'cpu', 'cuda'"):
+    with pytest.raises(ValueError, match=r"sph.backend = 'gpu' is not one of 'cpu', 'cuda'"):
         SPHSettings(backend="gpu")
 
 

@@ -64,7 +64,7 @@ def test_a_run_degraded_on_purpose_fails_the_bounds_it_should(tmp_path):
     text = (STABILITY_SCENES / "terms_off.toml").read_text().replace("dr = 0.0073", "dr = 0.0146")
     path = tmp_path / "degraded.toml"
     path.write_text(text + "xsph_eps = 0.0\nalpha = 0.0\nclumping_bound = 0.0\n")
-    table = run_suite([path], solvers=("sph",), out=tmp_path).set_index("bound")
+    table = run_suite([path], solvers=("sph",), out=tmp_path, walls=("lennard-jones",)).set_index("bound")
     assert table.loc["run finished", "ok"]
     worst = table.worst.astype(float, errors="ignore")
     assert float(worst["energy rise / E_pot0"]) < 0.01 and float(worst["closest pair / dr"]) > 0.0  # old limits
