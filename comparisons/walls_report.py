@@ -80,10 +80,11 @@ def sph_rows(results: list[RunResult], frames_of) -> pd.DataFrame:
     for r in results:
         if r.run.solver != "sph" or r.status != "ok":
             continue
-        beside = vof.get(key(r))
+        beside, record = vof.get(key(r)), r.record
+        assert record is not None  # read ok
         stack = back_wall_stack(r, frames_of(r))
         excess = [(s["stack_top_m"] - s["surface_m"]) / r.run.scene.h0 for s in stack]
-        stability = r.notes.stability
+        stability = getattr(r.notes, "stability", {})
         e = r.errors
         rows.append({
             "scene": r.run.scene.name, "tier": r.run.tier, "walls": wall_model(r), "dr_m": r.resolution,
@@ -97,9 +98,9 @@ def sph_rows(results: list[RunResult], frames_of) -> pd.DataFrame:
             "front_position_error": e.front_position_error if e else np.nan,
             "front_data_error_T1_3": front_data_error(r),
             "vof_front_data_error_T1_3": front_data_error(beside) if beside else np.nan,
-            "us_per_particle_step": 1e6 * r.record.cpu_s / (r.record.steps * r.record.dof)
-            if r.record.steps and r.record.dof else np.nan,
-            "cpu_s": r.record.cpu_s, "machine": r.record.machine.get("cpu", ""),
+            "us_per_particle_step": 1e6 * record.cpu_s / (record.steps * record.dof)
+            if record.steps and record.dof else np.nan,
+            "cpu_s": record.cpu_s, "machine": record.machine.get("cpu", ""),
         })
     return pd.DataFrame(rows)
 
