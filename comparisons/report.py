@@ -667,10 +667,7 @@ def _wall_sections(doc: Document, results: list[RunResult], version: str) -> Non
     experiment, where a scene has one (comparisons.walls_report)."""
     from comparisons import walls_report as wr
     from comparisons.metrics import IMPACT_LEVEL, PRESSURE_FILTER
-
-    def frames_of(r):
-        return _sph_frames(r)
-    sph = wr.sph_rows(results, frames_of)
+    sph = wr.sph_rows(results, _sph_frames)
     if not sph.empty and (sph.groupby("scene").walls.nunique() > 1).any():  # a scene run with both models
         doc.heading("SPH walls: Lennard-Jones segments and wall particles")
         doc.text("The study's walls are repulsive Lennard-Jones segments: a particle next to one has a kernel cut "
@@ -686,7 +683,7 @@ def _wall_sections(doc: Document, results: list[RunResult], version: str) -> Non
                  "min_wall_gap_dr: the closest any particle "
                  "came to the bed or an end wall at the output and sample steps. us_per_particle_step: CPU "
                  "microseconds per particle and step of the whole run, on the machine named.")
-        doc.figure(wr.stack_figure(results, frames_of), "walls_stack", "The back-wall stack over time. "
+        doc.figure(wr.stack_figure(results, _sph_frames), "walls_stack", "The back-wall stack over time. "
                    + caption([r for r in results if r.run.solver == "sph"], version),
                    caption([r for r in results if r.run.solver == "sph"], version))
         doc.table(sph, "walls", "Both wall models on every SPH run. " + caption(_flat(results, sph.scene), version),
