@@ -40,6 +40,13 @@ def _validate(name: str, args, store: str) -> tuple[Campaign, int]:
     campaign = load_campaign(name, limits=not getattr(args, "no_limits", False))
     if getattr(args, "solver", None):  # a sitting for some solvers only (the others' entries are left as they are)
         campaign = replace(campaign, solvers=tuple(s for s in campaign.solvers if s in args.solver))
+    if getattr(args, "tier", None):  # a sitting for some tiers only
+        unknown = sorted(set(args.tier) - set(campaign.tiers))
+        if unknown:
+            raise SystemExit(f"dambreak validate: --tier {', '.join(unknown)}: {campaign.path} has no such tier "
+                             f"(its tiers: {', '.join(campaign.tiers)})")
+        campaign = replace(campaign, tiers={k: v for k, v in campaign.tiers.items() if k in args.tier},
+                           scenes={k: v for k, v in campaign.scenes.items() if k in args.tier})
     where = f"the cluster at {args.scheduler}" if getattr(args, "scheduler", None) else f"{args.jobs} local worker(s)"
     budget = getattr(args, "budget", None)
     print(f"campaign {campaign.name}: {len(campaign.runs)} runs on {where}, store {store}"
@@ -200,6 +207,8 @@ def main(argv=None) -> int:
                    "fit it, longest first; the rest are left for a later call")
     p.add_argument("--solver", action="append", choices=SOLVERS, help="only this solver's runs (repeatable), "
                    "for example to keep one solver's long runs going while another's code changes")
+    p.add_argument("--tier", action="append", help="only this tier's runs (repeatable), for example to run one "
+                   "resolution of a campaign")
     p.set_defaults(func=cmd_validate)
     p = sub.add_parser("status", help="each entry of a campaign in the store: current, stale, missing or failed, "
                        "and the expected cost of each run it needs")

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from comparisons.contract import OutputError, RunRecord, read_run, record_digest, sha256
 
-MAX_ENTRY_BYTES = 3 << 20
+MAX_ENTRY_BYTES = 4 << 20  # a section-4 SPH run at 1.25 mm takes about 3.2 MiB (its share field on 2.5 mm)
 COMPRESS_ABOVE = 256 << 10
 HISTORY = "history.json"
 HISTORY_LENGTH = 20  # earlier results kept per entry

@@ -15,7 +15,7 @@ from numba import njit, prange, types
 from numba.core.extending import intrinsic
 
 from sph.kernel import w, w_and_dw_dr, w_and_dw_dr_tc
-from sph.wall_particles import index_range
+from sph.wall_particles import lattice_window
 from sph.terms import (artificial_viscosity, continuity, density_diffusion, lennard_jones, mu_ij, near_wall,
                        pressure_factor, sound_speed, tait_pressure, tensile_correction, tensile_share, wall_frames,
                        wall_offset, xsph_velocity)
@@ -154,10 +154,7 @@ def make_rates(switches: Switches):
                 n_in += inside
             if WALL_PARTICLES:  # pressure and continuity as with a fluid neighbour at rest (sph.wall_particles)
                 for q in range(rects.shape[0]):
-                    x0, y0, ncol, nrow = rects[q, 0], rects[q, 1], int(rects[q, 2]), int(rects[q, 3])
-                    off, spacing = int(rects[q, 4]), rects[q, 5]
-                    a_lo, a_hi = index_range(xi, x0, ncol, 2.0 * h, spacing)
-                    b_lo, b_hi = index_range(yi, y0, nrow, 2.0 * h, spacing)
+                    off, ncol, a_lo, a_hi, b_lo, b_hi = lattice_window(rects, q, xi, yi, 2.0 * h)
                     for bb in range(b_lo, b_hi + 1):
                         for aa in range(a_lo, a_hi + 1):
                             k = off + bb * ncol + aa
@@ -222,10 +219,7 @@ def shepard_filter(x, y, rho, active, nbr, count, wall, h, m, out):
             num += m * wij
             den += m / rho[j] * wij
         for q in range(rects.shape[0]):  # no iteration without wall particles
-            x0, y0, ncol, nrow = rects[q, 0], rects[q, 1], int(rects[q, 2]), int(rects[q, 3])
-            off, spacing = int(rects[q, 4]), rects[q, 5]
-            a_lo, a_hi = index_range(x[i], x0, ncol, 2.0 * h, spacing)
-            b_lo, b_hi = index_range(y[i], y0, nrow, 2.0 * h, spacing)
+            off, ncol, a_lo, a_hi, b_lo, b_hi = lattice_window(rects, q, x[i], y[i], 2.0 * h)
             for bb in range(b_lo, b_hi + 1):
                 for aa in range(a_lo, a_hi + 1):
                     k = off + bb * ncol + aa

@@ -38,7 +38,7 @@ from numba import njit
 from sph.geometry import Geometry
 from sph.kernel import w
 from sph.problem import RHO0
-from sph.terms import GAMMA
+from sph.terms import GAMMA, tait_pressure
 
 SLIPS = ("free-slip", "no-slip")
 
@@ -98,6 +98,18 @@ def index_range(c, first, n, reach, dr):
     return lo, hi
 
 
+@njit(inline="always", cache=True)
+def lattice_window(rects, q, xc, yc, reach):
+    """The block of lattice q's particles within `reach` of (xc, yc) in each coordinate: (index of its first
+    particle, columns, first and last column, first and last row); loop rows b and columns a over it, particle
+    offset + b columns + a."""
+    x0, y0, ncol, nrow = rects[q, 0], rects[q, 1], int(rects[q, 2]), int(rects[q, 3])
+    offset, spacing = int(rects[q, 4]), rects[q, 5]
+    a_lo, a_hi = index_range(xc, x0, ncol, reach, spacing)
+    b_lo, b_hi = index_range(yc, y0, nrow, reach, spacing)
+    return offset, ncol, a_lo, a_hi, b_lo, b_hi
+
+
 @njit(cache=True)
 def extrapolate(x, y, u, v, rho, wx, wy, wpr, wp, wrho, wu, wv, rects, h, rho0, b, g, no_slip):
     """Each wall particle's pressure (Adami eq. 27), its density and P/rho^2, and the velocity the fluid sees
@@ -112,14 +124,9 @@ def extrapolate(x, y, u, v, rho, wx, wy, wpr, wp, wrho, wu, wv, rects, h, rho0, 
     support2 = reach * reach
     for j in range(x.shape[0]):
         xj, yj, rj = x[j], y[j], rho[j]
-        r = rj / rho0
-        r2 = r * r
-        pj = b * (r2 * r2 * r2 * r - 1.0)
+        pj = tait_pressure(rj, rho0, b)
         for q in range(rects.shape[0]):
-            x0, y0, ncol, nrow = rects[q, 0], rects[q, 1], int(rects[q, 2]), int(rects[q, 3])
-            off, dr = int(rects[q, 4]), rects[q, 5]
-            a_lo, a_hi = index_range(xj, x0, ncol, reach, dr)
-            b_lo, b_hi = index_range(yj, y0, nrow, reach, dr)
+            off, ncol, a_lo, a_hi, b_lo, b_hi = lattice_window(rects, q, xj, yj, reach)
             for bb in range(b_lo, b_hi + 1):
                 for aa in range(a_lo, a_hi + 1):
                     k = off + bb * ncol + aa
