@@ -78,7 +78,7 @@ def cmd_status(args) -> int:
     from comparisons.execution import CostModel, status
     from comparisons.machine import calibration_seconds
     campaign = load_campaign(args.campaign, limits=False)
-    model = CostModel.fitted(Path(args.store), calibration_seconds())
+    model = CostModel.fitted(Path(args.store), calibration_seconds()).scaled(campaign, Path(args.store))
     rows = status(campaign, Path(args.store), model)
     for r in rows:
         cost = f"{r.estimate_s:10.0f} CPU s" if r.state != "current" else " " * 16

@@ -21,7 +21,7 @@ import os
 import sys
 import time
 import uuid
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -62,18 +62,25 @@ def work_of(record: RunRecord) -> float:
 class CostModel:
     """Per solver, calibrated cost = c (work)^b, fitted by least squares in log-log over the store's `ok`
     entries of that solver (b = 1 with one entry); a solver without entries falls back on its adapter's
-    estimate. `calibration_s` is this machine's, to turn calibrated units into CPU seconds here."""
+    estimate. `calibration_s` is this machine's, to turn calibrated units into CPU seconds here.
+
+    The fit predicts from the adapter's work estimate (particles or cells x steps before the run), which misses
+    what the run decides as it goes (the adaptive step, activity tracking, a settling phase): measured, the
+    store-wide fit put section 5's SPH runs at a third of their cost. `scaled` corrects each (scene, solver) of a
+    campaign by the stored run of that scene and solver nearest in estimated work (the run's own earlier entry,
+    stale or not, where there is one): cost = fit x (measured / fit) of that run."""
     fits: dict[str, tuple[float, float, int]]  # solver -> (c, b, entries)
     calibration_s: float
+    scale: dict[str, tuple[float, str]] = field(default_factory=dict)  # run label -> (factor, the run it is from)
 
     @classmethod
     def fitted(cls, store: Path, calibration_s: float) -> CostModel:
         points: dict[str, list[tuple[float, float]]] = {}
         for path in Path(store).rglob("run.json"):
             record = _stored_record(path)
-            cal = record.machine.get("calibration_s") if record else None
-            if record and record.status == "ok" and cal and record.cpu_s > 0 and work_of(record) > 0:
-                points.setdefault(record.solver, []).append((work_of(record), record.cpu_s / cal))
+            cost = _calibrated_cost(record)
+            if cost and work_of(record) > 0:
+                points.setdefault(record.solver, []).append((work_of(record), cost))
         fits = {}
         for solver, pts in points.items():
             w, c = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
@@ -84,17 +91,52 @@ class CostModel:
             fits[solver] = (float(np.exp(a)), float(b), len(pts))
         return cls(fits, calibration_s)
 
+    def scaled(self, campaign: Campaign, store: Path) -> CostModel:
+        """This model with each of the campaign's runs scaled by its nearest measured sibling (class docstring)."""
+        measured: dict[tuple[str, str], list[tuple[float, float, str]]] = {}
+        for run in campaign.runs:
+            record = _stored_record(run.folder(store) / "run.json")
+            cost = _calibrated_cost(record)
+            if cost and run.solver in self.fits:
+                work = self._estimated_work(run)
+                ratio = cost * self.calibration_s / self._fit_seconds(run.solver, work)
+                measured.setdefault((run.scene.name, run.solver), []).append((math.log(work), ratio, run.label))
+        scale = {}
+        for run in campaign.runs:
+            near = measured.get((run.scene.name, run.solver))
+            if near:
+                lw = math.log(self._estimated_work(run))
+                _, ratio, label = min(near, key=lambda m: abs(m[0] - lw))
+                scale[run.label] = (ratio, label)
+        return replace(self, scale=scale)
+
+    def _estimated_work(self, run: Run) -> float:
+        est = REGISTRY[run.solver].estimate(run.scene)
+        return max(est.dof * max(est.steps, 1), 1.0)
+
+    def _fit_seconds(self, solver: str, work: float) -> float:
+        c, b, _ = self.fits[solver]
+        return c * work ** b * self.calibration_s
+
     def cpu_seconds(self, run: Run) -> float:
         """The run's expected CPU seconds on this machine."""
-        est = REGISTRY[run.solver].estimate(run.scene)
         if run.solver not in self.fits:
-            return est.cpu_s
-        c, b, _ = self.fits[run.solver]
-        return c * max(est.dof * max(est.steps, 1), 1.0) ** b * self.calibration_s
+            return REGISTRY[run.solver].estimate(run.scene).cpu_s
+        return self._fit_seconds(run.solver, self._estimated_work(run)) * self.scale.get(run.label, (1.0, ""))[0]
 
     def basis(self, solver: str) -> str:
         fit = self.fits.get(solver)
-        return f"fitted to {fit[2]} stored runs" if fit else "the adapter's estimate (no stored run)"
+        if not fit:
+            return "the adapter's estimate (no stored run)"
+        scaled = sum(label.endswith(f"/{solver}") for label in self.scale)
+        return f"fitted to {fit[2]} stored runs" + (f", {scaled} runs scaled by a stored run of their scene"
+                                                    if scaled else "")
+
+
+def _calibrated_cost(record: RunRecord | None) -> float:
+    """A finished run's CPU seconds in calibrated units, or 0 (no record, not `ok`, no calibration)."""
+    cal = record.machine.get("calibration_s") if record else None
+    return record.cpu_s / cal if record and record.status == "ok" and cal and record.cpu_s > 0 else 0.0
 
 
 def _stored_record(path: Path) -> RunRecord | None:
@@ -343,7 +385,7 @@ def validate(campaign: Campaign, out: str | os.PathLike = "runs", store: str | o
             todo.append(run)
     if not todo:
         return [outcomes[r.label] for r in campaign.runs]
-    model = CostModel.fitted(store, calibration_seconds())
+    model = CostModel.fitted(store, calibration_seconds()).scaled(campaign, store)
     threads = worker_threads(jobs)
     seconds = {r.label: model.cpu_seconds(r) / threads for r in todo}
     with dask_client(jobs, scheduler) as client:

@@ -193,3 +193,31 @@ def test_history_keeps_the_numbers_of_results_by_other_code(tmp_path):
     html = write_report(campaign, results, tmp_path / "r")
     history = pd.read_csv(html.parent / "history.csv")
     assert list(history.result) == ["current", "earlier"] and history.code_version.iloc[1] == "0.0.1+sph-old"
+
+
+def test_the_cost_model_takes_a_scene_s_measured_bias_from_its_stored_runs(tmp_path):
+    """The store-wide fit predicts from the adapter's work estimate; a campaign whose stored run of a scene at one
+    spacing cost 8 times the first fit's figure has that entry predicted at its measured cost and its other
+    spacing scaled by the same factor against the fit (now over both stored runs)."""
+    path = write_campaign(tmp_path, 'scenes = ["TINY"]\nsolvers = ["swe", "sph"]\n[tiers.a]\nper_h0 = 10\n'
+                          '[tiers.b]\nper_h0 = 20\n')
+    campaign = load_campaign(path)
+    coarse, fine = (r for r in campaign.runs if r.solver == "sph")
+    results = tmp_path / "store"
+    other = _record(coarse, "v0")  # calibrated cost 2.0 / 0.5 = 4 units for 4 units of work
+    other.dof, other.steps = 2, 2
+    write_run(tmp_path / "other", other, {"fronts": {"t": [0.0, 1.0], "x_front": [0.5, 0.6]}})
+    store.put(tmp_path / "other", results / "other" / "a" / "tiny" / "sph")
+    model = CostModel.fitted(results, 0.5)
+    plain = model.cpu_seconds(coarse), model.cpu_seconds(fine)
+    mine = _record(coarse, "v0")
+    mine.cpu_s = 8 * plain[0]  # at calibration 0.5, as this machine: 8 times the fit's CPU seconds
+    write_run(tmp_path / "mine", mine, {"fronts": {"t": [0.0, 1.0], "x_front": [0.5, 0.6]}})
+    store.put(tmp_path / "mine", coarse.folder(results))
+    scaled = CostModel.fitted(results, 0.5).scaled(campaign, results)
+    assert scaled.cpu_seconds(coarse) == pytest.approx(mine.cpu_s, rel=1e-9)
+    refit = CostModel.fitted(results, 0.5)  # now fitted to both stored runs
+    assert scaled.cpu_seconds(fine) / scaled.cpu_seconds(coarse) == pytest.approx(
+        refit.cpu_seconds(fine) / refit.cpu_seconds(coarse), rel=1e-9)
+    assert scaled.scale[fine.label][0] == pytest.approx(mine.cpu_s / refit.cpu_seconds(coarse), rel=1e-9)
+    assert scaled.scale[fine.label][1] == coarse.label and "2 runs scaled" in scaled.basis("sph")
