@@ -7,9 +7,10 @@ runs folder (`<out>/<campaign>/<tier>/<scene>/<solver>/`: its checkpoints, frame
 ends, its entry is stored (`comparisons.store`), by the worker. A worker holds the run folder's lock while it
 runs: a second campaign on the same folders waits and then reuses the stored entry.
 
-With a budget, the runs are chosen longest first so that, by the cost model (`CostModel`, fitted to the
-store's entries in calibrated units), they fit the budget on the workers; the others are deferred to a later
-call. At the budget's end whatever still runs is stopped (the local cluster's workers are closed): it leaves
+A run that another campaign of the store already made, current (the same solver, scene digest and code
+version), is copied from that entry, not run again. With a budget, the runs are chosen longest first so that,
+by the cost model (`CostModel`, fitted to the store's entries in calibrated units), they fit the budget on the
+workers; the others are deferred to a later call. At the budget's end whatever still runs is stopped (the local cluster's workers are closed): it leaves
 no entry, and an SPH run continues from its checkpoint when the same machine calls again.
 """
 from __future__ import annotations
@@ -32,7 +33,7 @@ from comparisons.campaign import Campaign, Run
 from comparisons.contract import OutputError, RunRecord, code_version, read_run, record_digest, write_run
 from comparisons.effects import scene_effects
 from comparisons.runs import run_scene
-from comparisons.store import StoreError, current_record, headline, put
+from comparisons.store import RECORD, StoreError, current_record, headline, put
 
 EVENTS = "dambreak-run"  # Dask event topic: a worker says when it starts a run
 
@@ -139,6 +140,17 @@ def _calibrated_cost(record: RunRecord | None) -> float:
     return record.cpu_s / cal if record and record.status == "ok" and cal and record.cpu_s > 0 else 0.0
 
 
+def _current_entries(store: Path, versions: dict[str, str]) -> dict[tuple[str, str], Path]:
+    """Every `ok` entry of the store made by the working tree's code, by (solver, scene digest): a run that another
+    campaign already made (the same scene with the same overrides) is copied from it instead of run again."""
+    out = {}
+    for path in sorted(Path(store).rglob(RECORD)):
+        record = _stored_record(path)
+        if record and record.status == "ok" and record.code_version == versions.get(record.solver):
+            out.setdefault((record.solver, record.scene_digest), path.parent)
+    return out
+
+
 def _stored_record(path: Path) -> RunRecord | None:
     """A stored run.json, checked against its own digest (its tables are not read), or None."""
     try:
@@ -161,23 +173,27 @@ def status(campaign: Campaign, store: Path, model: CostModel) -> list[EntryStatu
     """Every run's entry in the store: current, stale (by which code version or scene digest), missing or
     failed (with its reason), and the cost model's CPU seconds of each run that is needed."""
     versions = {s: code_version(s) for s in SOLVERS}
+    twins = _current_entries(store, versions)
     out = []
     for run in campaign.runs:
         entry = run.folder(store)
-        need = model.cpu_seconds(run)
+        twin = twins.get((run.solver, run.scene.digest(run.solver)))
+        need = 0.0 if twin else model.cpu_seconds(run)
+        copy = f"; validate copies it from {twin.relative_to(store)}" if twin else ""
         try:
             record, _ = read_run(entry)
         except OutputError as exc:
-            state, detail = ("missing", "") if not (entry / "run.json").exists() else ("missing", str(exc))
-            out.append(EntryStatus(run, state, detail, need))
+            detail = "" if not (entry / "run.json").exists() else str(exc)
+            out.append(EntryStatus(run, "missing", (detail + copy).lstrip("; "), need))
             continue
         if record.code_version != versions[run.solver]:
-            out.append(EntryStatus(run, "stale", f"code {record.code_version}, now {versions[run.solver]}", need))
+            out.append(EntryStatus(run, "stale", f"code {record.code_version}, now {versions[run.solver]}{copy}",
+                                   need))
         elif record.scene_digest != run.scene.digest(run.solver):
             out.append(EntryStatus(run, "stale", f"scene digest {record.scene_digest}, now "
-                                   f"{run.scene.digest(run.solver)}", need))
+                                   f"{run.scene.digest(run.solver)}{copy}", need))
         elif record.status == "failed":
-            out.append(EntryStatus(run, "failed", record.reason, need))
+            out.append(EntryStatus(run, "failed", record.reason + copy, need))
         else:
             out.append(EntryStatus(run, record.status if record.status != "ok" else "current", "", 0.0))
     return out
@@ -376,9 +392,14 @@ def validate(campaign: Campaign, out: str | os.PathLike = "runs", store: str | o
     versions = {solver: code_version(solver) for solver in SOLVERS}
     outcomes: dict[str, ValidatedRun] = {}
     todo = []
+    twins = None if fresh else _current_entries(store, versions)
     for run in campaign.runs:
-        record = None if fresh else current_record(run.folder(store), versions[run.solver],
-                                                    run.scene.digest(run.solver))
+        entry, digest = run.folder(store), run.scene.digest(run.solver)
+        record = None if fresh else current_record(entry, versions[run.solver], digest)
+        twin = None if fresh or record else twins.get((run.solver, digest))
+        if twin:  # the same scene run by the same code for another campaign: stored here too, not run again
+            problem = store_run(run, twin, entry)
+            record = None if problem else current_record(entry, versions[run.solver], digest)
         if record:
             outcomes[run.label] = ValidatedRun(run, record, True)
         else:

@@ -221,3 +221,26 @@ def test_the_cost_model_takes_a_scene_s_measured_bias_from_its_stored_runs(tmp_p
         refit.cpu_seconds(fine) / refit.cpu_seconds(coarse), rel=1e-9)
     assert scaled.scale[fine.label][0] == pytest.approx(mine.cpu_s / refit.cpu_seconds(coarse), rel=1e-9)
     assert scaled.scale[fine.label][1] == coarse.label and "2 runs scaled" in scaled.basis("sph")
+
+
+def test_a_run_another_campaign_made_is_copied_not_run(smoke, tmp_path):
+    """A campaign with the smoke campaign's scenes and tiers under another name: `status` finds every entry in the
+    smoke campaign's (expected cost 0), and `validate` copies them, the same tables and costs, running nothing."""
+    campaign, out, _ = smoke
+    results = tmp_path / "store"
+    shutil.copytree(out / "store", results)
+    copy = tmp_path / "copycat.toml"
+    copy.write_text(campaign.path.read_text())
+    twin = load_campaign(copy)
+    model = CostModel.fitted(results, 0.05)
+    states = status(twin, results, model)
+    assert {s.state for s in states} == {"missing"} and {s.estimate_s for s in states} == {0.0}
+    assert all("copies it from smoke/" in s.detail for s in states)
+    outcomes = validate(twin, tmp_path / "runs", results, progress=False)
+    assert all(o.cached and o.record.status == "ok" for o in outcomes) and len(outcomes) == len(campaign.runs)
+    assert not (tmp_path / "runs").exists() or not list((tmp_path / "runs").rglob("run.json"))
+    for o in outcomes:
+        mine, _ = read_run(o.run.folder(results))
+        theirs, _ = read_run(results / "smoke" / o.run.tier / o.run.scene.name / o.run.solver)
+        assert (mine.files, mine.cpu_s, mine.scene_digest) == (theirs.files, theirs.cpu_s, theirs.scene_digest)
+    assert {s.state for s in status(twin, results, model)} == {"current"}
