@@ -64,7 +64,12 @@ def test_shipped_campaigns_load():
     assert (wet.settings["sph"].dr, wet.settings["openfoam"].cell, wet.settings["sph"].dt, wet.end_time) == (0.5, 0.5, 0.0, 7.6)
     assert {t: len(s) for t, s in demo.scenes.items()} == {"h0_10": 1, "h0_20": 2, "h0_40": 1}
     assert {(s.settings["sph"].dr, s.settings["sph"].dt, s.settings["openfoam"].cell) for s, _ in paper.scenes["study"]} == {(0.1, 0.0002, 0.1)}
-    assert len(conv.runs) == 3 * (3 * 4 + 3 * 3)  # experiments at 4 tiers, section 3 at 3, every solver
+    # experiments at 4 tiers with every solver; section 3 at 5 (VOF at 4); section 5 at 5 (SPH at 4, VOF at 3)
+    assert len(conv.runs) == 3 * 3 * 4 + 3 * (5 * 2 + 4) + 2 * (5 + 4 + 3)
+    # every section-5 run is one of interface_convergence's (validate copies it from there)
+    shared = {(r.solver, r.scene.digest(r.solver)) for r in load_campaign("interface_convergence").runs}
+    sec5 = [r for r in conv.runs if r.scene.name.startswith("sec5")]
+    assert len(sec5) == 24 and all((r.solver, r.scene.digest(r.solver)) in shared for r in sec5)
 
 
 BAD = [  # (campaign text, key named, words)
