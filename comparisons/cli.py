@@ -136,6 +136,19 @@ def cmd_stability(args) -> int:
     return 0 if table.ok.all() else 1
 
 
+def cmd_equivalent(args) -> int:
+    from comparisons.equivalence import EquivalenceError, declare
+    try:
+        same, lines = declare(args.solver, Path(args.store), Path(args.out), args.evidence, args.jobs)
+    except EquivalenceError as exc:
+        print(f"dambreak equivalent: {exc}", file=sys.stderr)
+        return 2
+    print("\n".join(lines))
+    print(f"\n{args.solver}: " + ("the working tree's code gives the stored results; their entries stay current"
+                                  if same else "the results differ: nothing declared; the old entries are stale"))
+    return 0 if same else 1
+
+
 def cmd_keys(args) -> int:
     print(schema_markdown())
     return 0
@@ -235,6 +248,14 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="runs", help="runs folder (default runs/)")
     p.add_argument("--reports", default="reports", help="reports folder (default reports/)")
     p.set_defaults(func=cmd_stability)
+    p = sub.add_parser("equivalent", help="rerun the evidence campaign's runs of a solver with the working tree's "
+                       "code; when every table is identical to the stored one, keep that solver's entries current")
+    p.add_argument("solver", choices=SOLVERS)
+    p.add_argument("--evidence", default="equivalence", help="evidence campaign (default equivalence)")
+    p.add_argument("--store", default="results", help=STORE_HELP)
+    p.add_argument("--out", default="runs", help="runs folder for the reruns (default runs/)")
+    p.add_argument("--jobs", type=int, default=jobs, help=f"parallel runs (default {jobs})")
+    p.set_defaults(func=cmd_equivalent)
     p = sub.add_parser("keys", help="print the table of scene keys and defaults")
     p.set_defaults(func=cmd_keys)
     args = parser.parse_args(argv)

@@ -10,8 +10,10 @@ runs: a second campaign on the same folders waits and then reuses the stored ent
 A run that another campaign of the store already made, current (the same solver, scene digest and code
 version), is copied from that entry, not run again. With a budget, the runs are chosen longest first so that,
 by the cost model (`CostModel`, fitted to the store's entries in calibrated units), they fit the budget on the
-workers; the others are deferred to a later call. At the budget's end whatever still runs is stopped (the local cluster's workers are closed): it leaves
-no entry, and an SPH run continues from its checkpoint when the same machine calls again.
+workers; the others are deferred to a later call. At the budget's end whatever still runs is stopped (the local
+cluster's workers are closed): it leaves no entry, and an SPH run continues from its checkpoint when the same
+machine calls again. An entry made by a code version the store declares equivalent to the working tree's
+(`comparisons.equivalence`) counts as current.
 """
 from __future__ import annotations
 
@@ -33,7 +35,7 @@ from comparisons.campaign import Campaign, Run
 from comparisons.contract import OutputError, RunRecord, code_version, read_run, record_digest, write_run
 from comparisons.effects import scene_effects
 from comparisons.runs import run_scene
-from comparisons.store import RECORD, StoreError, current_record, headline, put
+from comparisons.store import RECORD, StoreError, accepted_versions, current_record, headline, put
 
 EVENTS = "dambreak-run"  # Dask event topic: a worker says when it starts a run
 
@@ -140,13 +142,13 @@ def _calibrated_cost(record: RunRecord | None) -> float:
     return record.cpu_s / cal if record and record.status == "ok" and cal and record.cpu_s > 0 else 0.0
 
 
-def _current_entries(store: Path, versions: dict[str, str]) -> dict[tuple[str, str], Path]:
+def _current_entries(store: Path, versions: dict[str, frozenset[str]]) -> dict[tuple[str, str], Path]:
     """Every `ok` entry of the store made by the working tree's code, by (solver, scene digest): a run that another
     campaign already made (the same scene with the same overrides) is copied from it instead of run again."""
     out = {}
     for path in sorted(Path(store).rglob(RECORD)):
         record = _stored_record(path)
-        if record and record.status == "ok" and record.code_version == versions.get(record.solver):
+        if record and record.status == "ok" and record.code_version in versions.get(record.solver, ()):
             out.setdefault((record.solver, record.scene_digest), path.parent)
     return out
 
@@ -172,7 +174,8 @@ class EntryStatus:
 def status(campaign: Campaign, store: Path, model: CostModel) -> list[EntryStatus]:
     """Every run's entry in the store: current, stale (by which code version or scene digest), missing or
     failed (with its reason), and the cost model's CPU seconds of each run that is needed."""
-    versions = {s: code_version(s) for s in SOLVERS}
+    now = {s: code_version(s) for s in SOLVERS}
+    versions = {s: accepted_versions(store, s, now[s]) for s in SOLVERS}
     twins = _current_entries(store, versions)
     out = []
     for run in campaign.runs:
@@ -186,9 +189,8 @@ def status(campaign: Campaign, store: Path, model: CostModel) -> list[EntryStatu
             detail = "" if not (entry / "run.json").exists() else str(exc)
             out.append(EntryStatus(run, "missing", (detail + copy).lstrip("; "), need))
             continue
-        if record.code_version != versions[run.solver]:
-            out.append(EntryStatus(run, "stale", f"code {record.code_version}, now {versions[run.solver]}{copy}",
-                                   need))
+        if record.code_version not in versions[run.solver]:
+            out.append(EntryStatus(run, "stale", f"code {record.code_version}, now {now[run.solver]}{copy}", need))
         elif record.scene_digest != run.scene.digest(run.solver):
             out.append(EntryStatus(run, "stale", f"scene digest {record.scene_digest}, now "
                                    f"{run.scene.digest(run.solver)}{copy}", need))
@@ -252,7 +254,8 @@ def execute(run: Run, out: Path, store: Path, threads: int, event_key: str,
     folder, entry = run.folder(out), run.folder(store)
     folder.mkdir(parents=True, exist_ok=True)
     with run_lock(folder):
-        done = current_record(entry, code_version(run.solver), run.scene.digest(run.solver)) if reuse else None
+        versions = accepted_versions(store, run.solver, code_version(run.solver))
+        done = current_record(entry, versions, run.scene.digest(run.solver)) if reuse else None
         if done:
             return done, True, ""
         options = RunOptions(progress=False, resume=_resumable(run, folder))
@@ -389,7 +392,7 @@ def validate(campaign: Campaign, out: str | os.PathLike = "runs", store: str | o
     started = time.monotonic()
     out = Path(out).resolve()
     store = Path(store).resolve() if store is not None else out / "store"
-    versions = {solver: code_version(solver) for solver in SOLVERS}
+    versions = {solver: accepted_versions(store, solver, code_version(solver)) for solver in SOLVERS}
     outcomes: dict[str, ValidatedRun] = {}
     todo = []
     twins = None if fresh else _current_entries(store, versions)

@@ -18,6 +18,7 @@ from comparisons.adapters import REGISTRY
 from comparisons.adapters.base import RunNotes
 from comparisons.campaign import Campaign, Run
 from comparisons.contract import OutputError, RunRecord, code_version, read_run
+from comparisons.store import accepted_versions
 from comparisons.adapters.swe import solution
 from comparisons.interfaces import contact_errors, shapes
 from comparisons.metrics import (front_position_error, front_speed_error, pressure_errors, profile_l1,
@@ -81,14 +82,15 @@ class RunResult:
 
 def read_result(run: Run, root: Path, version: str) -> RunResult:
     """The run's entry under `root` (a store or a runs folder), read and verified; stale when it was made by
-    another code version than `version` or from another version of the scene."""
+    another code version than `version` (or one the store declares equivalent to it: store.accepted_versions)
+    or from another version of the scene."""
     folder = run.folder(root)
     try:
         record, tables = read_run(folder)
     except OutputError as exc:
         return RunResult(run, folder, None, {}, str(exc))
     stale = ""
-    if record.code_version != version:
+    if record.code_version not in accepted_versions(root, run.solver, version):
         stale = f"made by code {record.code_version}; the code is now {version}"
     elif record.scene_digest != run.scene.digest(run.solver):
         stale = (f"made from another version of the scene or its settings (digest {record.scene_digest}, the "

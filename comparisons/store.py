@@ -26,6 +26,7 @@ COMPRESS_ABOVE = 256 << 10
 HISTORY = "history.json"
 HISTORY_LENGTH = 20  # earlier results kept per entry
 RECORD = "run.json"
+EQUIVALENCES = "equivalences.json"  # at the store's root
 
 
 class StoreError(RuntimeError):
@@ -114,11 +115,42 @@ def headline(record: RunRecord, errors, stored: str = "") -> dict:
                                                               "pressure_mean_rel_error")}}
 
 
-def current_record(entry: Path, version: str, digest: str) -> RunRecord | None:
-    """The entry's record when it is intact, was made by `version` from the scene of `digest` and did not fail
-    (a failed run is run again: its cause may have been the machine), else None."""
+def current_record(entry: Path, versions: str | frozenset[str], digest: str) -> RunRecord | None:
+    """The entry's record when it is intact, was made by one of `versions` (`accepted_versions`) from the scene
+    of `digest` and did not fail (a failed run is run again: its cause may have been the machine), else None."""
     try:
-        record, _ = read_run(entry, expect_version=version)
+        record, _ = read_run(entry)
     except OutputError:
         return None
-    return record if record.scene_digest == digest and record.status != "failed" else None
+    ok = record.code_version in ({versions} if isinstance(versions, str) else versions)
+    return record if ok and record.scene_digest == digest and record.status != "failed" else None
+
+
+# --- equivalent code versions ---------------------------------------------------------------------------------
+def equivalences(store: Path) -> list[dict]:
+    """The store's declared equivalences (`comparisons.equivalence`), oldest first: each says that `version` of
+    `solver` reproduced the entries of `same_as` bit for bit on the evidence campaign."""
+    path = Path(store) / EQUIVALENCES
+    if not path.exists():
+        return []
+    try:
+        data = json.loads(path.read_text())
+    except ValueError as exc:
+        raise StoreError(f"{path}: not valid JSON ({exc})") from None
+    return data
+
+
+def accepted_versions(store: Path, solver: str, current: str) -> frozenset[str]:
+    """`current` and every code version of `solver` declared equivalent to it, directly or through a chain of
+    declarations: an entry made by any of them is current."""
+    same = {}
+    for e in equivalences(store):
+        if e["solver"] == solver:
+            same.setdefault(e["version"], set()).add(e["same_as"])
+    out, todo = {current}, [current]
+    while todo:
+        for older in same.get(todo.pop(), ()):
+            if older not in out:
+                out.add(older)
+                todo.append(older)
+    return frozenset(out)
