@@ -250,10 +250,12 @@ def front_figure(scene: Scene, runs: dict[str, RunResult]):
 
 
 def accuracy_figure(scene: Scene, rows: pd.DataFrame):
-    """Front-position error and profile L1 against CPU seconds, log-log, per solver, with the Pareto front."""
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
-    for ax, metric, flag, label in ((axes[0], "front_position_error", "pareto_front", "front-position error"),
-                                    (axes[1], "profile_l1", "pareto_profile", "profile L1 error against SWE")):
+    """Front-speed and front-position errors and profile L1 against CPU seconds, log-log, per solver, with the
+    Pareto front."""
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.2))
+    for ax, metric, flag, label in ((axes[0], "front_speed_rel_error", "pareto_speed", "front-speed relative error"),
+                                    (axes[1], "front_position_error", "pareto_front", "front-position error"),
+                                    (axes[2], "profile_l1", "pareto_profile", "profile L1 error against SWE")):
         d = rows[np.isfinite(rows[metric]) & (rows[metric] > 0) & (rows.cpu_s > 0)]
         for solver, g in d.groupby("solver", sort=False):
             g = g.sort_values("cpu_s")
@@ -309,8 +311,12 @@ def _ok(r: RunResult | None) -> bool:
 
 def table1(results: list[RunResult]) -> pd.DataFrame:
     """Table 1 of the study, measured: each section-3 case's physical time, CPU and wall seconds, steps and
-    particles/cells per solver, and the CPU hours the study's resolution would take here, extrapolated as
-    cost ~ (d_study/d)^-3 x (T_study/T) (degrees of freedom ~ d^-2, steps ~ d^-1), next to the study's hours."""
+    particles/cells per solver, and the CPU hours the study's resolution would take here, next to the study's
+    hours: from the case's fitted cost law where the campaign ran it at three or more spacings
+    (`convergence_report.study_grid_hours`), else extrapolated as cost ~ (d_study/d)^-3 x (T_study/T) (degrees
+    of freedom ~ d^-2, steps ~ d^-1)."""
+    from comparisons.convergence_report import cost_key, cost_laws, study_grid_hours
+    laws = cost_laws(results)
     rows = []
     for (tier, name), runs in _group(results).items():
         if name not in STUDY_TABLE1:
@@ -331,8 +337,11 @@ def table1(results: list[RunResult]) -> pd.DataFrame:
             if r and not ok:
                 notes.append(f"{REGISTRY[solver].label} {r.status}")
             if not REGISTRY[solver].reference:
+                law = laws.get(cost_key(r)) if ok else None
                 factor = (r.resolution / STUDY_GRID) ** 3 * phys / scene.end_time if r else np.nan
-                row[f"{key}_cpu_h_at_study_grid"] = row[f"{key}_cpu_s"] * factor / 3600
+                row[f"{key}_cpu_h_at_study_grid"] = (study_grid_hours(law, scene)[0] if law else
+                                                     row[f"{key}_cpu_s"] * factor / 3600)
+                row[f"{key}_extrapolation"] = f"fitted d^{law.cpu.b:.2f}" if law else "assumed d^-3"
         row["study_sph_cpu_h"], row["study_vof_cpu_h"] = sph_h, vof_h
         row["vof_over_sph_cpu"] = row["vof_cpu_s"] / row["sph_cpu_s"]
         row["study_vof_over_sph"] = vof_h / sph_h
@@ -372,11 +381,13 @@ def error_rows(results: list[RunResult], version: str) -> pd.DataFrame:
     df = pd.DataFrame(rows)
     if df.empty:
         return df
+    df["pareto_speed"] = False
     df["pareto_front"] = False
     df["pareto_profile"] = False
     df["richardson_p"] = np.nan
     df["richardson_speed_m_s"] = np.nan
     for name, g in df.groupby("scene"):
+        df.loc[g.index, "pareto_speed"] = pareto(g.cpu_s, g.front_speed_rel_error)
         df.loc[g.index, "pareto_front"] = pareto(g.cpu_s, g.front_position_error)
         df.loc[g.index, "pareto_profile"] = pareto(g.cpu_s, g.profile_l1)
         for solver, s in g.groupby("solver"):
@@ -505,13 +516,15 @@ def write_report(campaign: Campaign, store: str | Path = "results", reports: str
     else:
         doc.text("CPU time of each solver on the study's section-3 cases. The study's Table 1 gives CPU hours at "
                  "its resolution (SPH dr = 0.1 m, VOF cells 0.1 m); a coarse tier is marked in the last column, "
-                 "and `*_cpu_h_at_study_grid` extrapolates its measured CPU to the study's grid as cost ~ d^-3 "
-                 "(particles or cells ~ d^-2, steps ~ d^-1) times the study's physical time over the run's.")
+                 "and `*_cpu_h_at_study_grid` extrapolates to the study's grid, times the study's physical time "
+                 "over the run's: by the case's cost law fitted to its runs where the campaign has three or more "
+                 "spacings of it (section 'Cost laws measured'), else from the row's run as cost ~ d^-3 "
+                 "(particles or cells ~ d^-2, steps ~ d^-1); `*_extrapolation` says which.")
         doc.table(t1, "table1", caption(_flat(results, t1.case), version) + " Study: Jian et al. (2015), Table 1.",
                   show=["case", "tier", "physical_time_s", "sph_grid_m", "sph_dof", "sph_steps", "sph_cpu_s",
                         "vof_grid_m", "vof_dof", "vof_steps", "vof_cpu_s", "swe_cpu_s", "sph_cpu_h_at_study_grid",
-                        "vof_cpu_h_at_study_grid", "study_sph_cpu_h", "study_vof_cpu_h", "vof_over_sph_cpu",
-                        "study_vof_over_sph", "note"])
+                        "vof_cpu_h_at_study_grid", "sph_extrapolation", "vof_extrapolation", "study_sph_cpu_h",
+                        "study_vof_cpu_h", "vof_over_sph_cpu", "study_vof_over_sph", "note"])
 
     groups = _group(results)
     read = {k: runs for k, runs in groups.items() if any(_ok(r) for r in runs.values())}
@@ -540,13 +553,13 @@ def write_report(campaign: Campaign, store: str | Path = "results", reports: str
 
         doc.heading("Accuracy against cost")
         doc.text("For each scene, each solver's error against CPU seconds across the campaign's tiers: the "
-                 "front-position error (RMS of x_front − x_ref over the window, over the reference front's "
-                 "travel) and the profile L1 error (∫|η − η_SWE| dx / ∫η_SWE dx, mean over the output times "
-                 "where the SWE solution holds; right after release this is the non-hydrostatic difference from "
-                 "shallow-water theory, not only numerical error). The grey steps are the Pareto front across "
-                 "solvers: no other run is both cheaper and more accurate. Richardson p: the observed order of the "
-                 "front speed from the solver's three finest tiers (Celik et al. 2008), with the extrapolated "
-                 "speed; it needs three resolutions.")
+                 "front-speed relative error, the front-position error (RMS of x_front − x_ref over the window, "
+                 "over the reference front's travel) and the profile L1 error (∫|η − η_SWE| dx / ∫η_SWE dx, mean "
+                 "over the output times where the SWE solution holds; right after release this is the "
+                 "non-hydrostatic difference from shallow-water theory, not only numerical error). The grey steps "
+                 "are the Pareto front across solvers: no other run is both cheaper and more accurate. Richardson "
+                 "p: the observed order of the front speed from the solver's three finest tiers (Celik et al. "
+                 "2008), with the extrapolated speed; it needs three resolutions.")
         for name, rows in errs.groupby("scene", sort=False):
             scene = next(r.run.scene for r in results if r.run.scene.name == name)
             subset = [r for r in results if r.run.scene.name == name]
@@ -555,9 +568,12 @@ def write_report(campaign: Campaign, store: str | Path = "results", reports: str
                        cap)
         doc.table(errs, "accuracy", "Errors and cost of every run; pareto_*: on the Pareto front of its scene. "
                   + caption(_flat(results, errs.scene), version),
-                  show=["scene", "tier", "solver", "resolution_m", "dof", "steps", "cpu_s", "front_position_error",
-                        "profile_l1", "pareto_front", "pareto_profile", "richardson_p", "richardson_speed_m_s"])
+                  show=["scene", "tier", "solver", "resolution_m", "dof", "steps", "cpu_s", "front_speed_rel_error",
+                        "front_position_error", "profile_l1", "pareto_speed", "pareto_front", "pareto_profile",
+                        "richardson_p", "richardson_speed_m_s"])
 
+    from comparisons.convergence_report import convergence_sections
+    convergence_sections(doc, results, version)
     _interface_sections(doc, results, read, version)
     _wall_sections(doc, results, version)
 
