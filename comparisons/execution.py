@@ -241,7 +241,8 @@ def store_run(run: Run, folder: Path, entry: Path) -> str:
 def execute(run: Run, out: Path, store: Path, threads: int, event_key: str,
             reuse: bool = True) -> tuple[RunRecord, bool, str]:
     """Worker side: one run, unless the store already holds it (another campaign may have just run it), through
-    runs.run_scene with `threads` Numba threads (0 = the worker's own), its console output in `<folder>/log.txt`
+    runs.run_scene with `threads` Numba threads or, for VOF, MPI ranks (0 = the worker's own threads, the
+    scene's ranks), its console output in `<folder>/log.txt`
     (so that progress bars of parallel runs do not mix), an interrupted SPH run continued from its checkpoint;
     then its entry stored. Returns (record, reused, why it was not stored). Tells the client when it starts (a
     Dask event carrying `event_key`), for the progress display."""
@@ -258,7 +259,7 @@ def execute(run: Run, out: Path, store: Path, threads: int, event_key: str,
         done = current_record(entry, versions, run.scene.digest(run.solver)) if reuse else None
         if done:
             return done, True, ""
-        options = RunOptions(progress=False, resume=_resumable(run, folder))
+        options = RunOptions(progress=False, resume=_resumable(run, folder), ranks=threads)  # VOF: MPI ranks
         with open(folder / "log.txt", "a" if options.resume else "w") as log, contextlib.redirect_stdout(log), \
                 contextlib.redirect_stderr(log):
             record = run_scene(run.scene, run.solver, Path(out) / run.campaign / run.tier, options)
