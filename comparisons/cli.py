@@ -80,12 +80,13 @@ def cmd_status(args) -> int:
     campaign = load_campaign(args.campaign, limits=False)
     model = CostModel.fitted(Path(args.store), calibration_seconds()).scaled(campaign, Path(args.store))
     rows = status(campaign, Path(args.store), model)
+    need = [r for r in rows if r.state not in ("current", "failed-result", "not-applicable")]
     for r in rows:
-        cost = f"{r.estimate_s:10.0f} CPU s" if r.state != "current" else " " * 16
+        cost = f"{r.estimate_s:10.0f} CPU s" if r in need else " " * 16
         print(f"{r.run.label:60s} {r.state:15s} {cost}  {r.detail}")
-    need = [r for r in rows if r.state not in ("current", "not-applicable")]
     basis = "; ".join(f"{s}: {model.basis(s)}" for s in sorted({r.run.solver for r in need}))
-    print(f"\n{campaign.name}: {len(rows)} entries, {len(rows) - len(need)} current, {len(need)} to run, about "
+    print(f"\n{campaign.name}: {len(rows)} entries, {len(rows) - len(need)} current (failed runs that failed on "
+          f"their own included: a result), {len(need)} to run, about "
           f"{sum(r.estimate_s for r in need) / 3600:.3g} CPU hours on this machine ({basis or 'nothing to run'})")
     return 0
 

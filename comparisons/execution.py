@@ -35,7 +35,8 @@ from comparisons.campaign import Campaign, Run
 from comparisons.contract import OutputError, RunRecord, code_version, read_run, record_digest, write_run
 from comparisons.effects import scene_effects
 from comparisons.runs import run_scene
-from comparisons.store import RECORD, StoreError, accepted_versions, current_record, headline, put
+from comparisons.store import (RECORD, StoreError, accepted_versions, current_record, headline, put,
+                               stopped_by_machine)
 
 EVENTS = "dambreak-run"  # Dask event topic: a worker says when it starts a run
 
@@ -166,7 +167,7 @@ def _stored_record(path: Path) -> RunRecord | None:
 @dataclass
 class EntryStatus:
     run: Run
-    state: str  # current, stale, missing, failed, not-applicable
+    state: str  # current, stale, missing, failed (stopped by the machine), failed-result (kept), not-applicable
     detail: str
     estimate_s: float  # expected CPU seconds of the run it needs (0 when current)
 
@@ -194,8 +195,10 @@ def status(campaign: Campaign, store: Path, model: CostModel) -> list[EntryStatu
         elif record.scene_digest != run.scene.digest(run.solver):
             out.append(EntryStatus(run, "stale", f"scene digest {record.scene_digest}, now "
                                    f"{run.scene.digest(run.solver)}{copy}", need))
-        elif record.status == "failed":
+        elif stopped_by_machine(record):
             out.append(EntryStatus(run, "failed", record.reason + copy, need))
+        elif record.status == "failed":  # failed on its own: a result, kept
+            out.append(EntryStatus(run, "failed-result", record.reason, 0.0))
         else:
             out.append(EntryStatus(run, record.status if record.status != "ok" else "current", "", 0.0))
     return out

@@ -27,6 +27,9 @@ HISTORY = "history.json"
 HISTORY_LENGTH = 20  # earlier results kept per entry
 RECORD = "run.json"
 EQUIVALENCES = "equivalences.json"  # at the store's root
+# the reasons of failed records written when a run was stopped from outside (comparisons.runs, comparisons.execution,
+# sph.simulate, openfoam_cases.runner)
+MACHINE_STOPS = ("did not finish", "interrupted", "was killed by", "failed in the cluster")
 
 
 class StoreError(RuntimeError):
@@ -115,15 +118,22 @@ def headline(record: RunRecord, errors, stored: str = "") -> dict:
                                                               "pressure_mean_rel_error")}}
 
 
+def stopped_by_machine(record: RunRecord) -> bool:
+    """Whether a failed run was stopped from outside (interrupted, killed, its worker or machine lost) rather than
+    failing on its own (a stability guard, a solver's error): only the first kind is run again."""
+    return record.status == "failed" and any(mark in record.reason for mark in MACHINE_STOPS)
+
+
 def current_record(entry: Path, versions: str | frozenset[str], digest: str) -> RunRecord | None:
     """The entry's record when it is intact, was made by one of `versions` (`accepted_versions`) from the scene
-    of `digest` and did not fail (a failed run is run again: its cause may have been the machine), else None."""
+    of `digest` and was not stopped by the machine, else None. A run that failed on its own is a result of its
+    code and scene (the study's scheme losing stability is one) and is kept until either changes."""
     try:
         record, _ = read_run(entry)
     except OutputError:
         return None
     ok = record.code_version in ({versions} if isinstance(versions, str) else versions)
-    return record if ok and record.scene_digest == digest and record.status != "failed" else None
+    return record if ok and record.scene_digest == digest and not stopped_by_machine(record) else None
 
 
 # --- equivalent code versions ---------------------------------------------------------------------------------

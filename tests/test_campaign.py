@@ -160,7 +160,8 @@ def test_an_unchanged_run_is_reused_and_a_changed_setting_reruns(tmp_path):
 
 def test_a_failed_run_is_recorded_reported_and_fails_its_check(tmp_path):
     """An SPH run whose density guard trips at its first step (density_bound 1e-4; hydrostatic compression
-    alone exceeds it) is `failed` in its record, in the report and in `check`, and is not cached."""
+    alone exceeds it) is `failed` in its record, in the report and in `check`; it failed on its own, so the next
+    call keeps it (a result of its code and scene); marked as stopped by the machine, it is run again."""
     from comparisons.report import write_report
     path = write_campaign(tmp_path, 'scenes = ["TINY"]\nsolvers = ["swe", "sph"]\n'
                           '[tiers.a]\nsph = { density_bound = 0.0001 }\n')
@@ -177,7 +178,14 @@ def test_a_failed_run_is_recorded_reported_and_fails_its_check(tmp_path):
     assert "failed" in runs
     assert main(["check", str(path), "--store", str(out)]) == 1
     again = validate(load_campaign(path), out, jobs=1, progress=False)
-    assert {o.run.solver: o.cached for o in again} == {"swe": True, "sph": False}
+    assert {o.run.solver: o.cached for o in again} == {"swe": True, "sph": True}
+    entry = sph.run.folder(out / "store")
+    record, tables = read_run(entry)
+    record.reason = "interrupted at t = 0.01 s (resume with --resume)"
+    write_run(entry, record, {k: v.to_dict("list") for k, v in tables.items()})
+    third = validate(load_campaign(path), out, jobs=1, progress=False)
+    assert {o.run.solver: o.cached for o in third} == {"swe": True, "sph": False}
+    assert "density" in next(o for o in third if o.run.solver == "sph").record.reason
 
 
 def test_an_interrupted_campaign_leaves_failed_records(tmp_path):
