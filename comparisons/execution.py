@@ -71,8 +71,8 @@ class CostModel:
     The fit predicts from the adapter's work estimate (particles or cells x steps before the run), which misses
     what the run decides as it goes (the adaptive step, activity tracking, a settling phase): measured, the
     store-wide fit put section 5's SPH runs at a third of their cost. `scaled` corrects each (scene, solver) of a
-    campaign by the stored run of that scene and solver nearest in estimated work (the run's own earlier entry,
-    stale or not, where there is one): cost = fit x (measured / fit) of that run."""
+    campaign by the stored run of that scene and solver nearest in estimated work, in any campaign of the store
+    (the run's own earlier entry, stale or not, where there is one): cost = fit x (measured / fit) of that run."""
     fits: dict[str, tuple[float, float, int]]  # solver -> (c, b, entries)
     calibration_s: float
     scale: dict[str, tuple[float, str]] = field(default_factory=dict)  # run label -> (factor, the run it is from)
@@ -96,9 +96,10 @@ class CostModel:
         return cls(fits, calibration_s)
 
     def scaled(self, campaign: Campaign, store: Path) -> CostModel:
-        """This model with each of the campaign's runs scaled by its nearest measured sibling (class docstring)."""
+        """This model with each of the campaign's runs scaled by its nearest measured sibling (class docstring),
+        found among the stored runs of every campaign in the store whose file still loads."""
         measured: dict[tuple[str, str], list[tuple[float, float, str]]] = {}
-        for run in campaign.runs:
+        for run in _stored_campaign_runs(campaign, store):
             record = _stored_record(run.folder(store) / "run.json")
             cost = _calibrated_cost(record)
             if cost and run.solver in self.fits:
@@ -135,6 +136,17 @@ class CostModel:
         scaled = sum(label.endswith(f"/{solver}") for label in self.scale)
         return f"fitted to {fit[2]} stored runs" + (f", {scaled} runs scaled by a stored run of their scene"
                                                     if scaled else "")
+
+
+def _stored_campaign_runs(campaign: Campaign, store: Path) -> list[Run]:
+    """The runs of `campaign` and of every other campaign that has a folder in the store and a campaign file that
+    loads (a campaign file that no longer loads only leaves its runs out of the cost model)."""
+    from comparisons.campaign import CampaignError, load_campaign
+    runs = list(campaign.runs)
+    for folder in sorted(p for p in Path(store).glob("*") if p.is_dir() and p.name != campaign.name):
+        with contextlib.suppress(CampaignError):
+            runs += load_campaign(folder.name, limits=False).runs
+    return runs
 
 
 def _calibrated_cost(record: RunRecord | None) -> float:
