@@ -217,6 +217,14 @@ def status(campaign: Campaign, store: Path, model: CostModel) -> list[EntryStatu
 
 
 # --- execution ------------------------------------------------------------------------------------------------
+def _finished(folder: Path) -> bool:
+    """Whether a run folder holds a run that ended `ok` (its record and tables intact)."""
+    try:
+        return read_run(folder)[0].status == "ok"
+    except OutputError:
+        return False
+
+
 def _unfinished(run: Run, why: str) -> RunRecord:
     """The `failed` record of a run that could not be run (written to its runs folder)."""
     return RunRecord(scene=run.scene.name, scene_file=str(run.scene.path), scene_digest=run.scene.digest(run.solver),
@@ -257,9 +265,9 @@ def execute(run: Run, out: Path, store: Path, threads: int, event_key: str,
             reuse: bool = True) -> tuple[RunRecord, bool, str]:
     """Worker side: one run, unless the store already holds it (another campaign may have just run it), through
     runs.run_scene with `threads` Numba threads or, for VOF, MPI ranks (0 = the worker's own threads, the
-    scene's ranks), its console output in `<folder>/log.txt`
-    (so that progress bars of parallel runs do not mix), an interrupted SPH run continued from its checkpoint;
-    then its entry stored. Returns (record, reused, why it was not stored). Tells the client when it starts (a
+    scene's ranks), its console output in `<folder>/log.txt` (so that progress bars of parallel runs do not mix),
+    an interrupted SPH run continued from its checkpoint; then its entry stored. A run folder that already holds
+    the run, finished ok by accepted code from this scene (its storing failed), is stored without running. Returns (record, reused, why it was not stored). Tells the client when it starts (a
     Dask event carrying `event_key`), for the progress display."""
     import numba
     from distributed import get_worker
@@ -271,14 +279,27 @@ def execute(run: Run, out: Path, store: Path, threads: int, event_key: str,
     folder.mkdir(parents=True, exist_ok=True)
     with run_lock(folder):
         versions = accepted_versions(store, run.solver, code_version(run.solver))
-        done = current_record(entry, versions, run.scene.digest(run.solver)) if reuse else None
+        digest = run.scene.digest(run.solver)
+        done = current_record(entry, versions, digest) if reuse else None
         if done:
             return done, True, ""
+        finished = current_record(folder, versions, digest) if reuse else None
+        if finished and finished.status == "ok":  # ran to its end, but its storing failed: store it now
+            return finished, False, _stored(run, folder, entry)
         options = RunOptions(progress=False, resume=_resumable(run, folder), ranks=threads)  # VOF: MPI ranks
         with open(folder / "log.txt", "a" if options.resume else "w") as log, contextlib.redirect_stdout(log), \
                 contextlib.redirect_stderr(log):
             record = run_scene(run.scene, run.solver, Path(out) / run.campaign / run.tier, options)
-        return record, False, store_run(run, folder, entry)
+        return record, False, _stored(run, folder, entry)
+
+
+def _stored(run: Run, folder: Path, entry: Path) -> str:
+    """`store_run`, with any error said instead of raised: the finished run folder stays as it is, for a later
+    call to store (an error here must never cost the run)."""
+    try:
+        return store_run(run, folder, entry)
+    except Exception as exc:  # noqa: BLE001 - whatever it is, the run's own folder is kept
+        return f"not stored ({type(exc).__name__}: {exc}); the run folder {folder} is kept: validate stores it"
 
 
 @contextlib.contextmanager
@@ -465,7 +486,8 @@ def _collect(futures: dict, keys: dict[str, Run], out: Path, outcomes: dict, bar
             except Exception as exc:  # the worker died or the task could not run: say so in the folder
                 record, reused, problem = _unfinished(run, f"failed in the cluster: {type(exc).__name__}: {exc}"), \
                     False, "not stored: the run did not end"
-                write_run(run.folder(out), record, {})
+                if not _finished(run.folder(out)):  # a run that ended keeps its record and tables
+                    write_run(run.folder(out), record, {})
             outcomes[run.label] = ValidatedRun(run, record, reused, problem)
             bar.finish(key, record)
         if not done and deadline is not None and time.monotonic() >= deadline:

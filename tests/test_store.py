@@ -244,3 +244,23 @@ def test_a_run_another_campaign_made_is_copied_not_run(smoke, tmp_path):
         theirs, _ = read_run(results / "smoke" / o.run.tier / o.run.scene.name / o.run.solver)
         assert (mine.files, mine.cpu_s, mine.scene_digest) == (theirs.files, theirs.cpu_s, theirs.scene_digest)
     assert {s.state for s in status(twin, results, model)} == {"current"}
+
+
+def test_a_run_whose_storing_fails_keeps_its_folder_and_is_stored_by_the_next_call(tmp_path, monkeypatch):
+    """An error while storing (here: any exception from store_run) is said, not raised; the finished run folder
+    stays whole, and the next call stores it without running it again (the same record, the same CPU seconds)."""
+    from comparisons import execution
+    campaign = load_campaign(write_campaign(tmp_path, CAMPAIGN))
+    sph = next(r for r in campaign.runs if r.solver == "sph")
+    out, results = tmp_path / "runs", tmp_path / "store"
+
+    def broken(*args):
+        raise ImportError("a module changed under the worker")
+    monkeypatch.setattr(execution, "store_run", broken)
+    record, reused, problem = execution.execute(sph, out, results, 1, "key")
+    assert record.status == "ok" and not reused and "ImportError" in problem and "is kept" in problem
+    assert read_run(sph.folder(out))[0].cpu_s == record.cpu_s and not sph.folder(results).exists()
+    monkeypatch.undo()
+    again, reused, problem = execution.execute(sph, out, results, 1, "key")
+    assert (again.cpu_s, again.digest, reused, problem) == (record.cpu_s, record.digest, False, "")
+    assert read_run(sph.folder(results))[0].cpu_s == record.cpu_s
