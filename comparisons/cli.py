@@ -47,6 +47,14 @@ def _validate(name: str, args, store: str) -> tuple[Campaign, int]:
                              f"(its tiers: {', '.join(campaign.tiers)})")
         campaign = replace(campaign, tiers={k: v for k, v in campaign.tiers.items() if k in args.tier},
                            scenes={k: v for k, v in campaign.scenes.items() if k in args.tier})
+    if getattr(args, "scene", None):  # a sitting for some scenes only
+        names = {scene.name for runs in campaign.scenes.values() for scene, _ in runs}
+        unknown = sorted(set(args.scene) - names)
+        if unknown:
+            raise SystemExit(f"dambreak validate: --scene {', '.join(unknown)}: {campaign.path} has no such scene "
+                             f"(its scenes: {', '.join(sorted(names))})")
+        campaign = replace(campaign, scenes={t: tuple(x for x in runs if x[0].name in args.scene)
+                                             for t, runs in campaign.scenes.items()})
     where = f"the cluster at {args.scheduler}" if getattr(args, "scheduler", None) else f"{args.jobs} local worker(s)"
     budget = getattr(args, "budget", None)
     print(f"campaign {campaign.name}: {len(campaign.runs)} runs on {where}, store {store}"
@@ -223,6 +231,7 @@ def main(argv=None) -> int:
                    "for example to keep one solver's long runs going while another's code changes")
     p.add_argument("--tier", action="append", help="only this tier's runs (repeatable), for example to run one "
                    "resolution of a campaign")
+    p.add_argument("--scene", action="append", help="only this scene's runs (repeatable; the scene's name)")
     p.set_defaults(func=cmd_validate)
     p = sub.add_parser("status", help="each entry of a campaign in the store: current, stale, missing or failed, "
                        "and the expected cost of each run it needs")
