@@ -274,3 +274,16 @@ def test_record_of_a_worker_that_could_not_run_says_why(tmp_path):
     assert o.record.status == "failed" and "failed in the cluster" in o.record.reason
     assert json.loads((folder / "run.json").read_text())["status"] == "failed"
     assert isinstance(o.run, Run)
+
+
+def test_validate_runs_only_the_tiers_and_scenes_asked_for(tmp_path, capsys):
+    """--tier and --scene restrict a sitting to those runs; an unknown one is refused, naming the file and what
+    it holds."""
+    path = write_campaign(tmp_path, 'scenes = ["TINY"]\nsolvers = ["swe"]\n[tiers.a]\n[tiers.b]\nswe = { dx = 0.02 }\n')
+    out = tmp_path / "runs"
+    assert main(["validate", str(path), "--out", str(out), "--store", str(out / "store"), "--tier", "b"]) == 0
+    assert sorted(p.parts[-4] for p in (out / "store").rglob("run.json")) == ["b"]
+    with pytest.raises(SystemExit, match=r"--tier c: .*camp.toml has no such tier \(its tiers: a, b\)"):
+        main(["validate", str(path), "--out", str(out), "--tier", "c"])
+    with pytest.raises(SystemExit, match=r"--scene other: .*has no such scene \(its scenes: tiny\)"):
+        main(["validate", str(path), "--out", str(out), "--scene", "other"])
