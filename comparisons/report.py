@@ -1,12 +1,12 @@
 """Reports: a campaign's results as `reports/<campaign>/index.md` and a self-contained `index.html` (figures
 embedded), with PNG figures (matplotlib) and CSV tables (pandas) beside them.
 
-Sections: the study's Table 1 measured here; free-surface snapshots (SPH particles by water body, the VOF
-surface, the SWE profile, the experimental front); front position against time with the front-speed errors;
-accuracy against CPU time with the observed orders (Richardson) and the Pareto front; what each solver
-simulated; the CI checks; every run with its settings. Every figure and table names the scene file, the
-solver settings and the code version that made it. Only folders that `results.load_results` accepts are read;
-the others are listed with the reason.
+Sections: the study's Table 1 measured here; the study against here (comparisons.paper_report); free-surface
+snapshots (SPH particles by water body, the VOF surface, the SWE profile, the experimental front); front position
+against time with the front-speed errors; accuracy against CPU time with the observed orders (Richardson) and the
+Pareto front; what each solver simulated; the CI checks; every run with its settings. Every figure and table names
+the scene file, the solver settings and the code version that made it. Only folders that `results.load_results`
+accepts are read; the others are listed with the reason.
 """
 from __future__ import annotations
 
@@ -525,6 +525,9 @@ def write_report(campaign: Campaign, store: str | Path = "results", reports: str
                         "vof_grid_m", "vof_dof", "vof_steps", "vof_cpu_s", "swe_cpu_s", "sph_cpu_h_at_study_grid",
                         "vof_cpu_h_at_study_grid", "sph_extrapolation", "vof_extrapolation", "study_sph_cpu_h",
                         "study_vof_cpu_h", "vof_over_sph_cpu", "study_vof_over_sph", "note"])
+
+    from comparisons.paper_report import paper_section
+    paper_section(doc, results, version)
 
     groups = _group(results)
     read = {k: runs for k, runs in groups.items() if any(_ok(r) for r in runs.values())}

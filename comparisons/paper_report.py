@@ -1,0 +1,485 @@
+"""The report's section "The study against here" (issue 22): every number and qualitative observation of Jian et
+al. (2015) (comparisons/data/jian2015_numbers.csv, one row each) beside ours, with the runs ours comes from and a
+verdict that is never blank.
+
+Ours comes only from stored results, through the measurements the report already makes: Table 1 from
+`report.table1`, front and bore speeds from `report.error_rows`, the section-5 quantities from
+`interface_report.channel_rows`, the section-4 observations from `interface_report.near_field_rows`. Each
+row uses the finest current run of its scene (ok before failed at one spacing, the study's scheme first); a run
+that failed there is the result ("fails with ..."). A row whose quantity has no measurement here says what one
+would need (NOT_MEASURABLE).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from importlib.resources import files
+
+import numpy as np
+import pandas as pd
+
+from comparisons import interface_report as ir
+from comparisons.adapters import REGISTRY
+from comparisons.report import DEFAULTS, STUDY_GRID, _flat, caption, error_rows, table1
+from comparisons.results import RunResult
+
+NUMBERS = "jian2015_numbers.csv"
+STUDY_PREFIXES = ("sec3_", "sec4_", "sec5_")  # the scenes of the study
+# The study's SPH scheme (section 2) in our settings' names; it also steps with a fixed dt (sph.dt > 0).
+STUDY_SCHEME = {"alpha": 0.02, "density_diffusion": 0.0, "walls": "lennard-jones"}
+STUDYS = "study's scheme"
+NOT_RUN_HERE = "not run in this campaign (the paper campaign runs it)"
+# measure key -> what a measurement of it would need (none exists here)
+NOT_MEASURABLE = {
+    "front_vs_stansby_experiment": "needs the fronts measured by Stansby, Chegini & Barnes (1998), which "
+                                   "comparisons/data does not hold, to set the frictionless front against",
+    "jet_shape": "needs a detector of the jet's shape: tail water lifted over the plunging reservoir water on "
+                 "both sides of its head, from the particles or the share field",
+    "breaking_time": "needs the time the front's surface first overturns (a surface with two heights in one "
+                     "column ahead of the bore)",
+    "wave_directions": "needs the positions over time of the waves leaving the impact zone, the upstream one as "
+                       "well as the downstream front",
+    "wave_onset": "needs the time the plunging wave forms at each depth (the surface's first overturn behind the "
+                  "gate)",
+    "bore_oscillations": "needs the amplitude of the surface's oscillation about SWE's behind the bore front (e.g. "
+                         "the RMS of eta - eta_SWE over a few depths behind it)",
+}
+
+
+def numbers() -> pd.DataFrame:
+    """The study's numbers and observations, one row each (comparisons/data/jian2015_numbers.csv)."""
+    path = files("comparisons") / "data" / NUMBERS
+    return pd.read_csv(str(path), comment="#", dtype={"case": str, "solver": str, "unit": str}, keep_default_na=False,
+                       na_values={"study_value": [""], "time_s": [""]})
+
+
+# --- which run a value comes from -----------------------------------------------------------------------------
+class NoValue(Exception):
+    """A row without a value of ours; the message is its verdict ("not run yet (...)", "not measurable here
+    (...)")."""
+
+
+class RunFailed(Exception):
+    """The run a row's value would come from failed: the failure is the result."""
+
+    def __init__(self, run: RunResult):
+        super().__init__(run.record.reason)
+        self.run = run
+
+
+def scheme_changes(r: RunResult) -> list[str]:
+    """How an SPH run's scheme differs from the study's (STUDY_SCHEME, fixed dt), from its parameters."""
+    params = {**DEFAULTS["sph"], **r.record.parameters}
+    out = [f"{k} = {params[k]:g} (study {v:g})" if isinstance(v, float) else f"{k} = {params[k]} (study {v})"
+           for k, v in STUDY_SCHEME.items()
+           if (not math.isclose(params[k], v, abs_tol=1e-12) if isinstance(v, float) else params[k] != v)]
+    return out + ([] if params["dt"] > 0 else ["adaptive dt (study fixed)"])
+
+
+def scheme(r: RunResult) -> str:
+    """"study's scheme", what differs from it (SPH), or the solver's label."""
+    if r.run.solver != "sph":
+        return REGISTRY[r.run.solver].label
+    return ", ".join(scheme_changes(r)) or STUDYS
+
+
+def where(r: RunResult) -> str:
+    return f"{r.run.campaign}/{r.run.label} at {r.resolution:g} m"
+
+
+@dataclass
+class Store:
+    """A campaign's results with the report's measurements on them, each made once."""
+    results: list[RunResult]
+    version: str
+    picked: list[RunResult] = field(default_factory=list)  # the runs the row being measured comes from
+    failures: list[RunResult] = field(default_factory=list)  # failed runs beside a chosen ok one
+
+    @cached_property
+    def errs(self) -> pd.DataFrame:
+        return error_rows(self.results, self.version)
+
+    @cached_property
+    def channel(self) -> pd.DataFrame:
+        return ir.channel_rows(self.results)
+
+    @cached_property
+    def near(self) -> pd.DataFrame:
+        return ir.near_field_rows(self.results)
+
+    @cached_property
+    def table1(self) -> pd.DataFrame:
+        return table1(self.results)
+
+    def runs(self, case: str, solver: str) -> list[RunResult]:
+        return [r for r in self.results if r.run.scene.name == case and r.run.solver == solver]
+
+    def finest(self, case: str, solvers: list[str]) -> RunResult:
+        """The finest current run (ok or failed) of the first solver with one: at one spacing ok before failed,
+        the study's scheme first, kept in `picked`. RunFailed when it failed; failed runs as fine beside an ok one
+        are kept in `failures`; NoValue ("not run yet") when no run is current."""
+        missing = []
+        for solver in solvers:
+            mine = self.runs(case, solver)
+            current = [r for r in mine if r.status in ("ok", "failed")]
+            if current:
+                best = min(current, key=lambda r: (round(r.resolution, 9), r.status != "ok",
+                                                   r.run.solver == "sph" and bool(scheme_changes(r))))
+                if best.status == "failed":
+                    raise RunFailed(best)
+                self.picked.append(best)
+                self.failures += [r for r in current if r.status == "failed" and r.resolution <= best.resolution]
+                return best
+            missing += mine
+        if not missing:
+            raise NoValue(f"not run in this campaign (no {' or '.join(solvers)} run of {case}; the paper campaign "
+                          "runs it)")
+        entries = ", ".join(f"{r.run.campaign}/{r.run.label} {r.status}" for r in missing)
+        raise NoValue(f"not run yet (no current entry: {entries}; `dambreak validate {missing[0].run.campaign}`)")
+
+
+def _one(table: pd.DataFrame, r: RunResult, what: str) -> pd.DataFrame:
+    """The rows of a measurement table that belong to run r; NoValue when it has none."""
+    if not table.empty:
+        table = table[(table.scene == r.run.scene.name) & (table.tier == r.run.tier) & (table.solver == r.run.solver)]
+    if table.empty:
+        raise NoValue(f"not measurable here ({where(r)} has no {what})")
+    return table
+
+
+# --- the measurements -----------------------------------------------------------------------------------------
+@dataclass
+class Ours:
+    """Our value of a row: the numbers the tolerance is checked on (per case), or whether it was seen."""
+    text: str
+    values: dict[str, float]
+    seen: bool | None = None
+
+
+def _fmt(v: float, unit: str = "") -> str:
+    if math.isinf(v):
+        return "not settled by the end"
+    return f"{v:.3g}" + (f" {unit}" if unit and unit != "1" else "")
+
+
+def _listed(values: dict[str, float], unit: str) -> str:
+    if len(values) == 1:
+        return _fmt(next(iter(values.values())), unit)
+    return "; ".join(f"{case}: {_fmt(v, unit)}" for case, v in values.items())
+
+
+def _per_case(store: Store, row, get, solvers: list[str] | None = None) -> Ours:
+    """get(store, run) -> our number, for the finest run of each case."""
+    values = {case: get(store, store.finest(case, solvers or row.solvers)) for case in row.cases}
+    return Ours(_listed(values, row.unit), values)
+
+
+def _table1_hours(key: str):
+    """CPU hours of report.table1 at the study's grid for the run's tier, and how they were obtained."""
+    def get(store: Store, r: RunResult) -> float:
+        t1 = store.table1
+        row = t1[(t1.case == r.run.scene.name) & (t1.tier == r.run.tier)].iloc[0]
+        return float(row[f"{key}_cpu_h_at_study_grid"])
+    return get
+
+
+def _table1_how(store: Store, r: RunResult, key: str) -> str:
+    t1 = store.table1
+    row = t1[(t1.case == r.run.scene.name) & (t1.tier == r.run.tier)].iloc[0]
+    measured = abs(row[f"{key}_grid_m"] - STUDY_GRID) <= 1e-3 * STUDY_GRID
+    same_time = abs(row.physical_time_s - row.study_physical_time_s) < 1e-9
+    if measured and same_time:
+        return "measured at the study's grid"
+    return (f"extrapolated from {row[f'{key}_grid_m']:g} m and {row.physical_time_s:g} s "
+            f"({row[f'{key}_extrapolation']})")
+
+
+def table1_cpu(key: str, solver: str):
+    def measure(store: Store, row) -> Ours:
+        ours = _per_case(store, row, _table1_hours(key), [solver])
+        ours.text += " (" + "; ".join(_table1_how(store, r, key) for r in store.picked) + ")"
+        return ours
+    return measure
+
+
+def table1_time(store: Store, row) -> Ours:
+    def get(store: Store, r: RunResult) -> float:
+        return float(r.run.scene.end_time)
+    return _per_case(store, row, get)
+
+
+def _speed(store: Store, r: RunResult) -> pd.Series:
+    e = _one(store.errs, r, "front speed").iloc[0]
+    if e.reference != "SWE run" or not np.isfinite(e.speed_m_s) or not np.isfinite(e.reference_speed_m_s):
+        raise NoValue(f"not measurable here ({where(r)} has no front speed against an SWE run)")
+    return e
+
+
+def swe_over_vof(store: Store, row) -> Ours:
+    """U_SWE / U_VOF - 1: SWE's front speed over the window relative to VOF's (report.error_rows)."""
+    def get(store: Store, r: RunResult) -> float:
+        e = _speed(store, r)
+        return float(e.reference_speed_m_s / e.speed_m_s - 1.0)
+    return _per_case(store, row, get, ["openfoam"])
+
+
+def sph_over_vof(store: Store, row) -> Ours:
+    """U_SPH / U_VOF - 1 of the finest run of each solver (report.error_rows)."""
+    values = {}
+    for case in row.cases:
+        sph, vof = store.finest(case, ["sph"]), store.finest(case, ["openfoam"])
+        values[case] = float(_speed(store, sph).speed_m_s / _speed(store, vof).speed_m_s - 1.0)
+    return Ours(_listed(values, row.unit), values)
+
+
+def _bore(store: Store, r: RunResult) -> float:
+    """U / U_SWE - 1: the bore speed over the scene's window relative to SWE's (report.error_rows)."""
+    e = _speed(store, r)
+    return float(e.speed_m_s / e.reference_speed_m_s - 1.0)
+
+
+def bore_speed(store: Store, row) -> Ours:
+    return _per_case(store, row, _bore)
+
+
+def bore_lag_grows(store: Store, row) -> Ours:
+    """Seen when the bore is slower than SWE's at every depth and more so at the deeper (cases by h1)."""
+    ours = _per_case(store, row, _bore)
+    v = list(ours.values.values())
+    ours.seen = all(x < 0 for x in v) and all(np.diff(v) < 0)
+    ours.text = "bore speed relative to SWE's: " + ours.text
+    return ours
+
+
+def _near(store: Store, r: RunResult, t: float) -> pd.DataFrame:
+    rows = _one(store.near, r, "share field")
+    if np.isfinite(t):
+        rows = rows[np.isclose(rows.t_s, t)]
+        if rows.empty:
+            raise NoValue(f"not measurable here ({where(r)} has no share field at {t:g} s)")
+    return rows
+
+
+def near_column(column: str):
+    """A near-field quantity (interface_report.near_field_rows) at the row's time."""
+    def measure(store: Store, row) -> Ours:
+        return _per_case(store, row, lambda s, r: float(_near(s, r, row.time_s)[column].iloc[0]))
+    return measure
+
+
+def surface_layer(store: Store, row) -> Ours:
+    """Seen when at some snapshot the tail-water layer on the reservoir water has a length and a thickness."""
+    texts, seen = [], True
+    for case in row.cases:
+        rows = _near(store, store.finest(case, row.solvers), row.time_s)
+        got = rows[(rows.surface_layer_length_m > 0) & (rows.surface_layer_thickness_m > 0)]
+        seen &= not got.empty
+        texts.append(f"{case}: " + (f"seen at t = {', '.join(f'{t:g}' for t in got.t_s)} s, up to "
+                                    f"{got.surface_layer_length_m.max() * 100:.3g} cm long and "
+                                    f"{got.surface_layer_thickness_m.max() * 1000:.3g} mm thick" if not got.empty
+                                    else f"no layer at t = {', '.join(f'{t:g}' for t in rows.t_s)} s"))
+    return Ours("; ".join(texts), {}, seen)
+
+
+def vof_over_sph_cpu(store: Store, row) -> Ours:
+    """VOF CPU seconds over SPH's, the finest run of each; not measurable where VOF cannot run the case."""
+    values = {}
+    for case in row.cases:
+        vof = store.runs(case, "openfoam")
+        if not vof:
+            raise NoValue(f"not measurable here (no VOF run of {case} in this campaign)")
+        na = [r for r in vof if r.status == "not-applicable"]
+        if na:
+            raise NoValue(f"not measurable here (VOF is not-applicable to {case}: {na[0].record.reason})")
+        sph, v = store.finest(case, ["sph"]), store.finest(case, ["openfoam"])
+        values[case] = v.record.cpu_s / sph.record.cpu_s
+    return Ours(_listed(values, row.unit), values)
+
+
+def _channel(store: Store, r: RunResult, column: str) -> float:
+    v = float(_one(store.channel, r, "share field").iloc[0][column])
+    if column == "equilibrium_time_s" and math.isnan(v):
+        return math.inf  # still changing at the end of the run (interfaces.equilibrium_time)
+    if not np.isfinite(v):
+        raise NoValue(f"not measurable here ({where(r)} gives no {column})")
+    return v
+
+
+def channel_column(column: str):
+    """A case-C quantity (interface_report.channel_rows) of the finest run of each case."""
+    def measure(store: Store, row) -> Ours:
+        return _per_case(store, row, lambda s, r: _channel(s, r, column))
+    return measure
+
+
+def span_decreases(store: Store, row) -> Ours:
+    """Seen when each deeper layer (cases by h1) has a shorter span at the last output time."""
+    ours = channel_column("span_m")(store, row)
+    ours.seen = bool(np.all(np.diff(list(ours.values.values())) < 0))
+    return ours
+
+
+def settles_faster(store: Store, row) -> Ours:
+    """Seen when no deeper layer (cases by h1) settles later and the deepest settles sooner than the shallowest."""
+    ours = channel_column("equilibrium_time_s")(store, row)
+    t = list(ours.values.values())
+    ours.seen = bool(np.all(np.diff(t) <= 0) and t[-1] < t[0])
+    return ours
+
+
+def normalised_spread(store: Store, row) -> Ours:
+    """max - min of the normalised slope over the cases."""
+    ours = channel_column("normalised_slope_deg")(store, row)
+    spread = float(np.ptp(list(ours.values.values())))
+    return Ours(f"spread {spread:.3g} deg of " + ours.text, {"spread": spread})
+
+
+def top_milder(store: Store, row) -> Ours:
+    """Seen when the normalised top slope is below the overall normalised slope at every depth."""
+    top = channel_column("normalised_top_slope_deg")(store, row)
+    whole = channel_column("normalised_slope_deg")(store, row)
+    top.seen = all(top.values[c] < whole.values[c] for c in row.cases)
+    top.text = "top slope " + top.text + "; overall " + whole.text
+    return top
+
+
+def bed_height(store: Store, row) -> Ours:
+    return _per_case(store, row, lambda s, r: float(r.run.scene.interface_bed_height))
+
+
+MEASURES = {
+    "table1_physical_time_s": table1_time,
+    "table1_sph_cpu_h": table1_cpu("sph", "sph"),
+    "table1_vof_cpu_h": table1_cpu("vof", "openfoam"),
+    "swe_over_vof_front_speed": swe_over_vof,
+    "sph_over_vof_front_speed": sph_over_vof,
+    "bore_speed_vs_swe": bore_speed,
+    "bore_lag_grows": bore_lag_grows,
+    "surface_layer": surface_layer,
+    "inclination_deg": near_column("inclination_deg"),
+    "tail_share_of_front": near_column("tail_share_of_front"),
+    "vof_over_sph_cpu": vof_over_sph_cpu,
+    **{c: channel_column(c) for c in ("velocity_deficit", "interface_speed_m_s", "slope_above_deg",
+                                      "slope_below_deg", "equilibrium_time_s", "normalised_slope_deg")},
+    "span_decreases": span_decreases,
+    "settles_faster": settles_faster,
+    "normalised_slope_spread_deg": normalised_spread,
+    "top_milder": top_milder,
+    "interface_bed_height_m": bed_height,
+}
+
+
+# --- verdicts -------------------------------------------------------------------------------------------------
+def _deviation(kind: str, args: list[float], study: float, v: float) -> tuple[bool, str, str]:
+    """(within, 'within ...' text, 'by ...' text) of one value against the row's tolerance."""
+    if kind == "rel":
+        d = (v - study) / abs(study)
+        return abs(d) <= args[0], f"within ±{args[0]:.0%}", f"{d:+.1%}"
+    if kind == "abs":
+        d = v - study
+        return abs(d) <= args[0], f"within ±{args[0]:g}", f"{d:+.3g}"
+    if kind == "factor":
+        f = v / study
+        return max(f, 1 / f) <= args[0], f"within a factor {args[0]:g}", f"a factor {f:.3g}"
+    if kind == "range":
+        lo, hi = args
+        edge = lo if v < lo else hi
+        return lo <= v <= hi, f"within {lo:g}-{hi:g}", f"{v - edge:+.3g} from {edge:g}"
+    if kind == "above":
+        return v > args[0], f"above {args[0]:g}", f"{v - args[0]:+.3g} from {args[0]:g}"
+    if kind == "below":
+        return v < args[0], f"below {args[0]:g}", f"{v - args[0]:+.3g} from {args[0]:g}"
+    raise ValueError(f"unknown tolerance {kind!r}")
+
+
+def verdict(tolerance: str, study: float, ours: Ours, unit: str = "") -> str:
+    """"reproduced (within X)" when every value of ours is within the tolerance (or, for 'seen', it was seen),
+    else "differs (by Y)" with the farthest value outside."""
+    kind, *args = tolerance.split()
+    if kind == "seen":
+        return "reproduced (seen)" if ours.seen else "differs (not seen)"
+    unit = f" {unit}" if unit and unit != "1" and kind in ("abs", "range", "above", "below") else ""
+    checked = {case: _deviation(kind, [float(a) for a in args], study, v) for case, v in ours.values.items()}
+    outside = {case: c for case, c in checked.items() if not c[0]}
+    if not outside:
+        return f"reproduced ({next(iter(checked.values()))[1]}{unit})"
+    case, (_, _, by) = next(iter(outside.items()))
+    if math.isinf(ours.values[case]):
+        by = "never settling"
+    at = f" at {case}" if len(ours.values) > 1 else ""
+    return f"differs (by {by}{unit}{at}; {len(outside)} of {len(checked)} outside)" if len(checked) > 1 \
+        else f"differs (by {by}{unit})"
+
+
+# --- the table ------------------------------------------------------------------------------------------------
+def _failure(r: RunResult) -> str:
+    how = scheme(r)
+    return f"fails with {'the ' + how if how == STUDYS else how}: {r.record.reason} ({where(r)})"
+
+
+def study_rows(results: list[RunResult], version: str) -> pd.DataFrame:
+    """One row per row of the study's numbers: ours, the runs it comes from (where, spacing, scheme), the
+    verdict and a note of runs that failed beside the one used."""
+    store = Store(results, version)
+    here = {r.run.scene.name for r in results}
+    out = []
+    for row in numbers().itertuples(index=False):
+        row = _Row(row)
+        ours, text, note = math.nan, "–", ""
+        store.picked, store.failures = [], []
+        if not set(row.cases) <= here:
+            verdict_text = NOT_RUN_HERE
+        elif row.measure in NOT_MEASURABLE:
+            verdict_text = f"not measurable here ({NOT_MEASURABLE[row.measure]})"
+        else:
+            try:
+                got = MEASURES[row.measure](store, row)
+                text = got.text
+                ours = next(iter(got.values.values())) if len(got.values) == 1 else math.nan
+                verdict_text = verdict(row.tolerance, row.study_value, got, row.unit)
+            except NoValue as exc:
+                verdict_text = str(exc)
+            except RunFailed as exc:
+                store.picked, text = [exc.run], _failure(exc.run)
+                verdict_text = f"differs (the run fails: {exc.run.record.reason.split(':')[0]})"
+            used = {id(r) for r in store.picked}
+            note = "; ".join(_failure(r) for r in {id(r): r for r in store.failures}.values() if id(r) not in used)
+        runs = list({id(r): r for r in store.picked}.values())
+        out.append({
+            "id": row.id, "section": row.section, "quantity": row.quantity, "case": row.case,
+            "study": row.study_text, "study_value": row.study_value, "unit": row.unit, "ours": text,
+            "ours_value": ours, "runs": "; ".join(where(r) for r in runs),
+            "spacing_m": ", ".join(dict.fromkeys(f"{r.resolution:g}" for r in runs)),
+            "scheme": "; ".join(dict.fromkeys(scheme(r) for r in runs)), "verdict": verdict_text,
+            "tolerance": row.tolerance, "tolerance_why": row.tolerance_why, "measure": row.measure, "note": note,
+        })
+    return pd.DataFrame(out)
+
+
+class _Row:
+    """A row of the study's numbers with its cases and solvers as lists."""
+
+    def __init__(self, row):
+        self.__dict__.update(row._asdict())
+        self.cases = row.case.split(";")
+        self.solvers = row.solver.split()
+
+
+def paper_section(doc, results: list[RunResult], version: str) -> None:
+    """The section "The study against here", where the campaign has a scene of the study."""
+    if not any(r.run.scene.name.startswith(STUDY_PREFIXES) for r in results):
+        return
+    rows = study_rows(results, version)
+    doc.heading("The study against here")
+    doc.text("Every number and qualitative observation of Jian et al. (2015) (comparisons/data/"
+             f"{NUMBERS}, transcribed from the paper) beside ours, from this campaign's stored runs: the finest "
+             "current run of each scene, its spacing and its scheme (the study's: alpha = 0.02, no density "
+             "diffusion, fixed dt, Lennard-Jones walls; else what differs). Verdict: reproduced within the row's "
+             "tolerance (tolerance_why in the CSV says why that tolerance), differs by how much, fails (a run that "
+             "failed is a result), not measurable here (and what would be needed), or not run yet. Table 1's "
+             "hours are the study's own machine's; ours are measured at the study's grid where the campaign ran "
+             "it, else extrapolated as in Table 1 above.")
+    scenes = {c for case in rows.case for c in case.split(";")}
+    doc.table(rows, "study_against_here", "The study against here. " + caption(_flat(results, scenes), version),
+              show=["id", "case", "study", "study_value", "unit", "ours", "runs", "scheme", "verdict", "note"])

@@ -1,0 +1,130 @@
+"""The study against here (comparisons.paper_report): the study's numbers file against the project's reference page,
+verdicts on the committed stores and on synthetic runs with known answers, and the report section."""
+import math
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from comparisons.campaign import load_campaign
+from comparisons.contract import RunRecord, code_version
+from comparisons.interface_report import STUDY_C
+from comparisons.paper_report import (MEASURES, NOT_MEASURABLE, NOT_RUN_HERE, Ours, numbers, study_rows, verdict)
+from comparisons.report import STUDY_TABLE1, write_report
+from comparisons.results import RunResult, load_results
+
+ROOT = Path(__file__).parents[1]
+STORE = ROOT / "results"
+STUDY = {"alpha": 0.02, "density_diffusion": 0.0, "walls": "lennard-jones"}
+
+
+def test_numbers_parse_and_name_known_scenes_measures_and_tolerances():
+    rows = numbers()
+    assert rows.id.is_unique and len(rows) >= 40
+    assert set(rows.section) == {3, 4, 5}
+    assert set(rows.measure) <= set(MEASURES) | set(NOT_MEASURABLE)
+    scenes = {p.stem for p in (ROOT / "scenes").glob("*.toml")}
+    for row in rows.itertuples():
+        assert set(row.case.split(";")) <= scenes, row.id
+        kind, *args = row.tolerance.split()
+        assert kind in {"rel", "abs", "factor", "range", "above", "below", "seen"}, row.id
+        assert all(math.isfinite(float(a)) for a in args) and row.tolerance_why and row.study_text, row.id
+        if kind in {"rel", "abs", "factor"}:
+            assert math.isfinite(row.study_value), row.id
+
+
+def test_every_row_of_table1_is_in_the_file_with_the_studys_numbers():
+    """jian2015.md, Table 1: physical time, WCSPH and VOF CPU hours; the same as report.STUDY_TABLE1."""
+    rows = numbers().set_index("id")
+    table1 = {"sec3_dry_bed": ("dry", 7.40, 3.10, 11.30), "sec3_wet_bed_h1_1.0": ("wet1", 9.00, 4.08, 14.15),
+              "sec3_wet_bed_h1_4.5": ("wet45", 7.60, 4.96, 17.12)}
+    for case, (tag, time, sph, vof) in table1.items():
+        for kind, value, unit in (("time", time, "s"), ("sph", sph, "h"), ("vof", vof, "h")):
+            row = rows.loc[f"t1_{kind}_{tag}"]
+            assert (row.case, row.study_value, row.unit) == (case, value, unit)
+        assert STUDY_TABLE1[case] == (time, sph, vof)
+
+
+def test_section5_numbers_match_the_case_c_table_of_interface_report():
+    rows = numbers().set_index("id")
+    for tag, h1, key in (("deficit_h1_2", 2.0, "deficit"), ("deficit_h1_5", 5.0, "deficit"),
+                         ("deficit_h1_7", 7.0, "deficit"), ("u_eq_h1_3", 3.0, "u_equilibrium"),
+                         ("u_eq_h1_6", 6.0, "u_equilibrium"), ("slope_above_h1_3", 3.0, "slope_above_deg"),
+                         ("slope_below_h1_3", 3.0, "slope_below_deg")):
+        assert rows.loc[f"s5_{tag}"].study_value == pytest.approx(STUDY_C[h1][key])
+
+
+@pytest.mark.parametrize("name", ["interfaces", "interface_convergence", "demo"])
+def test_every_row_gets_a_verdict_on_the_committed_store(name):
+    results = load_results(load_campaign(name), STORE)
+    rows = study_rows(results, code_version())
+    assert len(rows) == len(numbers())
+    starts = ("reproduced (", "differs (", "not measurable here (", "not run yet (", NOT_RUN_HERE)
+    assert all(v.startswith(starts) for v in rows.verdict), rows.verdict.tolist()
+    here = {r.run.scene.name for r in results}
+    for row in rows.itertuples():
+        if not set(row.case.split(";")) <= here:
+            assert row.verdict == NOT_RUN_HERE
+        if row.verdict.startswith(("reproduced", "differs")):
+            assert row.runs and row.spacing_m and row.scheme  # says where ours comes from
+        if row.verdict.startswith("not run yet"):
+            assert f"`dambreak validate {name}`" in row.verdict
+
+
+def test_verdicts_of_values_inside_and_outside_their_tolerance():
+    assert verdict("rel 0.1", 4.4, Ours("", {"a": 4.6})) == "reproduced (within ±10%)"
+    assert verdict("rel 0.1", 4.4, Ours("", {"a": 5.0})) == "differs (by +13.6%)"
+    assert verdict("abs 5", 20.0, Ours("", {"a": 18.0, "b": 27.5}), "s") == \
+        "differs (by +7.5 s at b; 1 of 2 outside)"
+    assert verdict("above 25", math.nan, Ours("", {"a": math.inf}), "s") == "reproduced (above 25 s)"
+    assert verdict("abs 5", 20.0, Ours("", {"a": math.inf}), "s") == "differs (by never settling s)"
+    assert verdict("range 90 120", math.nan, Ours("", {"a": 80.0}), "deg") == "differs (by -10 from 90 deg)"
+    assert verdict("seen", math.nan, Ours("", {}, seen=False)) == "differs (not seen)"
+
+
+def _result(tier: str, scene: str, solver: str, status: str = "ok", cpu_s: float = 1.0, reason: str = "",
+            **parameters) -> RunResult:
+    [run] = [r for r in load_campaign("paper").runs if (r.tier, r.scene.name, r.solver) == (tier, scene, solver)]
+    record = RunRecord(scene=scene, scene_file=str(run.scene.path), scene_digest=run.scene.digest(solver),
+                       solver=solver, status=status, reason=reason, code_version="test", cpu_s=cpu_s, dof=1, steps=1,
+                       parameters=parameters, machine={"calibration_s": 0.5})
+    return RunResult(run, Path("unused"), record, {})
+
+
+@pytest.mark.parametrize("factor, expected", [(1.5, "reproduced (within a factor 3)"),
+                                              (5.0, "differs (by a factor 5)")])
+def test_table1_hours_measured_at_the_studys_grid(factor, expected):
+    """The paper campaign's study tier runs the dry bed at 0.1 m for 7.4 s: its CPU hours are Table 1's own."""
+    sph = _result("study", "sec3_dry_bed", "sph", cpu_s=3.10 * 3600 * factor, dt=0.0002, activity=False, **STUDY)
+    rows = study_rows([sph], code_version()).set_index("id")
+    row = rows.loc["t1_sph_dry"]
+    assert row.verdict == expected and row.ours_value == pytest.approx(3.10 * factor)
+    assert "measured at the study's grid" in row.ours
+    assert row.scheme == "study's scheme" and row.spacing_m == "0.1" and "paper/study/sec3_dry_bed/sph" in row.runs
+    assert rows.loc["t1_time_dry"].verdict == "reproduced (within ±0.01 s)"
+    assert rows.loc["t1_vof_dry"].verdict.startswith("not run in this campaign (no openfoam run of sec3_dry_bed")
+    assert rows.loc["t1_sph_wet1"].verdict == NOT_RUN_HERE
+
+
+def test_a_failed_run_is_the_result_and_a_changed_scheme_is_named():
+    """Section 5 at h1 = 3 m: the study's scheme fails; alone, the failure is our value; beside an ok run with
+    alpha 0.1 and delta-SPH (without a share field here) it is noted, and the changed scheme is listed."""
+    reason = "density 746 kg/m3 at (1003.4, 1.2) m, t = 2.9 s"
+    failed = _result("sec5_study", "sec5_channel_h1_3", "sph", "failed", reason=f"density bound: {reason}",
+                     dt=0.0004, **STUDY)
+    row = study_rows([failed], code_version()).set_index("id").loc["s5_u_eq_h1_3"]
+    assert row.ours.startswith("fails with the study's scheme: density bound: " + reason)
+    assert row.verdict == "differs (the run fails: density bound)" and row.scheme == "study's scheme"
+    ok = _result("sec5", "sec5_channel_h1_3", "sph", dt=0.0004, alpha=0.1, density_diffusion=0.1)
+    row = study_rows([failed, ok], code_version()).set_index("id").loc["s5_u_eq_h1_3"]
+    assert row.verdict.startswith("not measurable here (paper/sec5/sec5_channel_h1_3/sph at 0.2 m has no share")
+    assert row.scheme == "alpha = 0.1 (study 0.02), density_diffusion = 0.1 (study 0)"
+    assert row.note.startswith("fails with the study's scheme: density bound") and "paper/sec5_study/" in row.note
+
+
+def test_report_writes_the_section_and_its_csv(tmp_path):
+    index = write_report(load_campaign("interfaces"), STORE, tmp_path)
+    md = (index.parent / "index.md").read_text()
+    assert "## The study against here" in md
+    table = pd.read_csv(index.parent / "study_against_here.csv")
+    assert list(table.id) == list(numbers().id) and table.verdict.notna().all()
