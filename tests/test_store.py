@@ -86,6 +86,7 @@ def test_a_budget_stop_leaves_a_consistent_store_that_a_second_call_completes(tm
     out, results = tmp_path / "runs", tmp_path / "store"
     costly = _record(sph_run, contract.code_version("sph"))
     costly.cpu_s, costly.dof, costly.steps = 86400.0, 400, 1600
+    costly.scene_digest = "another-version"  # not this campaign's run (validate would copy that one)
     write_run(tmp_path / "costly", costly, {"fronts": {"t": [0.0, 1.0], "x_front": [0.5, 0.6]}})
     store.put(tmp_path / "costly", results / "other" / "a" / "tiny" / "sph")
     model = CostModel.fitted(results, 0.05)
