@@ -69,7 +69,12 @@ def declare(solver: str, store: Path, out: Path, evidence: str = EVIDENCE, jobs:
     outcomes = validate(campaign, out=scratch, store=scratch / "store", jobs=jobs, progress=progress, fresh=True)
     lines, same = [], True
     for o in outcomes:
-        mine, theirs = o.record, old[o.run.label]
+        theirs = old[o.run.label]
+        try:  # the stored entry, as the old one is (its large tables compressed), not the run folder
+            mine, _ = read_run(o.run.folder(scratch / "store"))
+        except OutputError as exc:
+            mine = None
+            o.store_problem = o.store_problem or str(exc)
         if mine is None or mine.status != "ok":
             why = o.store_problem or (mine.reason if mine else "not run")
             lines.append(f"{o.run.label}: the new code's run failed or was not stored ({why})")
