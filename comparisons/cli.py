@@ -90,7 +90,7 @@ def cmd_status(args) -> int:
     rows = status(campaign, Path(args.store), model)
     need = [r for r in rows if r.state not in ("current", "failed-result", "not-applicable")]
     for r in rows:
-        cost = f"{r.estimate_s:10.0f} CPU s" if r in need else " " * 16
+        cost = f"{r.estimate_s:10.0f} CPU s" if r.estimate_s else " " * 16
         print(f"{r.run.label:60s} {r.state:15s} {cost}  {r.detail}")
     basis = "; ".join(f"{s}: {model.basis(s)}" for s in sorted({r.run.solver for r in need}))
     print(f"\n{campaign.name}: {len(rows)} entries, {len(rows) - len(need)} current (failed runs that failed on "

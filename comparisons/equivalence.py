@@ -72,11 +72,10 @@ def declare(solver: str, store: Path, out: Path, evidence: str = EVIDENCE, jobs:
         theirs = old[o.run.label]
         try:  # the stored entry, as the old one is (its large tables compressed), not the run folder
             mine, _ = read_run(o.run.folder(scratch / "store"))
+            why = "" if mine.status == "ok" else mine.reason
         except OutputError as exc:
-            mine = None
-            o.store_problem = o.store_problem or str(exc)
-        if mine is None or mine.status != "ok":
-            why = o.store_problem or (mine.reason if mine else "not run")
+            why = o.store_problem or str(exc)
+        if why:
             lines.append(f"{o.run.label}: the new code's run failed or was not stored ({why})")
             same = False
             continue

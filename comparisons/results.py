@@ -80,17 +80,17 @@ class RunResult:
         return self.notes.resolution_m or self.run.resolution()
 
 
-def read_result(run: Run, root: Path, version: str) -> RunResult:
+def read_result(run: Run, root: Path, version: str, accepted: frozenset[str] = frozenset()) -> RunResult:
     """The run's entry under `root` (a store or a runs folder), read and verified; stale when it was made by
-    another code version than `version` (or one the store declares equivalent to it: store.accepted_versions)
-    or from another version of the scene."""
+    another code version than `version` and the `accepted` ones (those the store declares equivalent to it:
+    store.accepted_versions) or from another version of the scene."""
     folder = run.folder(root)
     try:
         record, tables = read_run(folder)
     except OutputError as exc:
         return RunResult(run, folder, None, {}, str(exc))
     stale = ""
-    if record.code_version not in accepted_versions(root, run.solver, version):
+    if record.code_version != version and record.code_version not in accepted:
         stale = f"made by code {record.code_version}; the code is now {version}"
     elif record.scene_digest != run.scene.digest(run.solver):
         stale = (f"made from another version of the scene or its settings (digest {record.scene_digest}, the "
@@ -131,7 +131,8 @@ def load_results(campaign: Campaign, root: str | Path) -> list[RunResult]:
     where its code version or scene digest is not the working tree's, with its errors against the scene's
     references."""
     versions = {solver: code_version(solver) for solver in {run.solver for run in campaign.runs}}
-    results = [read_result(run, Path(root), versions[run.solver]) for run in campaign.runs]
+    accepted = {solver: accepted_versions(Path(root), solver, v) for solver, v in versions.items()}
+    results = [read_result(run, Path(root), versions[run.solver], accepted[run.solver]) for run in campaign.runs]
     swe = {(r.run.tier, r.run.scene.name): r for r in results if r.run.solver == "swe"}
     for r in results:
         r.errors = errors(r, swe.get((r.run.tier, r.run.scene.name)))

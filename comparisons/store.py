@@ -124,7 +124,7 @@ def stopped_by_machine(record: RunRecord) -> bool:
     return record.status == "failed" and any(mark in record.reason for mark in MACHINE_STOPS)
 
 
-def current_record(entry: Path, versions: str | frozenset[str], digest: str) -> RunRecord | None:
+def current_record(entry: Path, versions: frozenset[str], digest: str) -> RunRecord | None:
     """The entry's record when it is intact, was made by one of `versions` (`accepted_versions`) from the scene
     of `digest` and was not stopped by the machine, else None. A run that failed on its own is a result of its
     code and scene (the study's scheme losing stability is one) and is kept until either changes."""
@@ -132,8 +132,8 @@ def current_record(entry: Path, versions: str | frozenset[str], digest: str) -> 
         record, _ = read_run(entry)
     except OutputError:
         return None
-    ok = record.code_version in ({versions} if isinstance(versions, str) else versions)
-    return record if ok and record.scene_digest == digest and not stopped_by_machine(record) else None
+    current = record.code_version in versions and record.scene_digest == digest
+    return record if current and not stopped_by_machine(record) else None
 
 
 # --- equivalent code versions ---------------------------------------------------------------------------------

@@ -78,3 +78,18 @@ def test_an_entry_of_an_equivalent_version_is_current(tmp_path):
     assert {s.state for s in status(campaign, results, model)} == {"current"}
     outcomes = validate(campaign, tmp_path / "runs2", results, progress=False)
     assert all(o.cached for o in outcomes) and not (tmp_path / "runs2").exists()
+
+
+def test_evidence_with_compressed_tables_compares_as_stored(tmp_path, monkeypatch):
+    """A table above the store's compression threshold (SWE profiles on a 0.1 mm grid) is compared as the store
+    holds it (name.csv.gz), on both sides: an unchanged solver is declared identical."""
+    path = write_campaign(tmp_path, 'scenes = ["TINY"]\nsolvers = ["swe"]\n[tiers.a]\nswe = { dx = 0.0001 }\n',
+                          name="evidence")
+    campaign = load_campaign(path)
+    results, out = tmp_path / "results", tmp_path / "runs"
+    validate(campaign, out, results, progress=False)
+    stored, _ = read_run(campaign.runs[0].folder(results))
+    assert "profiles.csv.gz" in stored.files
+    monkeypatch.setattr(equivalence, "code_version", lambda solver: "refactored")
+    same, lines = equivalence.declare("swe", results, out, str(path), progress=False)
+    assert same and lines == ["a/tiny/swe: identical"]
