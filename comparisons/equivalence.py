@@ -50,8 +50,9 @@ def declare(solver: str, store: Path, out: Path, evidence: str = EVIDENCE, jobs:
             progress: bool = True) -> tuple[bool, list[str]]:
     """Run the evidence campaign's `solver` runs afresh into `<out>/<campaign name>-rerun/` and compare them with
     the store's entries (module docstring); record the equivalence when every one is identical. Return (the
-    working tree's version is now accepted for those entries, one line per run)."""
-    from comparisons.execution import validate
+    working tree's version is now accepted for those entries, one line per run). VOF evidence is rerun on the
+    MPI ranks it was made with (`jobs` set so that each worker has that many cores)."""
+    from comparisons.execution import validate, worker_count
     campaign = load_campaign(evidence)
     campaign = replace(campaign, solvers=tuple(s for s in campaign.solvers if s == solver))
     runs = campaign.runs
@@ -65,6 +66,9 @@ def declare(solver: str, store: Path, out: Path, evidence: str = EVIDENCE, jobs:
     if len(before) > 1:
         raise EquivalenceError(f"the stored {evidence} entries of {solver} were made by several code versions "
                                f"({', '.join(sorted(before))}): run `dambreak validate {evidence}` with one")
+    ranks = {r.notes.get("ranks") for r in old.values()} - {None}
+    if len(ranks) == 1:  # VOF: rerun on the evidence's MPI ranks (another decomposition changes the last digits)
+        jobs = max(1, worker_count() // ranks.pop())
     scratch = Path(out) / f"{campaign.name}-rerun"
     outcomes = validate(campaign, out=scratch, store=scratch / "store", jobs=jobs, progress=progress, fresh=True)
     lines, same = [], True

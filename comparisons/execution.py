@@ -10,9 +10,10 @@ runs: a second campaign on the same folders waits and then reuses the stored ent
 A run that another campaign of the store already made, current (the same solver, scene digest and code
 version), is copied from that entry, not run again. With a budget, the runs are chosen longest first so that,
 by the cost model (`CostModel`, fitted to the store's entries in calibrated units), they fit the budget on the
-workers; the others are deferred to a later call. At the budget's end whatever still runs is stopped (the local
-cluster's workers are closed): it leaves no entry, and an SPH run continues from its checkpoint when the same
-machine calls again. An entry made by a code version the store declares equivalent to the working tree's
+workers; a run that can resume (SPH, VOF) but cannot end within the budget is still started on a worker with
+time left (`plan`), and the others are deferred to a later call. At the budget's end whatever still runs is
+stopped (the local cluster's workers are closed): it leaves no entry, and an SPH or VOF run continues from its
+checkpoint or last write when the same machine calls again. An entry made by a code version the store declares equivalent to the working tree's
 (`comparisons.equivalence`) counts as current.
 """
 from __future__ import annotations
@@ -35,7 +36,7 @@ from comparisons.campaign import Campaign, Run
 from comparisons.contract import OutputError, RunRecord, code_version, read_run, record_digest, write_run
 from comparisons.effects import scene_effects
 from comparisons.runs import run_scene
-from comparisons.store import (RECORD, StoreError, accepted_versions, current_record, headline, put,
+from comparisons.store import (MACHINE_STOPS, RECORD, StoreError, accepted_versions, current_record, headline, put,
                                stopped_by_machine)
 
 EVENTS = "dambreak-run"  # Dask event topic: a worker says when it starts a run
@@ -233,14 +234,14 @@ def _unfinished(run: Run, why: str) -> RunRecord:
 
 
 def _resumable(run: Run, folder: Path) -> bool:
-    """Whether the runs folder holds an interrupted run of this scene that its solver can continue."""
+    """Whether the runs folder holds a run of this scene stopped from outside (store.MACHINE_STOPS: interrupted,
+    killed, its worker lost) that its solver can continue."""
     adapter = REGISTRY[run.solver]
     try:
         record = json.loads((folder / "run.json").read_text())
     except (OSError, ValueError):
         return False
-    interrupted = record.get("status") == "failed" and ("did not finish" in record.get("reason", "")
-                                                         or "interrupted" in record.get("reason", ""))
+    interrupted = record.get("status") == "failed" and any(m in record.get("reason", "") for m in MACHINE_STOPS)
     return adapter.resumable and interrupted and not adapter.cannot_resume(run.scene, folder)
 
 
@@ -355,19 +356,31 @@ def dask_client(jobs: int, scheduler: str | None):
                 cluster.close()
 
 
+MIN_SEGMENT_S = 600.0  # the least a worker's time left must be to start a run that cannot end in the budget
+
+
 def plan(runs: list[Run], seconds: dict[str, float], workers: int, budget_s: float | None) -> list[Run]:
     """The runs to start, in order: the analytical ones first (the references of every other run, seconds),
     then the longest first; with a budget, only those that by `seconds` (expected wall seconds per run label)
-    end within it when each starts on the first free worker."""
+    end within it when each starts on the first free worker, and then, on each worker left with at least
+    MIN_SEGMENT_S, the longest run that does not fit and can resume (SPH, VOF): it runs to the budget's end and
+    continues where it stopped in a later call, so that a run longer than any sitting is built up over sittings."""
     order = sorted(runs, key=lambda r: (not REGISTRY[r.solver].reference, -seconds[r.label]))
     if budget_s is None:
         return order
     free = [0.0] * max(workers, 1)
-    chosen = []
+    chosen, too_long = [], []
     for run in order:
         i = int(np.argmin(free))
         if free[i] + seconds[run.label] <= budget_s:
             free[i] += seconds[run.label]
+            chosen.append(run)
+        elif REGISTRY[run.solver].resumable:
+            too_long.append(run)
+    for run in too_long:
+        i = int(np.argmin(free))
+        if budget_s - free[i] >= MIN_SEGMENT_S:
+            free[i] = budget_s
             chosen.append(run)
     return chosen
 
@@ -491,7 +504,7 @@ def _collect(futures: dict, keys: dict[str, Run], out: Path, outcomes: dict, bar
             outcomes[run.label] = ValidatedRun(run, record, reused, problem)
             bar.finish(key, record)
         if not done and deadline is not None and time.monotonic() >= deadline:
-            for future in pending:  # stopped by the budget: no entry; an SPH run resumes from its checkpoint
+            for future in pending:  # stopped by the budget: no entry; an SPH or VOF run resumes where it stopped
                 run = keys[futures[future]]
                 outcomes[run.label] = ValidatedRun(run, None, False, "stopped at the end of the budget")
             return

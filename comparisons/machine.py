@@ -1,9 +1,11 @@
 """The machine a run ran on, and a calibration of its speed, so that stored runs made on different machines (whose
 speed differs up to threefold from one day to the next) can be compared in calibrated units as well as seconds.
 
-Calibration: the median wall time of a fixed reference kernel on one thread, a 2D pair sum with the cubic
-spline's shape over a fixed particle set (the kind of work the solvers' time goes into). A run's calibrated cost
-is its CPU seconds over that time.
+Calibration: the median CPU time of the calling thread over calls of a fixed reference kernel, a 2D pair sum with
+the cubic spline's shape over a fixed particle set (the kind of work the solvers' time goes into). A run's
+calibrated cost is its CPU seconds over that time. CPU time, not wall time: on a shared machine another process
+on the same core stretches the wall time (twofold, measured here with a campaign running beside it) but not the
+CPU time, which is what a run's cost is counted in.
 """
 from __future__ import annotations
 
@@ -33,15 +35,15 @@ def _reference_kernel(x, y, h):
 
 
 def calibration_seconds() -> float:
-    """Median wall seconds of the reference kernel (compiled first) over REFERENCE_REPEATS calls."""
+    """Median thread CPU seconds of the reference kernel (compiled first) over REFERENCE_REPEATS calls."""
     rng = np.random.default_rng(12345)
     x, y = rng.random(REFERENCE_POINTS), rng.random(REFERENCE_POINTS)
     _reference_kernel(x[:8], y[:8], 0.1)
     times = []
     for _ in range(REFERENCE_REPEATS):
-        start = time.perf_counter()
+        start = time.thread_time()
         _reference_kernel(x, y, 0.1)
-        times.append(time.perf_counter() - start)
+        times.append(time.thread_time() - start)
     return float(np.median(times))
 
 

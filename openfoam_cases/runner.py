@@ -1,5 +1,6 @@
 """Run a written dam-break case: blockMesh, cell centres, (decomposePar), interFoam per segment,
-(reconstructPar), each with its log in the case folder.
+(reconstructPar), each with its log in the case folder; or continue a stopped one from its last complete written
+time (`resume_problem`, `run_case(resume=True)`).
 
 The solver's log is followed while it runs: "Time = " drives the progress bar and counts the steps;
 "deltaT = ", "Courant Number ... max:" and "Min(alpha.water) = ... Max(alpha.water) = " are recorded. A run
@@ -7,10 +8,20 @@ is stopped and reported as failed when the solver exits with an error (the reaso
 FOAM FATAL ERROR, floating point exception, a killed process), when the time step falls below the case's
 floor, when the Courant number exceeds COURANT_BLOWUP times maxCo, when NaN appears, when the log stays
 silent for `stall_s` seconds, or when the run passes `timeout_s`.
+
+Every interFoam segment already restarts from the latest written time, so a run stopped from outside (a budget,
+a lost machine) can continue from its last complete write: `progress.json` in the case folder holds the case's
+digest, its ranks and, for each written time, the wall and CPU seconds the run had spent to reach it over all its
+segments (read from the finished tools' rusage and the live solver's /proc entries when the time folder appears).
+A resumed run discards what came after that time (later time folders, their probe output, the log's later steps,
+kept in log.interFoam.discarded) and adds those seconds to its own: its cost is that of the work its result holds.
 """
 from __future__ import annotations
 
 import ctypes
+import gzip
+import hashlib
+import json
 import math
 import os
 import re
@@ -24,7 +35,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from openfoam_cases.case import DamBreakCase, write_case, write_control
+from openfoam_cases.case import TRACERS, DamBreakCase, write_case, write_control
 
 INSTALL_HINT = ("install OpenFOAM (Debian 12 / Ubuntu: `sudo apt-get install openfoam`, which gives v1912, "
                 "or `make openfoam`) or put the folder holding interFoam on PATH")
@@ -40,6 +51,10 @@ _ALPHA_CO = re.compile(r"^Interface Courant Number mean: (\S+) max: (\S+)")
 _ALPHA = re.compile(r"Min\(alpha\.water\) = (\S+)\s+Max\(alpha\.water\) = (\S+)")
 _NAN = re.compile(r"\bnan\b", re.I)
 _MPI_SIGNAL = re.compile(r"exited on signal (\d+)")
+PROGRESS = "progress.json"  # in the case folder (module docstring)
+WRITE_POLL_S = 0.5  # how often a running segment is looked at for new time folders
+RESTART_FIELDS = ("alpha.water", "U", "p_rgh", "phi")  # what interFoam reads at a restart (and the tracers)
+FILE_END = b"// ****"  # the closing comment OpenFOAM ends every field file with: a file without it is cut short
 
 
 class FoamNotFound(RuntimeError):
@@ -87,6 +102,9 @@ class FoamRun:
     alpha_max: float = -math.inf
     build: str = ""
     logs: list[str] = field(default_factory=list)
+    earlier_wall_s: float = 0.0  # of wall_s and cpu_s (totals over all segments): what earlier calls spent
+    earlier_cpu_s: float = 0.0
+    resumed_at: list[float] = field(default_factory=list)  # the simulated times it continued from
 
 
 class _Failure(Exception):
@@ -173,8 +191,9 @@ def _stop(proc: subprocess.Popen) -> None:
 
 
 def _execute(args: list[str], folder: Path, log: Path, env: dict, *, stall_s: float, deadline: float,
-             on_line=None, sim_time=None) -> None:
-    """Run one tool with its output appended to `log`, following the log; raise _Failure on error."""
+             on_line=None, sim_time=None, on_poll=None) -> None:
+    """Run one tool with its output appended to `log`, following the log (and calling on_poll(process) at each
+    look); raise _Failure on error."""
     tool = log.name.removeprefix("log.")
     with open(log, "ab") as out:
         start = out.tell()
@@ -194,6 +213,8 @@ def _execute(args: list[str], folder: Path, log: Path, env: dict, *, stall_s: fl
                     if on_line:
                         for line in lines:
                             on_line(line)
+                if on_poll:
+                    on_poll(proc)
                 if rc is not None:
                     break
                 now = time.monotonic()
@@ -211,13 +232,149 @@ def _execute(args: list[str], folder: Path, log: Path, env: dict, *, stall_s: fl
         raise _Failure(_log_reason(log, rc, tool, sim_time() if sim_time else None))
 
 
+def case_digest(case: DamBreakCase) -> str:
+    """SHA-256 of the case's parameters (its settings and ranks included): a folder written for another case is
+    never continued."""
+    return hashlib.sha256(repr(case).encode()).hexdigest()
+
+
+def _group_cpu_s(pgid: int) -> float:
+    """CPU seconds of the live processes of a process group (a tool and, under mpirun, its ranks), with those of
+    their children that have ended, from /proc."""
+    tick, total = os.sysconf("SC_CLK_TCK"), 0
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rpartition(")")[2].split()
+        except OSError:
+            continue  # ended while being read
+        if int(fields[2]) == pgid:  # fields from the state on: pgrp is the 3rd, utime..cstime the 12th-15th
+            total += sum(int(v) for v in fields[11:15])
+    return total / tick
+
+
+def _roots(folder: Path, ranks: int) -> list[Path]:
+    """The folders holding the written times: the case's, or each rank's processor folder."""
+    return [folder / f"processor{k}" for k in range(ranks)] if ranks > 1 else [folder]
+
+
+def _time_folders(root: Path) -> dict[str, float]:
+    """Name -> time of the numeric folders in `root` (0 included)."""
+    out = {}
+    for d in root.iterdir() if root.is_dir() else ():
+        try:
+            out[d.name] = float(d.name)
+        except ValueError:
+            continue
+    return out
+
+
+def _field_complete(path: Path) -> bool:
+    """A written field file (compressed or not) that ends with OpenFOAM's closing comment."""
+    for candidate in (path, path.with_name(path.name + ".gz")):
+        try:
+            data = gzip.open(candidate).read() if candidate.suffix == ".gz" else candidate.read_bytes()
+        except (OSError, EOFError):
+            continue
+        return FILE_END in data[-200:]
+    return False
+
+
+def complete_times(case: DamBreakCase, folder: Path, ranks: int) -> list[str]:
+    """The written times after 0 that every root holds in full (each restart field ending with its closing
+    comment, and uniform/time), earliest first."""
+    fields = RESTART_FIELDS + (TRACERS if case.tracer else ())
+    roots = _roots(folder, ranks)
+    common = set(_time_folders(roots[0]))
+    for root in roots[1:]:
+        common &= set(_time_folders(root))
+    done = [name for name in common if float(name) > 0 and all(
+        any((root / name / "uniform" / t).is_file() for t in ("time", "time.gz"))
+        and all(_field_complete(root / name / f) for f in fields) for root in roots)]
+    return sorted(done, key=float)
+
+
+def _read_progress(folder: Path) -> dict | None:
+    try:
+        return json.loads((folder / PROGRESS).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def restart_time(case: DamBreakCase, folder: Path) -> tuple[str, dict] | str:
+    """(the latest complete written time that progress.json has the cost of, the progress) to continue the run in
+    `folder` from (with the ranks it was decomposed for: `case.settings.ranks` must be those), or why it cannot."""
+    progress = _read_progress(folder)
+    if progress is None:
+        return f"{folder / PROGRESS} is missing or unreadable (the run never started its solver)"
+    if progress.get("ranks") != case.settings.ranks:
+        return f"the case was decomposed for {progress.get('ranks')} rank(s), this run has {case.settings.ranks}"
+    if progress.get("case") != case_digest(case):
+        return "the case in the folder was written for other parameters"
+    costed = [name for name in complete_times(case, folder, case.settings.ranks) if name in progress.get("writes", {})]
+    if not costed:
+        return "no written time is complete (the solver was stopped before its first write)"
+    return costed[-1], progress
+
+
+def resume_ranks(folder: str | os.PathLike) -> int | None:
+    """The ranks the stopped run in `folder` was decomposed for (None without its progress.json)."""
+    progress = _read_progress(Path(folder).resolve())
+    return progress.get("ranks") if progress else None
+
+
+def resume_problem(case: DamBreakCase, folder: str | os.PathLike) -> str:
+    """Why the stopped run of `case` in `folder` cannot be continued on the ranks it was decomposed for ("" when
+    it can)."""
+    folder = Path(folder).resolve()
+    ranks = resume_ranks(folder) or case.settings.ranks
+    found = restart_time(replace(case, settings=replace(case.settings, ranks=ranks)), folder)
+    return found if isinstance(found, str) else ""
+
+
+def _discard_after(folder: Path, ranks: int, latest: str) -> None:
+    """Remove what a stopped run wrote after the written time `latest`: later time folders, the probe output of
+    segments that started there or later, and the log's later steps (moved to log.interFoam.discarded)."""
+    t_latest = float(latest)
+    for root in _roots(folder, ranks):
+        for name, t in _time_folders(root).items():
+            if t > t_latest:
+                shutil.rmtree(root / name)
+    probes = folder / "postProcessing" / "probes"
+    for name, t in _time_folders(probes).items():
+        if t >= t_latest:
+            shutil.rmtree(probes / name)
+    log = folder / "log.interFoam"
+    lines = log.read_text(errors="replace").splitlines(keepends=True) if log.exists() else []
+    cut, step_start = len(lines), None
+    for k, line in enumerate(lines):
+        if line.startswith("Courant Number mean"):
+            step_start = k  # a step's lines begin with its Courant number, then deltaT, then "Time = "
+        elif (m := _TIME.match(line)) and float(m.group(1)) > t_latest * (1 + 1e-12):
+            cut = step_start if step_start is not None else k
+            break
+    if cut < len(lines):
+        with open(folder / "log.interFoam.discarded", "a") as out:
+            out.writelines(lines[cut:])
+        log.write_text("".join(lines[:cut]))
+
+
+def _save_progress(folder: Path, progress: dict) -> None:
+    tmp = folder / (PROGRESS + ".tmp")
+    tmp.write_text(json.dumps(progress, indent=1))
+    os.replace(tmp, folder / PROGRESS)
+
+
 def run_case(case: DamBreakCase, folder: str | os.PathLike, *, ranks: int | None = None, env: dict | None = None,
-             progress: bool = True, stall_s: float = 600.0, timeout_s: float | None = None) -> FoamRun:
+             progress: bool = True, stall_s: float = 600.0, timeout_s: float | None = None,
+             resume: bool = False) -> FoamRun:
     """Write `case` into `folder` and run it to case.end_time (serial, or `ranks` MPI ranks; default the
-    case's settings.ranks). Raises FoamNotFound before anything runs when a tool is missing; every other
-    failure is returned as status 'failed' with the reason. CPU seconds are those of the child processes."""
+    case's settings.ranks); with `resume`, continue the stopped run in `folder` from its last complete written
+    time instead, on the ranks it was decomposed for unless `ranks` is given (ValueError, with
+    `resume_problem`'s reason, when it cannot). Raises FoamNotFound before
+    anything runs when a tool is missing; every other failure is returned as status 'failed' with the reason.
+    CPU seconds are those of the child processes; wall and CPU seconds are over all the run's calls."""
     folder = Path(folder).resolve()  # the tools run inside the folder with -case <folder>
-    ranks = case.settings.ranks if ranks is None else ranks
+    ranks = (resume and resume_ranks(folder) or case.settings.ranks) if ranks is None else ranks
     if not (isinstance(ranks, int) and ranks >= 1):
         raise ValueError(f"ranks = {ranks!r}: must be an integer >= 1")
     env = foam_environment(env)
@@ -226,14 +383,50 @@ def run_case(case: DamBreakCase, folder: str | os.PathLike, *, ranks: int | None
     exe = {name: find_tool(name, env) for name in tools}
     if ranks != case.settings.ranks:
         case = replace(case, settings=replace(case.settings, ranks=ranks))
-    write_case(case, folder)
-
     result = FoamRun(status="ok", cells=case.cells, ranks=ranks)
+    latest = 0.0
+    if resume:
+        found = restart_time(case, folder)
+        if isinstance(found, str):
+            raise ValueError(f"{folder}: cannot resume: {found}")
+        name, state = found
+        latest = float(name)
+        result.earlier_wall_s, result.earlier_cpu_s = state["writes"][name]
+        result.resumed_at = [*state.get("resumed_at", []), latest]
+        _discard_after(folder, ranks, name)
+        state["writes"] = {n: v for n, v in state["writes"].items() if float(n) <= latest}
+    else:
+        write_case(case, folder)
+        state = {"case": case_digest(case), "ranks": ranks, "writes": {}}
+    state["resumed_at"] = result.resumed_at
+    _save_progress(folder, state)
+
     deadline = math.inf if timeout_s is None else time.monotonic() + timeout_s
     wall0 = time.perf_counter()
     kids0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    bar = tqdm(total=case.end_time, unit="s", desc=f"interFoam {folder.name}", disable=not progress,
+    bar = tqdm(total=case.end_time, initial=latest, unit="s", desc=f"interFoam {folder.name}", disable=not progress,
                bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s simulated [{elapsed}<{remaining}]")
+
+    def spent(live: subprocess.Popen | None = None) -> tuple[float, float]:
+        """(wall, CPU) seconds of the run so far, earlier calls included."""
+        kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (kids.ru_utime - kids0.ru_utime) + (kids.ru_stime - kids0.ru_stime)
+        if live is not None and live.poll() is None:
+            cpu += _group_cpu_s(live.pid)
+        return result.earlier_wall_s + time.perf_counter() - wall0, result.earlier_cpu_s + cpu
+
+    last_look = [0.0]
+
+    def note_writes(proc: subprocess.Popen | None = None, force: bool = False) -> None:
+        """Give each newly written time the run's seconds so far (progress.json)."""
+        if not force and time.monotonic() - last_look[0] < WRITE_POLL_S:
+            return
+        last_look[0] = time.monotonic()
+        new = [n for n, t in _time_folders(_roots(folder, ranks)[0]).items() if t > 0 and n not in state["writes"]]
+        if new:
+            cost = spent(proc)
+            state["writes"].update({n: cost for n in new})
+            _save_progress(folder, state)
 
     def step(args, log_name, **kw):
         log = folder / log_name
@@ -242,10 +435,18 @@ def run_case(case: DamBreakCase, folder: str | os.PathLike, *, ranks: int | None
         _execute(args, folder, log, env, stall_s=stall_s, deadline=deadline, **kw)
 
     try:
-        step([exe["blockMesh"]], "log.blockMesh")
-        step([exe["postProcess"], "-func", "writeCellCentres", "-time", "0"], "log.writeCellCentres")
+        parse = _SolverLog(case, result, bar)
+        if resume:  # the kept log's steps and bounds
+            with tqdm(disable=True) as quiet:
+                kept = _SolverLog(case, result, quiet)
+                for line in (folder / "log.interFoam").read_text(errors="replace").splitlines():
+                    kept(line)
+        else:
+            step([exe["blockMesh"]], "log.blockMesh")
+            step([exe["postProcess"], "-func", "writeCellCentres", "-time", "0"], "log.writeCellCentres")
         if ranks > 1:
-            step([exe["decomposePar"], "-force"], "log.decomposePar")
+            if not resume:
+                step([exe["decomposePar"], "-force"], "log.decomposePar")
             mpi = [exe["mpirun"], "-np", str(ranks)]
             if os.geteuid() == 0:
                 mpi.append("--allow-run-as-root")
@@ -254,11 +455,13 @@ def run_case(case: DamBreakCase, folder: str | os.PathLike, *, ranks: int | None
             solver = mpi + [exe["interFoam"], "-parallel"]
         else:
             solver = [exe["interFoam"]]
-        parse = _SolverLog(case, result, bar)
         for start, end, interval in case.segments():
-            write_control(case, folder, start, end, interval)
+            if end <= latest * (1 + 1e-12):
+                continue  # written before the run stopped
+            write_control(case, folder, max(start, latest), end, interval)
             step(solver + ["-case", str(folder)], "log.interFoam", on_line=parse,
-                 sim_time=lambda: result.sim_time)
+                 sim_time=lambda: result.sim_time, on_poll=note_writes)
+            note_writes(force=True)
             if abs(result.sim_time - end) > 1e-6 * end:
                 raise _Failure(f"interFoam stopped at t = {result.sim_time:.6g} s, before {end:.6g} s; "
                                f"see {folder / 'log.interFoam'}")
@@ -270,7 +473,5 @@ def run_case(case: DamBreakCase, folder: str | os.PathLike, *, ranks: int | None
         result.status, result.reason = "failed", str(failure)
     finally:
         bar.close()
-        kids = resource.getrusage(resource.RUSAGE_CHILDREN)
-        result.wall_s = time.perf_counter() - wall0
-        result.cpu_s = (kids.ru_utime - kids0.ru_utime) + (kids.ru_stime - kids0.ru_stime)
+        result.wall_s, result.cpu_s = spent()
     return result

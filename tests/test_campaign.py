@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from comparisons.campaign import CampaignError, Run, load_campaign
-from comparisons.execution import validate
+from comparisons.execution import MIN_SEGMENT_S, plan, validate
 from comparisons.check import checks
 from comparisons.cli import main
 from comparisons.contract import RunRecord, read_run, write_run
@@ -20,6 +20,7 @@ from comparisons.results import load_results
 from comparisons.runs import run_scene
 from comparisons.scene import SceneError, load_scene
 from swe import DamBreak
+from conftest import HAVE_FOAM, NO_FOAM
 
 ROOT = Path(__file__).parent.parent
 SCENES = ROOT / "scenes"
@@ -117,6 +118,23 @@ def test_a_tier_runs_only_its_solvers(tmp_path):
         ("a", "swe"), ("a", "sph"), ("a", "openfoam"), ("b", "swe"), ("b", "sph")]
 
 
+def test_a_budget_starts_a_resumable_run_longer_than_itself_and_defers_what_cannot_resume(tmp_path):
+    """An hour on two workers: the runs that fit, longest first on the first free worker; then the SPH run of
+    10 h on the worker left with MIN_SEGMENT_S (it continues in a later call), but not on one left with less;
+    never the SWE run longer than the budget (it cannot resume)."""
+    path = write_campaign(tmp_path, 'scenes = ["TINY"]\n[tiers.a]\nper_h0 = 20\n[tiers.b]\nper_h0 = 40\n')
+    runs = {(r.tier, r.solver): r for r in load_campaign(path).runs}
+    budget = 3600.0
+    seconds = {runs["a", "swe"].label: 1.0, runs["b", "swe"].label: 2 * budget, runs["a", "sph"].label: 10 * budget,
+               runs["b", "sph"].label: 600.0, runs["a", "openfoam"].label: budget - MIN_SEGMENT_S,
+               runs["b", "openfoam"].label: 2500.0}
+    chosen = [(r.tier, r.solver) for r in plan(list(runs.values()), seconds, 2, budget)]
+    assert chosen == [("a", "swe"), ("a", "openfoam"), ("b", "openfoam"), ("b", "sph"), ("a", "sph")]
+    seconds[runs["a", "openfoam"].label] = budget - MIN_SEGMENT_S / 2  # both workers left with less
+    chosen = [(r.tier, r.solver) for r in plan(list(runs.values()), seconds, 2, budget)]
+    assert chosen == [("a", "swe"), ("a", "openfoam"), ("b", "openfoam"), ("b", "sph")]
+
+
 def test_overrides_pass_the_scene_checks_and_enter_the_digest():
     path = SCENES / "sec3_wet_bed_h1_4.5.toml"
     base = load_scene(path)
@@ -211,6 +229,51 @@ def test_an_interrupted_campaign_leaves_failed_records(tmp_path):
     results = load_results(load_campaign(path), out)
     [c] = checks(results)
     assert not c.passed and "did not finish" in c.problem
+
+
+def costed_past(case: Path, t: float) -> bool:
+    """Whether a VOF case's progress.json gives the cost of a written time after t."""
+    try:
+        return any(float(k) > t for k in json.loads((case / "progress.json").read_text())["writes"])
+    except (OSError, ValueError, KeyError):
+        return False
+
+
+@pytest.mark.openfoam
+@pytest.mark.skipif(not HAVE_FOAM, reason=NO_FOAM)
+def test_a_killed_campaign_resumes_its_vof_run_from_the_last_write_to_the_uninterrupted_fronts(tmp_path):
+    """Kill a campaign while its VOF run is going (main process, worker and solver, as a budget's end or a lost
+    machine does): the next call continues the run from its last complete write; the stored fronts are the
+    uninterrupted run's to a micrometre, and its cost is over both calls."""
+    path = write_campaign(tmp_path, 'scenes = ["TINY"]\nsolvers = ["swe", "openfoam"]\n[tiers.a]\nper_h0 = 10\n'
+                          'output = { end_time = 1.0, times = [0.5, 1.0] }\nreference = { window = [0.1, 1.0] }\n')
+    out, store = tmp_path / "runs", tmp_path / "store"
+    proc = subprocess.Popen([sys.executable, "-m", "comparisons.cli", "validate", str(path), "--jobs", "2",
+                             "--store", str(store), "--out", str(out)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    case = out / "camp" / "a" / "tiny" / "openfoam" / "case"
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline and not costed_past(case, 0.6):
+            time.sleep(0.05)  # a write of the second segment has its cost in progress.json
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    assert costed_past(case, 0.6) and not any(case.glob("1"))
+    resumed = {o.run.solver: o for o in validate(load_campaign(path), out, store=store, jobs=2, progress=False)}
+    straight = {o.run.solver: o for o in validate(load_campaign(path), tmp_path / "runs2", store=tmp_path / "store2",
+                                                   jobs=2, progress=False)}
+    record = resumed["openfoam"].record
+    assert record.status == "ok" and not resumed["openfoam"].cached, record.reason
+    assert len(record.notes["resumed_at"]) == 1 and 0.6 < record.notes["resumed_at"][0] < 1.0
+    assert record.steps == straight["openfoam"].record.steps
+    writes = json.loads((case / "progress.json").read_text())["writes"]
+    wall_before, cpu_before = next(v for k, v in writes.items() if float(k) == record.notes["resumed_at"][0])
+    assert 0 < wall_before < record.wall_s and 0 < cpu_before < record.cpu_s  # the killed call's seconds counted
+    _, tables = read_run(resumed["openfoam"].run.folder(store))
+    _, reference = read_run(straight["openfoam"].run.folder(tmp_path / "store2"))
+    np.testing.assert_allclose(tables["fronts"].x_front, reference["fronts"].x_front, rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(tables["fronts"].t, reference["fronts"].t)
 
 
 def synthetic_sph(tmp_path, factor):

@@ -10,6 +10,7 @@ import subprocess
 import sys
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +25,7 @@ from comparisons.scene import load_scene
 from openfoam_cases.case import TRACERS, CaseError, DamBreakCase, write_case
 from openfoam_cases.config import FoamSettings
 from openfoam_cases.reader import CaseFields, depth, water_volume
-from openfoam_cases.runner import FoamNotFound, foam_environment, run_case
+from openfoam_cases.runner import FoamNotFound, complete_times, foam_environment, resume_problem, run_case
 from conftest import HAVE_FOAM, NO_FOAM
 from swe import DamBreak
 
@@ -355,6 +356,46 @@ def test_a_killed_solver_ends_the_run_as_failed(tmp_path):
     assert result.status == "failed"
     assert "interFoam was killed by SIGKILL at t = " in result.reason
     assert 0 < result.sim_time < 3.0
+
+
+@foam
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_a_stopped_run_resumes_from_its_last_complete_write_to_the_uninterrupted_fields(dry_runs, tmp_path, ranks):
+    """Killed in its second segment, a run continues from its last complete written time (a field cut short there
+    sends it one write further back) to the uninterrupted run's written fields, to the 10 digits a restart reads,
+    in as many steps; its seconds add the killed call's up to that write. Another case's folder is refused."""
+    case, (serial, res1), (parallel, res2) = dry_runs
+    reference, fields = (serial, res1) if ranks == 1 else (parallel, res2)
+    folder = tmp_path / "case"
+    box = {}
+    worker = threading.Thread(target=lambda: box.setdefault("r", run_case(case, folder, ranks=ranks, progress=False)))
+    worker.start()
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and worker.is_alive():
+        written = complete_times(case, folder, ranks)
+        if len(written) >= 2 and 0.2 < float(written[-1]) < 0.35 and (pid := _solver_pid(folder)):
+            os.kill(pid, signal.SIGKILL)
+            break
+        time.sleep(0.02)
+    worker.join(timeout=60)
+    assert box["r"].status == "failed" and "killed" in box["r"].reason
+    written = complete_times(case, folder, ranks)
+    assert resume_problem(replace(case, h0=0.9), folder) == "the case in the folder was written for other parameters"
+    if ranks == 1:  # the last write cut short: the run goes back one more
+        last = folder / written[-1] / "U.gz"
+        last.write_bytes(last.read_bytes()[:-20])
+        assert complete_times(case, folder, ranks) == written[:-1]
+        written = written[:-1]
+    assert resume_problem(case, folder) == ""
+    resumed = run_case(case, folder, progress=False, resume=True)  # on the ranks it was decomposed for
+    assert resumed.status == "ok", resumed.reason
+    assert resumed.ranks == ranks and resumed.resumed_at == [float(written[-1])]
+    assert resumed.steps == reference.steps
+    assert 0 < resumed.earlier_wall_s < resumed.wall_s and 0 < resumed.earlier_cpu_s < resumed.cpu_s
+    res = CaseFields(folder)
+    np.testing.assert_array_equal(res.times, fields.times)
+    for t in fields.times:
+        np.testing.assert_allclose(res.frame(t).alpha, fields.frame(t).alpha, rtol=0, atol=1e-7)
 
 
 @foam

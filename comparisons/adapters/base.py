@@ -88,7 +88,7 @@ class Estimate:
 @dataclass(frozen=True)
 class RunOptions:
     """Command-line options of a run; each adapter takes those it understands."""
-    resume: bool = False  # sph: continue from the last checkpoint
+    resume: bool = False  # continue a stopped run: SPH from its last checkpoint, VOF from its last write
     ranks: int = 0  # openfoam: MPI ranks (0 = the scene's)
     progress: bool | None = None  # a progress bar (None: when stderr is a terminal)
 

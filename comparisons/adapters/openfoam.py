@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -36,6 +36,7 @@ class FoamNotes(RunNotes):
     dx: float = math.nan  # the cell size used, along x and y
     dy: float = math.nan
     ranks: int = 1
+    resumed_at: list = field(default_factory=list)  # the simulated times it continued from (record: all segments)
     walls: str = "slip (bed and both end walls)"
     solver_wall_s: float = math.nan
     solver_cpu_s: float = math.nan
@@ -74,6 +75,7 @@ class OpenFOAMAdapter(Adapter):
     code_package = "openfoam_cases"
     notes_class = FoamNotes
     unsupported = {"moving_gate": "the generated case has no moving gate (no overset or moving mesh yet)"}
+    resumable = True  # from the last complete written time, on the ranks the case was decomposed for
 
     def resolution(self, scene: Scene) -> float:
         return self.settings(scene).cell_size(scene.h0)
@@ -108,26 +110,38 @@ class OpenFOAMAdapter(Adapter):
     def run(self, scene: Scene, folder: Path, options: RunOptions) -> RunOutput:
         """The case is written and run in `<folder>/case`. Fronts are taken at every written time (about
         scene.front_samples of them), profiles, interface and velocity at the scene's output times, which the
-        case writes exactly. Walls and bed are slip (the study's frictionless bed)."""
+        case writes exactly. Walls and bed are slip (the study's frictionless bed). With options.resume, a
+        stopped run continues from its last complete written time (openfoam_cases.runner)."""
         from openfoam_cases.case import CaseError
         from openfoam_cases.runner import FoamNotFound, run_case
         try:
             case = make_case(scene)
             progress = sys.stderr.isatty() if options.progress is None else options.progress
-            result = run_case(case, Path(folder) / "case", ranks=options.ranks or None, progress=progress)
+            ranks = None if options.resume else options.ranks or None  # a resumed case keeps its decomposition
+            result = run_case(case, Path(folder) / "case", ranks=ranks, progress=progress, resume=options.resume)
         except (CaseError, FoamNotFound) as exc:
             return RunOutput({}, FoamNotes(), steps=0, dof=0, failed=str(exc))
         notes = FoamNotes(
             resolution_m=case.dx, case=str(Path(folder) / "case"), cells=case.cells, nx=case.nx, ny=case.ny,
-            dx=case.dx, dy=case.dy, ranks=result.ranks, solver_wall_s=result.wall_s, solver_cpu_s=result.cpu_s,
+            dx=case.dx, dy=case.dy, ranks=result.ranks, resumed_at=result.resumed_at, solver_wall_s=result.wall_s,
+            solver_cpu_s=result.cpu_s,
             max_courant=_finite(result.max_courant), max_interface_courant=_finite(result.max_interface_courant),
             min_dt=_finite(result.min_dt), alpha_min=_finite(result.alpha_min), alpha_max=_finite(result.alpha_max))
         version = f"OpenFOAM {result.build}"
+        earlier = {"earlier_wall_s": result.earlier_wall_s, "earlier_cpu_s": result.earlier_cpu_s}
         if result.status != "ok":
             return RunOutput({}, notes, steps=result.steps, dof=case.cells, failed=result.reason,
-                             solver_version=version)
+                             solver_version=version, **earlier)
         tables = self._tables(scene, Path(folder) / "case", notes)
-        return RunOutput(tables, notes, steps=result.steps, dof=case.cells, solver_version=version)
+        return RunOutput(tables, notes, steps=result.steps, dof=case.cells, solver_version=version, **earlier)
+
+    def cannot_resume(self, scene: Scene, folder: Path) -> str:
+        from openfoam_cases.case import CaseError
+        from openfoam_cases.runner import resume_problem
+        try:
+            return resume_problem(make_case(scene), Path(folder) / "case")
+        except CaseError as exc:
+            return str(exc)
 
     def _tables(self, scene: Scene, case_folder: Path, notes: FoamNotes) -> dict[str, dict[str, np.ndarray]]:
         """The contract tables from the written fields; fills the notes' volume and output-time errors."""
