@@ -33,6 +33,8 @@ SIMULATED = tuple(name for name, a in REGISTRY.items() if not a.reference)  # th
 # than the study's 12 deg between its slopes above and below mid-depth), 5 % in a length, speed or share.
 CONVERGED_DEG = 5.0
 CONVERGED_REL = 0.05
+# Quantities whose converged value may be near zero, where a share of it bounds nothing: an absolute bound.
+CONVERGED_ABS = {"velocity_deficit": (0.01, "a third of the study's smallest deficit, 3.3 % at h1 = 5 m")}
 
 
 def has_tables(r: RunResult, *tables: str) -> bool:
@@ -157,7 +159,8 @@ CONVERGENCE = {
 def convergence_rows(channel: pd.DataFrame, near: pd.DataFrame) -> pd.DataFrame:
     """Every quantity of every scene, solver (and snapshot time) measured at two or more spacings: its values
     from the finest spacing down, their spread, the change between the two finest and whether that change is
-    within CONVERGED_DEG (angles) or CONVERGED_REL (the rest) of the finest value."""
+    within CONVERGED_DEG (angles), CONVERGED_ABS (quantities near zero) or CONVERGED_REL (the rest) of the finest
+    value."""
     rows = []
     for table, keys in ((channel, ["scene", "solver"]), (near, ["scene", "solver", "t_s"])):
         if table.empty:
@@ -171,7 +174,8 @@ def convergence_rows(channel: pd.DataFrame, near: pd.DataFrame) -> pd.DataFrame:
                     continue
                 v = group[quantity].to_numpy(float)
                 change = abs(v[1] - v[0])
-                bound = CONVERGED_DEG if angle else CONVERGED_REL * abs(v[0])
+                bound = (CONVERGED_DEG if angle else CONVERGED_ABS[quantity][0] if quantity in CONVERGED_ABS
+                         else CONVERGED_REL * abs(v[0]))
                 verdict = ("converged" if change <= bound else "not converged") if np.isfinite(change) else "no value"
                 rows.append({**dict(zip(keys, key if isinstance(key, tuple) else (key,))), "quantity": quantity,
                              "spacings_m": ", ".join(f"{d:g}" for d in group.spacing_m),

@@ -21,6 +21,7 @@ import pandas as pd
 
 from comparisons import interface_report as ir
 from comparisons.adapters import REGISTRY
+from comparisons.adapters.swe import solution
 from comparisons.report import DEFAULTS, STUDY_GRID, _flat, caption, error_rows, table1
 from comparisons.results import RunResult
 
@@ -42,9 +43,12 @@ NOT_MEASURABLE = {
                        "well as the downstream front",
     "wave_onset": "needs the time the plunging wave forms at each depth (the surface's first overturn behind the "
                   "gate)",
-    "bore_oscillations": "needs the amplitude of the surface's oscillation about SWE's behind the bore front (e.g. "
-                         "the RMS of eta - eta_SWE over a few depths behind it)",
 }
+# The surface near the bore (section 5): its standard deviation over NEAR_BORE_DEPTHS behind the run's own bore
+# front (in uniform-state depths h2; the bore's face, within one h2, left out) against the same over the middle of
+# SWE's uniform state farther behind, where the flow is quiet; seen when the first is OSCILLATING times the second.
+NEAR_BORE_DEPTHS = (1.0, 6.0)
+OSCILLATING = 2.0
 
 
 def numbers() -> pd.DataFrame:
@@ -297,6 +301,39 @@ def vof_over_sph_cpu(store: Store, row) -> Ours:
     return Ours(_listed(values, row.unit), values)
 
 
+def bore_oscillation(r: RunResult) -> tuple[float, float]:
+    """(standard deviation of the surface over NEAR_BORE_DEPTHS behind the bore front, the same over the rest of
+    the middle half of SWE's uniform state), both over the bore height h2 - h1, at the last output time."""
+    from comparisons.extract import front_from_profile
+    from comparisons.interfaces import uniform_state_window
+    s = r.run.scene
+    swe = solution(s)
+    if "profiles" not in r.tables:
+        raise NoValue(f"not measurable here ({where(r)} has no profiles)")
+    p = r.tables["profiles"]
+    p = p[np.isclose(p.t, s.end_time, rtol=0, atol=1e-9)]
+    x, eta = p.x.to_numpy(float), p.eta.to_numpy(float)
+    x_bore, h2 = front_from_profile(x, eta, s.h0, s.h1), swe.h2
+    near = (x >= x_bore - NEAR_BORE_DEPTHS[1] * h2) & (x <= x_bore - NEAR_BORE_DEPTHS[0] * h2)
+    lo, hi = uniform_state_window(swe, s.end_time)
+    quiet = (x >= lo) & (x <= min(hi, x_bore - NEAR_BORE_DEPTHS[1] * h2))
+    if near.sum() < 3 or quiet.sum() < 3:
+        raise NoValue(f"not measurable here ({where(r)}: too few profile points behind the bore)")
+    return float(np.std(eta[near])) / (h2 - s.h1), float(np.std(eta[quiet])) / (h2 - s.h1)
+
+
+def bore_oscillations(store: Store, row) -> Ours:
+    """Seen when at every depth the surface near the bore varies OSCILLATING times as much as in the quiet
+    uniform state behind it (`bore_oscillation`); SWE's surface is flat in both."""
+    texts, seen, values = [], True, {}
+    for case in row.cases:
+        near, quiet = bore_oscillation(store.finest(case, row.solvers))
+        seen &= near > 0 and near >= OSCILLATING * quiet
+        values[case] = near
+        texts.append(f"{case}: {near:.3g} near the bore, {quiet:.3g} behind it")
+    return Ours("surface standard deviation over the bore height, " + "; ".join(texts), values, bool(seen))
+
+
 def _channel(store: Store, r: RunResult, column: str) -> float:
     v = float(_one(store.channel, r, "share field").iloc[0][column])
     if column == "equilibrium_time_s" and math.isnan(v):
@@ -367,6 +404,7 @@ MEASURES = {
     "normalised_slope_spread_deg": normalised_spread,
     "top_milder": top_milder,
     "interface_bed_height_m": bed_height,
+    "bore_oscillations": bore_oscillations,
 }
 
 

@@ -815,7 +815,9 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
         doc.heading("The interface measurements' own convergence")
         doc.text("Each quantity at every spacing a scene was run at, finest first: the spread, the change between "
                  f"the two finest spacings, and the verdict: converged when that change is within "
-                 f"{ir.CONVERGED_DEG:g}° for an angle or {ir.CONVERGED_REL:.0%} of the finest value otherwise. A "
+                 f"{ir.CONVERGED_DEG:g}° for an angle, "
+                 + "".join(f"{b:g} for {q} ({why}), " for q, (b, why) in ir.CONVERGED_ABS.items())
+                 + f"{ir.CONVERGED_REL:.0%} of the finest value otherwise. A "
                  "smoothing_m that differs between spacings marks runs coarser than the scene's L.")
         doc.table(conv, "interface_convergence", "Spread of every interface quantity across spacings. "
                   + caption(_flat(results, conv.scene), version))

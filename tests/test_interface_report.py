@@ -88,6 +88,13 @@ def test_convergence_table_of_exact_data_at_two_spacings():
     rows.loc[rows.spacing_m == 0.25, "slope_above_deg"] += 6.0
     shifted = convergence_rows(rows, pd.DataFrame())
     assert shifted[shifted.quantity == "slope_above_deg"].verdict.iloc[0] == "not converged"
+    # a deficit near zero is bounded absolutely: 0.2 % against 0.1 % agrees (a relative bound would say not);
+    # 0.1 % against 1.2 % does not
+    for coarse_deficit, verdict in ((0.002, "converged"), (0.012, "not converged")):
+        rows.loc[rows.spacing_m == 0.125, "velocity_deficit"] = 0.001
+        rows.loc[rows.spacing_m == 0.25, "velocity_deficit"] = coarse_deficit
+        row = convergence_rows(rows, pd.DataFrame()).set_index("quantity").loc["velocity_deficit"]
+        assert row.verdict == verdict and row.bound == pytest.approx(0.01), coarse_deficit
 
 
 def test_runs_without_an_interface_give_no_row():

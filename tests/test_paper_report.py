@@ -3,6 +3,7 @@ verdicts on the committed stores and on synthetic runs with known answers, and t
 import math
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -128,3 +129,27 @@ def test_report_writes_the_section_and_its_csv(tmp_path):
     assert "## The study against here" in md
     table = pd.read_csv(index.parent / "study_against_here.csv")
     assert list(table.id) == list(numbers().id) and table.verdict.notna().all()
+
+
+@pytest.mark.parametrize("amplitude, seen", [(0.0, False), (0.1, True)])
+def test_oscillations_near_the_bore_are_seen_only_where_the_surface_oscillates(amplitude, seen):
+    """Section 5's six depths with SWE's exact surface at 50 s, plus (or not) a wave of `amplitude` bore heights
+    over the six depths h2 behind the bore: its standard deviation there is amplitude / sqrt(2) of the bore
+    height (a whole number of wavelengths), against none in the quiet uniform state behind."""
+    from comparisons.adapters.swe import solution
+    from comparisons.paper_report import bore_oscillation
+    results = []
+    for h1 in ("2", "3", "4", "5", "6", "7"):
+        r = _result("sec5", f"sec5_channel_h1_{h1}", "sph", dt=0.0004, alpha=0.1, density_diffusion=0.1)
+        s, swe = r.run.scene, solution(r.run.scene)
+        x = np.arange(0.0, s.length, 0.05)
+        eta = swe.depth(x, s.end_time)
+        x_bore, h2 = float(swe.front(s.end_time)), swe.h2
+        behind = (x > x_bore - 6 * h2) & (x < x_bore)
+        eta[behind] += amplitude * (h2 - s.h1) * np.sin(2 * np.pi * (x_bore - x[behind]) / h2)
+        r.tables["profiles"] = pd.DataFrame({"t": s.end_time, "x": x, "eta": eta})
+        near, quiet = bore_oscillation(r)
+        assert near == pytest.approx(amplitude / np.sqrt(2), abs=0.003) and quiet < 1e-9
+        results.append(r)
+    row = study_rows(results, code_version()).set_index("id").loc["s5_oscillations"]
+    assert row.verdict == ("reproduced (seen)" if seen else "differs (not seen)")
