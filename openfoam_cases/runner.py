@@ -279,18 +279,21 @@ def _field_complete(path: Path) -> bool:
     return False
 
 
-def complete_times(case: DamBreakCase, folder: Path, ranks: int) -> list[str]:
-    """The written times after 0 that every root holds in full (each restart field ending with its closing
-    comment, and uniform/time), earliest first."""
+def last_complete_time(case: DamBreakCase, folder: Path, ranks: int, among=None) -> str | None:
+    """The latest written time after 0 (of `among`, when given) that every root holds in full: each restart field
+    ending with its closing comment, and uniform/time. Looked at from the latest back, so that a long run's
+    earlier writes are not read."""
     fields = RESTART_FIELDS + (TRACERS if case.tracer else ())
     roots = _roots(folder, ranks)
     common = set(_time_folders(roots[0]))
     for root in roots[1:]:
         common &= set(_time_folders(root))
-    done = [name for name in common if float(name) > 0 and all(
-        any((root / name / "uniform" / t).is_file() for t in ("time", "time.gz"))
-        and all(_field_complete(root / name / f) for f in fields) for root in roots)]
-    return sorted(done, key=float)
+    for name in sorted((n for n in common if float(n) > 0 and (among is None or n in among)), key=float,
+                       reverse=True):
+        if all(any((root / name / "uniform" / t).is_file() for t in ("time", "time.gz"))
+               and all(_field_complete(root / name / f) for f in fields) for root in roots):
+            return name
+    return None
 
 
 def _read_progress(folder: Path) -> dict | None:
@@ -310,10 +313,10 @@ def restart_time(case: DamBreakCase, folder: Path) -> tuple[str, dict] | str:
         return f"the case was decomposed for {progress.get('ranks')} rank(s), this run has {case.settings.ranks}"
     if progress.get("case") != case_digest(case):
         return "the case in the folder was written for other parameters"
-    costed = [name for name in complete_times(case, folder, case.settings.ranks) if name in progress.get("writes", {})]
-    if not costed:
+    latest = last_complete_time(case, folder, case.settings.ranks, progress.get("writes", {}))
+    if latest is None:
         return "no written time is complete (the solver was stopped before its first write)"
-    return costed[-1], progress
+    return latest, progress
 
 
 def resume_ranks(folder: str | os.PathLike) -> int | None:

@@ -25,7 +25,7 @@ from comparisons.scene import load_scene
 from openfoam_cases.case import TRACERS, CaseError, DamBreakCase, write_case
 from openfoam_cases.config import FoamSettings
 from openfoam_cases.reader import CaseFields, depth, water_volume
-from openfoam_cases.runner import FoamNotFound, complete_times, foam_environment, resume_problem, run_case
+from openfoam_cases.runner import FoamNotFound, foam_environment, last_complete_time, resume_problem, run_case
 from conftest import HAVE_FOAM, NO_FOAM
 from swe import DamBreak
 
@@ -372,19 +372,20 @@ def test_a_stopped_run_resumes_from_its_last_complete_write_to_the_uninterrupted
     worker.start()
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and worker.is_alive():
-        written = complete_times(case, folder, ranks)
-        if len(written) >= 2 and 0.2 < float(written[-1]) < 0.35 and (pid := _solver_pid(folder)):
+        latest = last_complete_time(case, folder, ranks)
+        if latest and 0.2 < float(latest) < 0.35 and (pid := _solver_pid(folder)):
             os.kill(pid, signal.SIGKILL)
             break
         time.sleep(0.02)
     worker.join(timeout=60)
     assert box["r"].status == "failed" and "killed" in box["r"].reason
-    written = complete_times(case, folder, ranks)
+    written = sorted((d.name for d in (folder if ranks == 1 else folder / "processor0").glob("0.*")), key=float)
+    written = written[: written.index(last_complete_time(case, folder, ranks)) + 1]
     assert resume_problem(replace(case, h0=0.9), folder) == "the case in the folder was written for other parameters"
     if ranks == 1:  # the last write cut short: the run goes back one more
         last = folder / written[-1] / "U.gz"
         last.write_bytes(last.read_bytes()[:-20])
-        assert complete_times(case, folder, ranks) == written[:-1]
+        assert last_complete_time(case, folder, ranks) == written[-2]
         written = written[:-1]
     assert resume_problem(case, folder) == ""
     resumed = run_case(case, folder, progress=False, resume=True)  # on the ranks it was decomposed for
