@@ -348,6 +348,19 @@ def load_scene(path: str | os.PathLike, overrides: dict | None = None, solvers: 
     return scene_from_data(Path(path), read_scene_file(path), overrides, solvers, limits)
 
 
+def _time_window(col: Collector, key: str, window, end: float | None) -> bool:
+    """Check a [t0, t1] window of the scene file (0 <= t0 < t1 <= end); True when one is given and valid."""
+    if not window:
+        return False
+    if len(window) != 2 or window[1] <= window[0] or window[0] < 0:
+        col.bad(key, window, "must be [t0, t1] with 0 <= t0 < t1")
+    elif end is not None and window[1] > end:
+        col.bad(key, window, f"must end by output.end_time ({end})")
+    else:
+        return True
+    return False
+
+
 def scene_from_data(path: Path, raw: dict, overrides: dict | None = None, solvers: tuple[str, ...] = SOLVERS,
                     limits: bool = True) -> Scene:
     """Check the tables `raw` of the scene file `path`, with `overrides` (nested tables of scene keys, e.g.
@@ -412,11 +425,7 @@ def scene_from_data(path: Path, raw: dict, overrides: dict | None = None, solver
     if "interface" in quantities and h1 == 0.0:
         col.bad("output.quantities", quantities, "'interface' needs tail water (water.h1 > 0)")
     window = reference.get("window")
-    if window:
-        if len(window) != 2 or window[1] <= window[0] or window[0] < 0:
-            col.bad("reference.window", window, "must be [t0, t1] with 0 <= t0 < t1")
-        elif end is not None and window[1] > end:
-            col.bad("reference.window", window, f"must end by output.end_time ({end})")
+    _time_window(col, "reference.window", window, end)
     probes = output.get("probes") or []
     for probe in probes:
         if len(probe) != 2:
@@ -425,13 +434,8 @@ def scene_from_data(path: Path, raw: dict, overrides: dict | None = None, solver
             col.bad("output.probes", probe, f"must lie in the tank, 0 <= x <= tank.length ({L}), 0 <= y <= "
                     f"tank.height ({H})")
     pressure_window = reference.get("pressure_window")
-    if pressure_window:
-        if len(pressure_window) != 2 or pressure_window[1] <= pressure_window[0] or pressure_window[0] < 0:
-            col.bad("reference.pressure_window", pressure_window, "must be [t0, t1] with 0 <= t0 < t1")
-        elif end is not None and pressure_window[1] > end:
-            col.bad("reference.pressure_window", pressure_window, f"must end by output.end_time ({end})")
-        elif not probes:
-            col.bad("reference.pressure_window", pressure_window, "needs output.probes")
+    if _time_window(col, "reference.pressure_window", pressure_window, end) and not probes:
+        col.bad("reference.pressure_window", pressure_window, "needs output.probes")
     if reference.get("front") == "experiment" and not reference.get("experiment"):
         col.bad("reference.front", "experiment", "needs reference.experiment naming the data set")
     experiment = reference.get("experiment")

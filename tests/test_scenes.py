@@ -74,6 +74,11 @@ BAD = [
     ('"front", "interface"]', '"front", "vorticity"]', "output.quantities", "one of"),
     ("h1 = 0.1", "h1 = 0.0", "output.quantities", "needs tail water"),
     ('source = "test"', 'source = "test"\ncolour = "blue"', "colour", "unknown key"),
+    ("dr = 0.05", "dr = 0.05\n[reference]\nwindow = [0.6, 0.2]", "reference.window", "0 <= t0 < t1"),
+    ("dr = 0.05", "dr = 0.05\n[reference]\nwindow = [0.2, 1.5]", "reference.window", "end by output.end_time"),
+    ("dr = 0.05", "dr = 0.05\n[reference]\npressure_window = [0.2]", "reference.pressure_window", "0 <= t0 < t1"),
+    ("dr = 0.05", "dr = 0.05\n[reference]\npressure_window = [0.2, 0.6]", "reference.pressure_window",
+     "needs output.probes"),
 ]
 
 
