@@ -37,6 +37,11 @@ Near field (section 4, Figures 5-7), at each snapshot, on the same field:
 - tail share of the plunging front: the tail-water share of the water above h1 within h0 behind the front;
 - surface layer: the longest run of columns upstream of the front whose top is tail water (psi < 0.5) lying on
   reservoir water, its length and its mean thickness (from the surface down to the highest reservoir point).
+Overturning (sections 3 and 4: a front that breaks, a plunging wave that forms), on the same field's water
+(phi >= 0.5): the surface overhangs where, in one column, air lies below water of the main body (the largest
+connected wet region, so that a detached splash does not count), by at least the smoothing length L (two grid
+points: thinner air is below what the field resolves); the overhang is the column with the deepest such air, its x
+and that depth.
 """
 from __future__ import annotations
 
@@ -389,3 +394,30 @@ def near_field(t: float, g: ShareGrid, x_front: float, h0: float, h1: float) -> 
     return NearField(t=float(t), inclination_deg=incl, front_x=float(x_front),
                      tail_share_front=tail_share_front(g, x_front, h0, h1), layer_length=length,
                      layer_thickness=thickness)
+
+
+# --- overturning (sections 3 and 4) -----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Overhang:
+    """Where the surface overhangs air (module docstring): the column and the depth of air under its water."""
+    x: float
+    air_depth: float
+
+
+def overhang(g: ShareGrid) -> Overhang | None:
+    """The deepest air under main-body water in one column of the field; None where no column has any."""
+    from scipy.ndimage import label
+    wet = g.wet
+    labels, n = label(wet)
+    if n == 0:
+        return None
+    main = labels == 1 + int(np.argmax(np.bincount(labels.ravel())[1:]))
+    best = None
+    for c in range(g.x.size):
+        rows = np.nonzero(main[:, c])[0]
+        if rows.size == 0:
+            continue
+        air = int((~wet[: rows[-1], c]).sum())  # dry points below the column's highest main-body water
+        if air >= 2 and (best is None or air > best[1]):  # 2 grid points: the smoothing length
+            best = (c, air)
+    return None if best is None else Overhang(float(g.x[best[0]]), best[1] * g.spacing)

@@ -22,6 +22,8 @@ import pandas as pd
 from comparisons import interface_report as ir
 from comparisons.adapters import REGISTRY
 from comparisons.adapters.swe import solution
+from comparisons.extract import front_from_profile
+from comparisons.interfaces import Overhang, overhang, share_at, uniform_state_window
 from comparisons.report import DEFAULTS, STUDY_GRID, _flat, caption, error_rows, table1
 from comparisons.results import RunResult
 
@@ -37,12 +39,8 @@ NOT_MEASURABLE = {
                                    "comparisons/data does not hold, to set the frictionless front against",
     "jet_shape": "needs a detector of the jet's shape: tail water lifted over the plunging reservoir water on "
                  "both sides of its head, from the particles or the share field",
-    "breaking_time": "needs the time the front's surface first overturns (a surface with two heights in one "
-                     "column ahead of the bore)",
     "wave_directions": "needs the positions over time of the waves leaving the impact zone, the upstream one as "
                        "well as the downstream front",
-    "wave_onset": "needs the time the plunging wave forms at each depth (the surface's first overturn behind the "
-                  "gate)",
 }
 # The surface near the bore (section 5): its standard deviation over NEAR_BORE_DEPTHS behind the run's own bore
 # front (in uniform-state depths h2; the bore's face, within one h2, left out) against the same over the middle of
@@ -304,8 +302,6 @@ def vof_over_sph_cpu(store: Store, row) -> Ours:
 def bore_oscillation(r: RunResult) -> tuple[float, float]:
     """(standard deviation of the surface over NEAR_BORE_DEPTHS behind the bore front, the same over the rest of
     the middle half of SWE's uniform state), both over the bore height h2 - h1, at the last output time."""
-    from comparisons.extract import front_from_profile
-    from comparisons.interfaces import uniform_state_window
     s = r.run.scene
     swe = solution(s)
     if "profiles" not in r.tables:
@@ -332,6 +328,53 @@ def bore_oscillations(store: Store, row) -> Ours:
         values[case] = near
         texts.append(f"{case}: {near:.3g} near the bore, {quiet:.3g} behind it")
     return Ours("surface standard deviation over the bore height, " + "; ".join(texts), values, bool(seen))
+
+
+def overhangs(r: RunResult) -> dict[float, Overhang]:
+    """Output time -> where the surface overhangs air then (interfaces.overhang, on the run's share field)."""
+    if "share" not in r.tables:
+        raise NoValue(f"not measurable here ({where(r)} has no share field)")
+    out = {}
+    for t in r.run.scene.times:
+        g = share_at(r.tables["share"], t)
+        if g is not None and (o := overhang(g)) is not None:
+            out[float(t)] = o
+    return out
+
+
+def _overhang_text(found: dict) -> str:
+    return "; ".join(f"{t:g} s at x = {o.x:.3g} m over {o.air_depth:.2g} m of air" for t, o in found.items()) \
+        or "none"
+
+
+def overturned_by(store: Store, row) -> Ours:
+    """Seen when the surface overhangs air at some output time up to the row's time (the output times are the
+    study's snapshots: they say 'by then', not when)."""
+    texts, seen = [], True
+    for case in row.cases:
+        found = {t: o for t, o in overhangs(store.finest(case, row.solvers)).items() if t <= row.time_s + 1e-9}
+        seen &= bool(found)
+        texts.append(f"{case}: overhang at " + _overhang_text(found))
+    return Ours("; ".join(texts), {}, seen)
+
+
+def wave_onset(store: Store, row) -> Ours:
+    """The first output time with an overhang at each depth (cases by h1); seen when no deeper layer's comes
+    sooner and the deepest's comes later than the shallowest's. Not measurable when two depths already overhang at
+    the first output time (the onset came before it) or one never does."""
+    first = {}
+    for case in row.cases:
+        r = store.finest(case, row.solvers)
+        found = overhangs(r)
+        if not found:
+            raise NoValue(f"not measurable here ({where(r)}: the surface never overhangs at the output times)")
+        first[case] = min(found)
+    t0 = min(min(store.finest(c, row.solvers).run.scene.times) for c in row.cases)
+    if sum(abs(t - t0) < 1e-9 for t in first.values()) > 1:
+        raise NoValue(f"not measurable here (the surface overhangs at the first output time, {t0:g} s, at several "
+                      f"depths: {_listed(first, 's')})")
+    t = list(first.values())
+    return Ours("first overhang at " + _listed(first, "s"), first, bool(np.all(np.diff(t) >= 0) and t[-1] > t[0]))
 
 
 def _channel(store: Store, r: RunResult, column: str) -> float:
@@ -405,6 +448,8 @@ MEASURES = {
     "top_milder": top_milder,
     "interface_bed_height_m": bed_height,
     "bore_oscillations": bore_oscillations,
+    "overturned_by": overturned_by,
+    "wave_onset": wave_onset,
 }
 
 

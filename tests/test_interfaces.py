@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from comparisons.interfaces import (behind_bore_velocity, contact_speed, equilibrium_time, near_field,
+from comparisons.interfaces import (behind_bore_velocity, overhang, contact_speed, equilibrium_time, near_field,
                                     resample, shape, shape_of_line, share_at, shapes, surface_layer, tail_share_front, uniform_state_window)
 from comparisons.share import cell_samples, share_field, share_table
 from swe.dambreak import DamBreak
@@ -179,3 +179,25 @@ def test_surface_layer_and_front_share_of_a_known_field():
     nf = near_field(0.0, g, 1.0, h0, h1)
     assert nf.layer_length == length and math.isfinite(nf.inclination_deg)
 
+
+
+@pytest.mark.parametrize("jet, splash, air", [(True, False, 1.5), (False, True, None), (False, False, None)])
+def test_overhang_of_a_plunging_jet_and_not_of_a_splash(jet, splash, air):
+    """Water 5 m deep with (or not) a jet from a wall of water at x = 18-20 m reaching out to x = 26 m at 6.5-8 m,
+    over 1.5 m of air: found at x in 20-26 m with its air depth within L; a detached splash above the surface and a
+    flat surface have none (each inside the mixing zone, which the share field covers)."""
+    dr = 0.1
+    X, Y = np.meshgrid((np.arange(600) + 0.5) * dr, (np.arange(90) + 0.5) * dr)
+    water = Y < 5.0
+    if jet:
+        water |= ((X > 18.0) & (X < 20.0) & (Y < 8.0)) | ((X > 18.0) & (X < 26.0) & (Y > 6.5) & (Y < 8.0))
+    if splash:
+        water |= (X > 40.0) & (X < 42.0) & (Y > 6.5) & (Y < 8.0)
+    x, y = X[water], Y[water]
+    reservoir = y > 5.5 if jet or splash else x < 30.0  # the jet and the splash of reservoir water over tail water:
+    # their columns hold both bodies, inside the mixing zone the share field covers
+    found = overhang(measured(x, y, np.full(x.size, dr * dr), reservoir.astype(float)))
+    if air is None:
+        assert found is None
+    else:
+        assert 20.0 < found.x < 26.0 and abs(found.air_depth - air) <= L

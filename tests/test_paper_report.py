@@ -153,3 +153,40 @@ def test_oscillations_near_the_bore_are_seen_only_where_the_surface_oscillates(a
         results.append(r)
     row = study_rows(results, code_version()).set_index("id").loc["s5_oscillations"]
     assert row.verdict == ("reproduced (seen)" if seen else "differs (not seen)")
+
+
+def jet_share(t: float, jet: bool, scale: float) -> pd.DataFrame:
+    """A share table at time t on a grid of 0.25 scale (the field's L/2 for L = 0.5 scale): water 5 scale deep of
+    tail water, with (or not) a jet of reservoir water 1.5 scale above the surface reaching out from a wall of
+    water (tests/test_interfaces.py draws the same at 1 m); air points are not stored."""
+    X, Y = np.meshgrid(np.arange(240) * 0.25 * scale, np.arange(36) * 0.25 * scale)
+    water = Y < 5.0 * scale
+    if jet:
+        water |= ((X >= 18 * scale) & (X < 20 * scale) & (Y < 8 * scale)) | (
+            (X >= 18 * scale) & (X < 26 * scale) & (Y >= 6.5 * scale) & (Y < 8 * scale))
+    return pd.DataFrame({"t": t, "x": X[water], "y": Y[water], "phi": 1.0, "psi": (Y[water] > 5.5 * scale) * 1.0})
+
+
+@pytest.mark.parametrize("jet_at, expected", [((4.0,), "reproduced (seen)"), ((), "differs (not seen)"),
+                                              ((9.0,), "differs (not seen)")])
+def test_the_front_has_broken_by_6_6_s_when_its_surface_overhangs_by_then(jet_at, expected):
+    r = _result("study", "sec3_wet_bed_h1_1.0", "sph", dt=0.0002, **STUDY)
+    r.tables["share"] = pd.concat([jet_share(t, t in jet_at, 1.0) for t in r.run.scene.times])
+    row = study_rows([r], code_version()).set_index("id").loc["s3_breaking"]
+    assert row.verdict == expected
+    assert ("4 s at x = " in row.ours) == (4.0 in jet_at)
+
+
+@pytest.mark.parametrize("onsets, expected", [((0.2, 0.25, 0.3), "reproduced (seen)"),
+                                              ((0.3, 0.25, 0.3), "differs (not seen)"),
+                                              ((0.15, 0.15, 0.3), "not measurable here (the surface overhangs at "
+                                                                  "the first output time, 0.15 s")])
+def test_the_wave_forms_later_in_deeper_tail_water(onsets, expected):
+    """Section 4's three deeper layers with a jet from the given times on (L = 2.5 mm)."""
+    results = []
+    for h1, onset in zip(("0.030", "0.058", "0.070"), onsets):
+        r = _result("sec4", f"sec4_mixing_h1_{h1}", "sph", dt=0.00005, **STUDY)
+        r.tables["share"] = pd.concat([jet_share(t, t >= onset, 0.005) for t in r.run.scene.times])
+        results.append(r)
+    row = study_rows(results, code_version()).set_index("id").loc["s4_wave_later"]
+    assert row.verdict.startswith(expected), row.verdict
