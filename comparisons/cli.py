@@ -87,7 +87,7 @@ def cmd_status(args) -> int:
     from comparisons.machine import calibration_seconds
     campaign = load_campaign(args.campaign, limits=False)
     model = CostModel.fitted(Path(args.store), calibration_seconds()).scaled(campaign, Path(args.store))
-    rows = status(campaign, Path(args.store), model)
+    rows = status(campaign, Path(args.store), model, Path(args.out))
     need = [r for r in rows if r.state not in ("current", "failed-result", "not-applicable")]
     for r in rows:
         cost = f"{r.estimate_s:10.0f} CPU s" if r.estimate_s else " " * 16
@@ -238,6 +238,7 @@ def main(argv=None) -> int:
                        "and the expected cost of each run it needs")
     p.add_argument("campaign")
     p.add_argument("--store", default="results", help=STORE_HELP)
+    p.add_argument("--out", default="runs", help="runs folder, where stopped runs wait to resume (default runs/)")
     p.set_defaults(func=cmd_status)
     p = sub.add_parser("report", help="write reports/<campaign>/index.md and index.html from the results store")
     p.add_argument("campaign")

@@ -185,9 +185,17 @@ class EntryStatus:
     estimate_s: float  # expected CPU seconds of the run it needs (0 when current)
 
 
-def status(campaign: Campaign, store: Path, model: CostModel) -> list[EntryStatus]:
+def left_share(run: Run, out: Path | None) -> float:
+    """The share of a run still to do: 1, less what a stopped run in the runs folder `out` has done and a resume
+    keeps (Adapter.done_share)."""
+    folder = None if out is None else run.folder(out)
+    return 1.0 - REGISTRY[run.solver].done_share(run.scene, folder) if folder and _resumable(run, folder) else 1.0
+
+
+def status(campaign: Campaign, store: Path, model: CostModel, runs: Path | None = None) -> list[EntryStatus]:
     """Every run's entry in the store: current, stale (by which code version or scene digest), missing or
-    failed (with its reason), and the cost model's CPU seconds of each run that is needed."""
+    failed (with its reason), and the cost model's CPU seconds of each run that is needed (less what a stopped
+    run in the runs folder `runs` has done, which a resume keeps)."""
     now = {s: code_version(s) for s in SOLVERS}
     versions = {s: accepted_versions(store, s, now[s]) for s in SOLVERS}
     twins = _current_entries(store, versions)
@@ -195,8 +203,10 @@ def status(campaign: Campaign, store: Path, model: CostModel) -> list[EntryStatu
     for run in campaign.runs:
         entry = run.folder(store)
         twin = twins.get((run.solver, run.scene.digest(run.solver)))
-        need = 0.0 if twin else model.cpu_seconds(run)
+        left = 1.0 if twin else left_share(run, runs)
+        need = 0.0 if twin else model.cpu_seconds(run) * left
         copy = f"; validate copies it from {twin.relative_to(store)}" if twin else ""
+        copy += f"; resumes from {1 - left:.0%} done" if left < 1.0 else ""
         try:
             record, _ = read_run(entry)
         except OutputError as exc:
@@ -461,7 +471,7 @@ def validate(campaign: Campaign, out: str | os.PathLike = "runs", store: str | o
         return [outcomes[r.label] for r in campaign.runs]
     model = CostModel.fitted(store, calibration_seconds()).scaled(campaign, store)
     threads = worker_threads(jobs)
-    seconds = {r.label: model.cpu_seconds(r) / threads for r in todo}
+    seconds = {r.label: model.cpu_seconds(r) * left_share(r, out) / threads for r in todo}
     with dask_client(jobs, scheduler) as client:
         workers = sum(client.nthreads().values()) or jobs
         chosen = plan(todo, seconds, workers, budget_s)

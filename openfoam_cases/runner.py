@@ -325,13 +325,24 @@ def resume_ranks(folder: str | os.PathLike) -> int | None:
     return progress.get("ranks") if progress else None
 
 
+def _restart(case: DamBreakCase, folder: str | os.PathLike) -> tuple[str, dict] | str:
+    """`restart_time` on the ranks the run in `folder` was decomposed for."""
+    folder = Path(folder).resolve()
+    ranks = resume_ranks(folder) or case.settings.ranks
+    return restart_time(replace(case, settings=replace(case.settings, ranks=ranks)), folder)
+
+
 def resume_problem(case: DamBreakCase, folder: str | os.PathLike) -> str:
     """Why the stopped run of `case` in `folder` cannot be continued on the ranks it was decomposed for ("" when
     it can)."""
-    folder = Path(folder).resolve()
-    ranks = resume_ranks(folder) or case.settings.ranks
-    found = restart_time(replace(case, settings=replace(case.settings, ranks=ranks)), folder)
+    found = _restart(case, folder)
     return found if isinstance(found, str) else ""
+
+
+def resume_point(case: DamBreakCase, folder: str | os.PathLike) -> float | None:
+    """The simulated time the stopped run of `case` in `folder` would continue from (None when it cannot)."""
+    found = _restart(case, folder)
+    return None if isinstance(found, str) else float(found[0])
 
 
 def _discard_after(folder: Path, ranks: int, latest: str) -> None:

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from comparisons.campaign import CampaignError, Run, load_campaign
-from comparisons.execution import MIN_SEGMENT_S, plan, validate
+from comparisons.execution import MIN_SEGMENT_S, CostModel, plan, status, validate
 from comparisons.check import checks
 from comparisons.cli import main
 from comparisons.contract import RunRecord, read_run, write_run
@@ -260,6 +260,10 @@ def test_a_killed_campaign_resumes_its_vof_run_from_the_last_write_to_the_uninte
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
     assert costed_past(case, 0.6) and not any(case.glob("1"))
+    model = CostModel.fitted(ROOT / "results", 0.05)  # the committed store's fit: any will do
+    [vof] = [e for e in status(load_campaign(path), store, model, out) if e.run.solver == "openfoam"]
+    done = 1.0 - vof.estimate_s / model.cpu_seconds(vof.run)  # what is left is what the resume does not redo
+    assert 0.6 < done < 1.0 and f"resumes from {done:.0%} done" in vof.detail
     resumed = {o.run.solver: o for o in validate(load_campaign(path), out, store=store, jobs=2, progress=False)}
     straight = {o.run.solver: o for o in validate(load_campaign(path), tmp_path / "runs2", store=tmp_path / "store2",
                                                    jobs=2, progress=False)}

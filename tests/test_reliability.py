@@ -16,8 +16,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from comparisons import cli
+from comparisons.adapters import REGISTRY
 from comparisons.contract import OutputError, read_run
-from comparisons.scene import is_folder_name
+from comparisons.scene import is_folder_name, load_scene
 
 SCENE = """
 name = "{name}"
@@ -249,11 +250,13 @@ def test_sigterm_leaves_a_failed_record_and_a_resumed_run_says_so(tmp_path):
     record = json.loads((folder / "run.json").read_text())
     assert record["status"] == "failed" and "interrupted" in record["reason"]
     first_wall = record["wall_s"]
+    done = REGISTRY["sph"].done_share(load_scene(scene), folder)  # what a campaign's cost estimate leaves out
+    assert 0 < done < 1
     resumed = run_sph(scene, out, "--resume")
     assert resumed.returncode == 0, resumed.stderr
     record, _ = read_run(folder)
     assert record.status == "ok" and record.notes["segments"] == 2 and len(record.notes["resumed_at"]) == 1
-    assert 0 < record.notes["resumed_at"][0] < 0.3
+    assert record.notes["resumed_at"][0] == pytest.approx(done * 0.3)
     assert record.wall_s > 0.5 * first_wall  # the earlier segment's time up to its checkpoint is counted
 
 

@@ -157,6 +157,11 @@ class Adapter(ABC):
         """Why a run of `scene` in `folder` cannot be resumed ("" when it can; only for a `resumable` solver)."""
         return "" if self.resumable else f"the {self.label} solver cannot resume a run"
 
+    def done_share(self, scene: Scene, folder: Path) -> float:
+        """The share of `scene`'s simulated time that the stopped run in `folder` has done and a resume keeps (0
+        when none; an estimate for the cost of what is left, the resume itself checks more)."""
+        return 0.0
+
     def notes(self, record_notes: dict[str, Any]) -> RunNotes:
         """A run record's notes as this solver's typed notes."""
         return self.notes_class.from_dict(record_notes)

@@ -135,6 +135,16 @@ class OpenFOAMAdapter(Adapter):
         tables = self._tables(scene, Path(folder) / "case", notes)
         return RunOutput(tables, notes, steps=result.steps, dof=case.cells, solver_version=version, **earlier)
 
+    def done_share(self, scene: Scene, folder: Path) -> float:
+        """The last complete written time a resume would continue from, over the end time."""
+        from openfoam_cases.case import CaseError
+        from openfoam_cases.runner import resume_point
+        try:
+            t = resume_point(make_case(scene), Path(folder) / "case")
+        except CaseError:
+            return 0.0
+        return 0.0 if t is None else min(1.0, t / scene.end_time)
+
     def cannot_resume(self, scene: Scene, folder: Path) -> str:
         from openfoam_cases.case import CaseError
         from openfoam_cases.runner import resume_problem

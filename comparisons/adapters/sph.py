@@ -195,3 +195,12 @@ class SPHAdapter(Adapter):
     def cannot_resume(self, scene: Scene, folder: Path) -> str:
         from sph.simulate import check_resume
         return check_resume(problem(scene), folder)
+
+    def done_share(self, scene: Scene, folder: Path) -> float:
+        """The checkpoint's simulated time over the end time (its scalars only: the particles are not read)."""
+        from sph.record import CHECKPOINT
+        try:
+            with np.load(Path(folder) / CHECKPOINT) as data:
+                return min(1.0, float(data["scalars"][0]) / scene.end_time)
+        except (OSError, ValueError, KeyError, IndexError):
+            return 0.0
