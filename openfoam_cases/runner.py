@@ -272,7 +272,8 @@ def _field_complete(path: Path) -> bool:
     """A written field file (compressed or not) that ends with OpenFOAM's closing comment."""
     for candidate in (path, path.with_name(path.name + ".gz")):
         try:
-            data = gzip.open(candidate).read() if candidate.suffix == ".gz" else candidate.read_bytes()
+            with (gzip.open if candidate.suffix == ".gz" else open)(candidate, "rb") as f:
+                data = f.read()
         except (OSError, EOFError):
             continue
         return FILE_END in data[-200:]
