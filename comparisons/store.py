@@ -152,11 +152,13 @@ def equivalences(store: Path) -> list[dict]:
 
 def accepted_versions(store: Path, solver: str, current: str) -> frozenset[str]:
     """`current` and every code version of `solver` declared equivalent to it, directly or through a chain of
-    declarations: an entry made by any of them is current."""
+    declarations either way (the same results are an equivalence: two versions each declared the same as a third
+    are the same as each other): an entry made by any of them is current."""
     same = {}
     for e in equivalences(store):
         if e["solver"] == solver:
             same.setdefault(e["version"], set()).add(e["same_as"])
+            same.setdefault(e["same_as"], set()).add(e["version"])
     out, todo = {current}, [current]
     while todo:
         for older in same.get(todo.pop(), ()):

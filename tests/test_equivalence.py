@@ -15,12 +15,15 @@ from test_campaign import write_campaign
 EVIDENCE = 'scenes = ["TINY"]\nsolvers = ["swe", "sph"]\n[tiers.a]\n'
 
 
-def test_accepted_versions_follow_a_chain_of_declarations(tmp_path):
+def test_accepted_versions_follow_a_chain_of_declarations_either_way(tmp_path):
+    """Same results are an equivalence: v5, declared the same as v1 (the evidence's version) after v2 and v3
+    were, accepts their entries too (a refactor's runs made since the first declaration stay current)."""
     (tmp_path / store.EQUIVALENCES).write_text(json.dumps([
         {"solver": "sph", "version": "v2", "same_as": "v1"}, {"solver": "sph", "version": "v3", "same_as": "v2"},
-        {"solver": "openfoam", "version": "v4", "same_as": "v3"}]))
-    assert accepted_versions(tmp_path, "sph", "v3") == {"v1", "v2", "v3"}
-    assert accepted_versions(tmp_path, "sph", "v2") == {"v1", "v2"}
+        {"solver": "openfoam", "version": "v4", "same_as": "v3"}, {"solver": "sph", "version": "v5", "same_as": "v1"}]))
+    assert accepted_versions(tmp_path, "sph", "v3") == {"v1", "v2", "v3", "v5"}
+    assert accepted_versions(tmp_path, "sph", "v5") == {"v1", "v2", "v3", "v5"}
+    assert accepted_versions(tmp_path, "sph", "v6") == {"v6"}
     assert accepted_versions(tmp_path, "openfoam", "v4") == {"v3", "v4"}
     assert accepted_versions(tmp_path / "nowhere", "sph", "v3") == {"v3"}
 
