@@ -9,6 +9,8 @@ what accuracy costs, from every current run of a campaign that has a solver at t
 - Model error beside discretisation error, where a scene's front reference is an experiment.
 - Cost laws: CPU seconds against spacing, fitted per scene, solver and activity tracking; the study's grid
   predicted from them.
+- The section-5 arbiter: where our SPH disputes the study (DISPUTED), SPH and VOF at their finest spacings, each
+  with its convergence verdict, and what the two together say the equations give.
 """
 from __future__ import annotations
 
@@ -38,6 +40,13 @@ TOLERANCES = (0.10, 0.05, 0.02)
 SAFETY = 1.25  # Roache's factor of safety of the GCI for three or more grids
 MIN_LEVELS = 3
 ONE_SIGMA = stats.norm.cdf(1.0)  # the quantile that bounds a ~68 % two-sided interval
+
+
+# The study's section-5 findings that our SPH does not reproduce (issue 23, item 6): scene, quantity of
+# interface_report.channel_rows, the study's value.
+DISPUTED = (("sec5_channel_h1_3", "slope_above_deg", 32.0), ("sec5_channel_h1_3", "slope_below_deg", 20.0),
+            ("sec5_channel_h1_7", "velocity_deficit", 0.25))
+ARBITERS = ("sph", "openfoam")
 
 
 def _simulating(solver: str) -> bool:
@@ -353,6 +362,62 @@ def cost_figure(laws: dict[tuple[str, str, str], CostLaw]):
 
 
 # --- the sections ---------------------------------------------------------------------------------------------
+def _agree(quantity: str, a: float, b: float) -> bool:
+    """Within the interface convergence table's bound for the quantity (interface_report.convergence_rows)."""
+    if ir.CONVERGENCE.get(quantity):
+        bound = ir.CONVERGED_DEG
+    elif quantity in ir.CONVERGED_ABS:
+        bound = ir.CONVERGED_ABS[quantity][0]
+    else:
+        bound = ir.CONVERGED_REL * abs(b)
+    return abs(a - b) <= bound
+
+
+def _answer(quantity: str, study: float, finest: dict[str, tuple[float, bool]]) -> str:
+    """What SPH's and VOF's finest values (each with whether it converged) say about the study's."""
+    missing = [REGISTRY[s].label for s in ARBITERS if s not in finest]
+    open_ = [REGISTRY[s].label for s, (_, ok) in finest.items() if not ok]
+    if missing or open_:
+        return "not decided: " + "; ".join(
+            ([f"no {', '.join(missing)} run"] if missing else []) + ([f"{', '.join(open_)} not converged"]
+                                                                    if open_ else []))
+    (a, _), (b, _) = (finest[s] for s in ARBITERS)
+    if not _agree(quantity, a, b):
+        return (f"the two converged models disagree (SPH {a:.3g}, VOF {b:.3g}): the equations they solve differ "
+                "here, not their resolution")
+    mean = 0.5 * (a + b)
+    study_text = "reproduced" if _agree(quantity, study, mean) else f"off by {study - mean:+.3g}"
+    return f"the equations give {mean:.3g} (SPH and VOF converged and agree); the study's {study:g}: {study_text}"
+
+
+def arbiter_table(channel: pd.DataFrame) -> pd.DataFrame:
+    """Per disputed finding (DISPUTED): SPH's and VOF's values at their finest spacings with their convergence
+    verdicts (interface_report.convergence_rows), and what the two together say (`_answer`)."""
+    if channel.empty:
+        return pd.DataFrame()
+    conv = ir.convergence_rows(channel, pd.DataFrame())
+    rows = []
+    for scene, quantity, study in DISPUTED:
+        here = channel[channel.scene == scene]
+        if here.empty or quantity not in here:
+            continue
+        row, finest = {"scene": scene, "quantity": quantity, "study": study}, {}
+        for solver in ARBITERS:
+            mine = here[here.solver == solver].sort_values("spacing_m")
+            if mine.empty:
+                row[REGISTRY[solver].label] = "not run"
+                continue
+            value, spacing = float(mine[quantity].iloc[0]), float(mine.spacing_m.iloc[0])
+            c = conv[(conv.scene == scene) & (conv.solver == solver) & (conv.quantity == quantity)] \
+                if not conv.empty else conv
+            verdict = c.verdict.iloc[0] if not c.empty else "one spacing"
+            row[REGISTRY[solver].label] = f"{value:.3g} at {spacing:g} m ({verdict})"
+            finest[solver] = (value, verdict == "converged")
+        row["answer"] = _answer(quantity, study, finest)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def convergence_sections(doc, results: list[RunResult], version: str) -> None:
     """The convergence study's sections, after "Accuracy against cost"; nothing when no scene of the campaign has
     a simulating solver at MIN_LEVELS or more spacings."""

@@ -11,8 +11,8 @@ import pytest
 
 from comparisons.campaign import load_campaign
 from comparisons.contract import RunRecord, code_version
-from comparisons.convergence_report import (convergence_sections, convergence_table, cost_at, cost_laws,
-                                            cpu_to_reach, decision_table, loglog_fit, richardson,
+from comparisons.convergence_report import (arbiter_table, convergence_sections, convergence_table, cost_at,
+                                            cost_laws, cpu_to_reach, decision_table, loglog_fit, richardson,
                                             study_grid_table)
 from comparisons.metrics import observed_order
 from comparisons.report import Document, table1, write_report
@@ -203,3 +203,28 @@ def test_no_convergence_sections_without_three_spacings(tmp_path):
     doc = Document(tmp_path, "t")
     convergence_sections(doc, results, code_version())
     assert doc.blocks == [] and not list(tmp_path.iterdir())
+
+
+def _channel(values: dict[str, tuple[float, float]]) -> pd.DataFrame:
+    """Section-5 channel rows of h1 = 3 m: per solver its slope above mid-depth at 0.5 and 0.25 m spacing."""
+    rows = []
+    for solver, (coarse, fine) in values.items():
+        for spacing, v in ((0.5, coarse), (0.25, fine)):
+            rows.append({"scene": "sec5_channel_h1_3", "tier": f"t{spacing}", "solver": solver, "spacing_m": spacing,
+                         "smoothing_m": 0.5, "slope_above_deg": v})
+    return pd.DataFrame(rows)
+
+
+@pytest.mark.parametrize("values, answer", [
+    ({"sph": (14.0, 15.0), "openfoam": (18.0, 17.0)}, "the equations give 16 (SPH and VOF converged and agree); "
+                                                      "the study's 32: off by +16"),
+    ({"sph": (30.0, 31.0), "openfoam": (34.0, 33.0)}, "the equations give 32 (SPH and VOF converged and agree); "
+                                                      "the study's 32: reproduced"),
+    ({"sph": (14.0, 15.0), "openfoam": (160.0, 168.0)}, "not decided: VOF not converged"),
+    ({"sph": (14.0, 15.0), "openfoam": (100.0, 101.0)}, "the two converged models disagree (SPH 15, VOF 101)"),
+    ({"sph": (14.0, 15.0)}, "not decided: no VOF run"),
+])
+def test_the_arbiter_says_what_converged_sph_and_vof_give_against_the_study(values, answer):
+    table = arbiter_table(_channel(values)).set_index("quantity")
+    assert table.loc["slope_above_deg"].answer.startswith(answer)
+    assert table.loc["slope_above_deg"].SPH == f"{values['sph'][1]:.3g} at 0.25 m (converged)"
