@@ -418,6 +418,20 @@ def arbiter_table(channel: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def arbiter_section(doc, channel: pd.DataFrame, results: list[RunResult], version: str) -> None:
+    """The section-5 arbiter (`arbiter_table`), where the campaign has a disputed scene."""
+    arbiter = arbiter_table(channel)
+    if arbiter.empty:
+        return
+    doc.heading("Where our SPH and the study disagree: SPH against VOF")
+    doc.text("The study's section-5 findings our SPH does not reproduce, with each solver's value at its finest "
+             "spacing and whether it converged there (the interface convergence table). Where both converged and "
+             "agree, their common value is what the equations give, and the study's number is set against it; "
+             "where they converge apart, the two models (weakly compressible SPH, VOF with air) differ, not "
+             "their resolution.")
+    doc.table(arbiter, "arbiter", "The section-5 arbiter. " + caption(_flat(results, arbiter.scene), version))
+
+
 def convergence_sections(doc, results: list[RunResult], version: str) -> None:
     """The convergence study's sections, after "Accuracy against cost"; nothing when no scene of the campaign has
     a simulating solver at MIN_LEVELS or more spacings."""

@@ -821,16 +821,8 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                  "smoothing_m that differs between spacings marks runs coarser than the scene's L.")
         doc.table(conv, "interface_convergence", "Spread of every interface quantity across spacings. "
                   + caption(_flat(results, conv.scene), version))
-    from comparisons.convergence_report import arbiter_table
-    arbiter = arbiter_table(channel)
-    if not arbiter.empty:
-        doc.heading("Where our SPH and the study disagree: SPH against VOF")
-        doc.text("The study's section-5 findings our SPH does not reproduce, with each solver's value at its finest "
-                 "spacing and whether it converged there (the table above). Where both converged and agree, their "
-                 "common value is what the equations give, and the study's number is set against it; where they "
-                 "converge apart, the two models (weakly compressible SPH, VOF with air) differ, not their "
-                 "resolution.")
-        doc.table(arbiter, "arbiter", "The section-5 arbiter. " + caption(_flat(results, arbiter.scene), version))
+    from comparisons.convergence_report import arbiter_section
+    arbiter_section(doc, channel, results, version)
 
 
 def _why(r: RunResult) -> str:
