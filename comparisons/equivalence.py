@@ -21,6 +21,7 @@ from pathlib import Path
 
 from comparisons.campaign import load_campaign
 from comparisons.contract import OutputError, RunRecord, code_version, read_run
+from comparisons.effects import not_applicable_reason
 from comparisons.store import EQUIVALENCES, accepted_versions, equivalences
 
 EVIDENCE = "equivalence"
@@ -55,7 +56,7 @@ def declare(solver: str, store: Path, out: Path, evidence: str = EVIDENCE, jobs:
     from comparisons.execution import validate, worker_count
     campaign = load_campaign(evidence)
     campaign = replace(campaign, solvers=tuple(s for s in campaign.solvers if s == solver))
-    runs = campaign.runs
+    runs = [r for r in campaign.runs if not_applicable_reason(r.scene, r.solver) is None]  # the runs that run
     if not runs:
         raise EquivalenceError(f"{campaign.path} has no {solver} run")
     store, now = Path(store), code_version(solver)
@@ -72,7 +73,7 @@ def declare(solver: str, store: Path, out: Path, evidence: str = EVIDENCE, jobs:
     scratch = Path(out) / f"{campaign.name}-rerun"
     outcomes = validate(campaign, out=scratch, store=scratch / "store", jobs=jobs, progress=progress, fresh=True)
     lines, same = [], True
-    for o in outcomes:
+    for o in (o for o in outcomes if o.run.label in old):  # a not-applicable run has no tables to compare
         theirs = old[o.run.label]
         try:  # the stored entry, as the old one is (its large tables compressed), not the run folder
             mine, _ = read_run(o.run.folder(scratch / "store"))
