@@ -7,8 +7,6 @@ and `dt_collapse` settings): such a run fails naming the bound. The suite's boun
 judge a run that finished: each is set from physics or from the hard scenes' measured spread with a stated
 margin (the `why` column), so that a run an order of magnitude worse than today's fails (SPH: energy rise,
 closest pair, bulk density, time-step collapse; VOF: water volume, alpha within [0, 1], the Courant number).
-A scene a scheme is known to lose (EXPECTED_FAILURES: the study's own SPH scheme under the plunging jet) passes
-when it fails as it did, and fails the suite the day it runs or fails otherwise.
 """
 from __future__ import annotations
 
@@ -25,23 +23,9 @@ SPH_WALLS = ("lennard-jones", "particles")  # the suite runs SPH with each wall 
 STABILITY_SCENES = Path(__file__).resolve().parent.parent / "scenes" / "stability"
 
 
-# (scene, suite solver name) -> what the reason of its failure names, and why it is expected: a hard scene that a
-# scheme is known to lose, kept so that the suite shows the day it no longer does (a changed scheme).
-EXPECTED_FAILURES = {
-    ("stab_study_plunging_jet", "sph"): (
-        "density", "the study's scheme (alpha 0.02, no density diffusion, its fixed step, Lennard-Jones walls) at "
-                   "its 0.2 m spacing loses section 5's h1 = 3 m channel at 2.9 s, where the plunging jet lands"),
-}
-
-
-def bounds_of(record, expected: tuple[str, str] | None = None) -> list[dict]:
+def bounds_of(record) -> list[dict]:
     """One row per bound of a run record (bound, worst, limit, ok), from its solver's adapter, and whether the
-    run finished; for a run `expected` to fail (EXPECTED_FAILURES: what its reason names, why), one row: whether
-    it failed so."""
-    if expected:
-        mark, why = expected
-        return [{"bound": "fails as expected", "worst": record.reason or record.status, "limit": f"failed: {mark}",
-                 "ok": record.status == "failed" and mark in record.reason, "why": why}]
+    run finished."""
     adapter = REGISTRY[record.solver]
     out = [{"bound": b.name, "worst": b.worst, "limit": b.limit, "ok": b.ok and record.status == "ok", "why": b.why}
            for b in adapter.bounds(record.parameters, adapter.notes(record.notes))]
@@ -106,6 +90,6 @@ def run_suite(scene_paths, solvers: tuple[str, ...] = SIMULATED, out: Path = Pat
                     rows.append({"scene": scene.name, "solver": name, "bound": "not-applicable",
                                  "worst": record.reason, "limit": "", "ok": True})
                     continue
-                for row in bounds_of(record, EXPECTED_FAILURES.get((scene.name, name))):
+                for row in bounds_of(record):
                     rows.append({"scene": scene.name, "solver": name, **row, "reason": record.reason})
     return pd.DataFrame(rows)

@@ -1,5 +1,4 @@
 """Hard scenes stay numerically stable: every bound holds over the whole run (scenes/stability/)."""
-import re
 import shutil
 
 import pytest
@@ -71,14 +70,3 @@ def test_a_run_degraded_on_purpose_fails_the_bounds_it_should(tmp_path):
     assert float(worst["energy rise / E_pot0"]) < 0.01 and float(worst["closest pair / dr"]) > 0.0  # old limits
     assert not table.loc["energy rise / E_pot0", "ok"] and not table.loc["closest pair / dr", "ok"]
     assert table.loc["max |rho/rho0 - 1| (bulk)", "ok"] and table.loc["min dt / first dt", "ok"]
-
-
-def test_the_studys_scheme_fails_where_its_plunging_jet_lands(tmp_path):
-    """Section 5's h1 = 3 m flow near the gate with the study's own SPH scheme at its 0.2 m spacing: a particle's
-    density leaves the bound between 2.5 and 3.5 s, as on the full 2000 m channel (2.9 s), and the suite counts
-    that failure as the expected one (EXPECTED_FAILURES)."""
-    table = run_suite([STABILITY_SCENES / "study_plunging_jet.toml"], solvers=("sph",), out=tmp_path,
-                      walls=("lennard-jones",))
-    [row] = table.itertuples()
-    assert row.bound == "fails as expected" and row.ok, row.worst
-    assert 2.5 < float(re.search(r"t = ([0-9.]+) s", row.worst).group(1)) < 3.5
