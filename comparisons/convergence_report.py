@@ -46,7 +46,6 @@ ONE_SIGMA = stats.norm.cdf(1.0)  # the quantile that bounds a ~68 % two-sided in
 # interface_report.channel_rows, the study's value.
 DISPUTED = (("sec5_channel_h1_3", "slope_above_deg", 32.0), ("sec5_channel_h1_3", "slope_below_deg", 20.0),
             ("sec5_channel_h1_7", "velocity_deficit", 0.25))
-ARBITERS = ("sph", "openfoam")
 
 
 def _simulating(solver: str) -> bool:
@@ -374,20 +373,21 @@ def _agree(quantity: str, a: float, b: float) -> bool:
 
 
 def _answer(quantity: str, study: float, finest: dict[str, tuple[float, bool]]) -> str:
-    """What SPH's and VOF's finest values (each with whether it converged) say about the study's."""
-    missing = [REGISTRY[s].label for s in ARBITERS if s not in finest]
+    """What the simulating solvers' finest values (each with whether it converged) say about the study's."""
+    missing = [REGISTRY[s].label for s in ir.SIMULATED if s not in finest]
     open_ = [REGISTRY[s].label for s, (_, ok) in finest.items() if not ok]
     if missing or open_:
         return "not decided: " + "; ".join(
             ([f"no {', '.join(missing)} run"] if missing else []) + ([f"{', '.join(open_)} not converged"]
                                                                     if open_ else []))
-    (a, _), (b, _) = (finest[s] for s in ARBITERS)
-    if not _agree(quantity, a, b):
-        return (f"the two converged models disagree (SPH {a:.3g}, VOF {b:.3g}): the equations they solve differ "
-                "here, not their resolution")
-    mean = 0.5 * (a + b)
+    values = {REGISTRY[s].label: finest[s][0] for s in ir.SIMULATED}
+    names = " and ".join(values)
+    if not all(_agree(quantity, a, b) for a in values.values() for b in values.values()):
+        return (f"the converged models disagree ({', '.join(f'{k} {v:.3g}' for k, v in values.items())}): the "
+                "equations they solve differ here, not their resolution")
+    mean = float(np.mean(list(values.values())))
     study_text = "reproduced" if _agree(quantity, study, mean) else f"off by {study - mean:+.3g}"
-    return f"the equations give {mean:.3g} (SPH and VOF converged and agree); the study's {study:g}: {study_text}"
+    return f"the equations give {mean:.3g} ({names} converged and agree); the study's {study:g}: {study_text}"
 
 
 def arbiter_table(channel: pd.DataFrame) -> pd.DataFrame:
@@ -402,7 +402,7 @@ def arbiter_table(channel: pd.DataFrame) -> pd.DataFrame:
         if here.empty or quantity not in here:
             continue
         row, finest = {"scene": scene, "quantity": quantity, "study": study}, {}
-        for solver in ARBITERS:
+        for solver in ir.SIMULATED:
             mine = here[here.solver == solver].sort_values("spacing_m")
             if mine.empty:
                 row[REGISTRY[solver].label] = "not run"

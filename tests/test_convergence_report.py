@@ -221,7 +221,7 @@ def _channel(values: dict[str, tuple[float, float]]) -> pd.DataFrame:
     ({"sph": (30.0, 31.0), "openfoam": (34.0, 33.0)}, "the equations give 32 (SPH and VOF converged and agree); "
                                                       "the study's 32: reproduced"),
     ({"sph": (14.0, 15.0), "openfoam": (160.0, 168.0)}, "not decided: VOF not converged"),
-    ({"sph": (14.0, 15.0), "openfoam": (100.0, 101.0)}, "the two converged models disagree (SPH 15, VOF 101)"),
+    ({"sph": (14.0, 15.0), "openfoam": (100.0, 101.0)}, "the converged models disagree (SPH 15, VOF 101)"),
     ({"sph": (14.0, 15.0)}, "not decided: no VOF run"),
 ])
 def test_the_arbiter_says_what_converged_sph_and_vof_give_against_the_study(values, answer):
