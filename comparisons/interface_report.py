@@ -157,16 +157,18 @@ CONVERGENCE = {
 
 
 def convergence_rows(channel: pd.DataFrame, near: pd.DataFrame) -> pd.DataFrame:
-    """Every quantity of every scene, solver (and snapshot time) measured at two or more spacings: its values
-    from the finest spacing down, their spread, the change between the two finest and whether that change is
-    within CONVERGED_DEG (angles), CONVERGED_ABS (quantities near zero) or CONVERGED_REL (the rest) of the finest
-    value."""
+    """Every quantity of every scene, solver (and snapshot time) measured at two or more spacings on fields of
+    the same smoothing length as the finest run's (a run coarser than the scene's L is smoothed at its own
+    spacing: another field, left out): its values from the finest spacing down, their spread, the change between
+    the two finest and whether that change is within CONVERGED_DEG (angles), CONVERGED_ABS (quantities near zero)
+    or CONVERGED_REL (the rest) of the finest value."""
     rows = []
     for table, keys in ((channel, ["scene", "solver"]), (near, ["scene", "solver", "t_s"])):
         if table.empty:
             continue
         for key, group in table.groupby(keys):
             group = group.sort_values("spacing_m")
+            group = group[np.isclose(group.smoothing_m, group.smoothing_m.iloc[0])]
             if group.spacing_m.nunique() < 2:
                 continue
             for quantity, angle in CONVERGENCE.items():

@@ -817,8 +817,9 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                  f"the two finest spacings, and the verdict: converged when that change is within "
                  f"{ir.CONVERGED_DEG:g}° for an angle, "
                  + "".join(f"{b:g} for {q} ({why}), " for q, (b, why) in ir.CONVERGED_ABS.items())
-                 + f"{ir.CONVERGED_REL:.0%} of the finest value otherwise. A "
-                 "smoothing_m that differs between spacings marks runs coarser than the scene's L.")
+                 + f"{ir.CONVERGED_REL:.0%} of the finest value otherwise. Only runs measured at the finest run's "
+                 "smoothing length count: a run coarser than the scene's L is smoothed at its own spacing, another "
+                 "field.")
         doc.table(conv, "interface_convergence", "Spread of every interface quantity across spacings. "
                   + caption(_flat(results, conv.scene), version))
     from comparisons.convergence_report import arbiter_section

@@ -101,3 +101,13 @@ def test_runs_without_an_interface_give_no_row():
     result, _, _ = exact_result()
     result.tables.pop("share")
     assert channel_rows([result]).empty
+
+
+def test_a_run_smoothed_at_its_own_coarser_spacing_is_left_out_of_the_convergence():
+    """A 1 m SPH run is smoothed at 1 m, the finer ones at the scene's 0.5 m: another field, not another level."""
+    rows = pd.DataFrame({"scene": "sec5_channel_h1_3", "tier": ["a", "b", "c"], "solver": "sph",
+                         "spacing_m": [1.0, 0.5, 0.25], "smoothing_m": [1.0, 0.5, 0.5],
+                         "slope_below_deg": [7.0, 19.0, 21.0]})
+    [row] = convergence_rows(rows, pd.DataFrame()).itertuples()
+    assert (row.spacings_m, row.values, row.verdict) == ("0.25, 0.5", "21, 19", "converged")
+    assert convergence_rows(rows[rows.spacing_m > 0.3], pd.DataFrame()).empty
