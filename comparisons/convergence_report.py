@@ -372,14 +372,17 @@ def _agree(quantity: str, a: float, b: float) -> bool:
     return abs(a - b) <= bound
 
 
-def _answer(quantity: str, study: float, finest: dict[str, tuple[float, bool]]) -> str:
-    """What the simulating solvers' finest values (each with whether it converged) say about the study's."""
+def _answer(quantity: str, study: float, finest: dict[str, tuple[float, str]]) -> str:
+    """What the simulating solvers' finest values (each with its convergence verdict) say about the study's."""
     missing = [REGISTRY[s].label for s in ir.SIMULATED if s not in finest]
-    open_ = [REGISTRY[s].label for s, (_, ok) in finest.items() if not ok]
+    open_ = {}
+    for s, (_, verdict) in finest.items():
+        if verdict != "converged":
+            open_.setdefault(verdict, []).append(REGISTRY[s].label)
     if missing or open_:
         return "not decided: " + "; ".join(
-            ([f"no {', '.join(missing)} run"] if missing else []) + ([f"{', '.join(open_)} not converged"]
-                                                                    if open_ else []))
+            ([f"no {', '.join(missing)} run"] if missing else [])
+            + [f"{', '.join(names)} {'at one spacing' if v == 'one spacing' else v}" for v, names in open_.items()])
     values = {REGISTRY[s].label: finest[s][0] for s in ir.SIMULATED}
     names = " and ".join(values)
     if not all(_agree(quantity, a, b) for a in values.values() for b in values.values()):
@@ -412,7 +415,7 @@ def arbiter_table(channel: pd.DataFrame) -> pd.DataFrame:
                 if not conv.empty else conv
             verdict = c.verdict.iloc[0] if not c.empty else "one spacing"
             row[REGISTRY[solver].label] = f"{value:.3g} at {spacing:g} m ({verdict})"
-            finest[solver] = (value, verdict == "converged")
+            finest[solver] = (value, verdict)
         row["answer"] = _answer(quantity, study, finest)
         rows.append(row)
     return pd.DataFrame(rows)

@@ -210,6 +210,8 @@ def _channel(values: dict[str, tuple[float, float]]) -> pd.DataFrame:
     rows = []
     for solver, (coarse, fine) in values.items():
         for spacing, v in ((0.5, coarse), (0.25, fine)):
+            if v is None:
+                continue
             rows.append({"scene": "sec5_channel_h1_3", "tier": f"t{spacing}", "solver": solver, "spacing_m": spacing,
                          "smoothing_m": 0.5, "slope_above_deg": v})
     return pd.DataFrame(rows)
@@ -223,6 +225,7 @@ def _channel(values: dict[str, tuple[float, float]]) -> pd.DataFrame:
     ({"sph": (14.0, 15.0), "openfoam": (160.0, 168.0)}, "not decided: VOF not converged"),
     ({"sph": (14.0, 15.0), "openfoam": (100.0, 101.0)}, "the converged models disagree (SPH 15, VOF 101)"),
     ({"sph": (14.0, 15.0)}, "not decided: no VOF run"),
+    ({"sph": (14.0, 15.0), "openfoam": (None, 168.0)}, "not decided: VOF at one spacing"),
 ])
 def test_the_arbiter_says_what_converged_sph_and_vof_give_against_the_study(values, answer):
     table = arbiter_table(_channel(values)).set_index("quantity")
