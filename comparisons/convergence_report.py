@@ -362,14 +362,8 @@ def cost_figure(laws: dict[tuple[str, str, str], CostLaw]):
 
 # --- the sections ---------------------------------------------------------------------------------------------
 def _agree(quantity: str, a: float, b: float) -> bool:
-    """Within the interface convergence table's bound for the quantity (interface_report.convergence_rows)."""
-    if ir.CONVERGENCE.get(quantity):
-        bound = ir.CONVERGED_DEG
-    elif quantity in ir.CONVERGED_ABS:
-        bound = ir.CONVERGED_ABS[quantity][0]
-    else:
-        bound = ir.CONVERGED_REL * abs(b)
-    return abs(a - b) <= bound
+    """Within the interface convergence table's bound for the quantity about b (interface_report)."""
+    return abs(a - b) <= ir.converged_bound(quantity, b)
 
 
 def _answer(quantity: str, study: float, finest: dict[str, tuple[float, str]]) -> str:

@@ -13,8 +13,8 @@ by the cost model (`CostModel`, fitted to the store's entries in calibrated unit
 workers; a run that can resume (SPH, VOF) but cannot end within the budget is still started on a worker with
 time left (`plan`), and the others are deferred to a later call. At the budget's end whatever still runs is
 stopped (the local cluster's workers are closed): it leaves no entry, and an SPH or VOF run continues from its
-checkpoint or last write when the same machine calls again. An entry made by a code version the store declares equivalent to the working tree's
-(`comparisons.equivalence`) counts as current.
+checkpoint or last write when the same machine calls again. An entry made by a code version the store declares
+equivalent to the working tree's (`comparisons.equivalence`) counts as current.
 """
 from __future__ import annotations
 
@@ -36,7 +36,7 @@ from comparisons.campaign import Campaign, Run
 from comparisons.contract import OutputError, RunRecord, code_version, read_run, record_digest, write_run
 from comparisons.effects import scene_effects
 from comparisons.runs import run_scene
-from comparisons.store import (MACHINE_STOPS, RECORD, StoreError, accepted_versions, current_record, headline, put,
+from comparisons.store import (RECORD, StoreError, accepted_versions, current_record, headline, put,
                                stopped_by_machine)
 
 EVENTS = "dambreak-run"  # Dask event topic: a worker says when it starts a run
@@ -186,10 +186,10 @@ class EntryStatus:
 
 
 def left_share(run: Run, out: Path | None) -> float:
-    """The share of a run still to do: 1, less what a stopped run in the runs folder `out` has done and a resume
-    keeps (Adapter.done_share)."""
+    """The share of a run still to do: 1, less what a run stopped from outside in the runs folder `out` has done
+    and a resume keeps (Adapter.done_share, an estimate: the resume itself checks the checkpoint in full)."""
     folder = None if out is None else run.folder(out)
-    return 1.0 - REGISTRY[run.solver].done_share(run.scene, folder) if folder and _resumable(run, folder) else 1.0
+    return 1.0 - REGISTRY[run.solver].done_share(run.scene, folder) if folder and _stopped(folder) else 1.0
 
 
 def status(campaign: Campaign, store: Path, model: CostModel, runs: Path | None = None) -> list[EntryStatus]:
@@ -243,16 +243,20 @@ def _unfinished(run: Run, why: str) -> RunRecord:
                      parameters=asdict(REGISTRY[run.solver].settings(run.scene)))
 
 
-def _resumable(run: Run, folder: Path) -> bool:
-    """Whether the runs folder holds a run of this scene stopped from outside (store.MACHINE_STOPS: interrupted,
-    killed, its worker lost) that its solver can continue."""
-    adapter = REGISTRY[run.solver]
+def _stopped(folder: Path) -> bool:
+    """Whether the runs folder holds a run stopped from outside (store.stopped_by_machine: interrupted, killed,
+    its worker lost)."""
     try:
-        record = json.loads((folder / "run.json").read_text())
-    except (OSError, ValueError):
+        record, _ = read_run(folder)
+    except OutputError:
         return False
-    interrupted = record.get("status") == "failed" and any(m in record.get("reason", "") for m in MACHINE_STOPS)
-    return adapter.resumable and interrupted and not adapter.cannot_resume(run.scene, folder)
+    return stopped_by_machine(record)
+
+
+def _resumable(run: Run, folder: Path) -> bool:
+    """Whether the runs folder holds a run of this scene stopped from outside that its solver can continue."""
+    adapter = REGISTRY[run.solver]
+    return adapter.resumable and _stopped(folder) and not adapter.cannot_resume(run.scene, folder)
 
 
 def store_run(run: Run, folder: Path, entry: Path) -> str:

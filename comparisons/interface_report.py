@@ -156,6 +156,16 @@ CONVERGENCE = {
 }
 
 
+def converged_bound(quantity: str, value: float) -> float:
+    """The largest change of a quantity about `value` that still counts as converged (or as agreeing): CONVERGED_DEG
+    for an angle, CONVERGED_ABS for a quantity near zero, CONVERGED_REL of the value otherwise."""
+    if CONVERGENCE.get(quantity):
+        return CONVERGED_DEG
+    if quantity in CONVERGED_ABS:
+        return CONVERGED_ABS[quantity][0]
+    return CONVERGED_REL * abs(value)
+
+
 def convergence_rows(channel: pd.DataFrame, near: pd.DataFrame) -> pd.DataFrame:
     """Every quantity of every scene, solver (and snapshot time) measured at two or more spacings on fields of
     the same smoothing length as the finest run's (a run coarser than the scene's L is smoothed at its own
@@ -171,13 +181,12 @@ def convergence_rows(channel: pd.DataFrame, near: pd.DataFrame) -> pd.DataFrame:
             group = group[np.isclose(group.smoothing_m, group.smoothing_m.iloc[0])]
             if group.spacing_m.nunique() < 2:
                 continue
-            for quantity, angle in CONVERGENCE.items():
+            for quantity in CONVERGENCE:
                 if quantity not in group:
                     continue
                 v = group[quantity].to_numpy(float)
                 change = abs(v[1] - v[0])
-                bound = (CONVERGED_DEG if angle else CONVERGED_ABS[quantity][0] if quantity in CONVERGED_ABS
-                         else CONVERGED_REL * abs(v[0]))
+                bound = converged_bound(quantity, v[0])
                 verdict = ("converged" if change <= bound else "not converged") if np.isfinite(change) else "no value"
                 rows.append({**dict(zip(keys, key if isinstance(key, tuple) else (key,))), "quantity": quantity,
                              "spacings_m": ", ".join(f"{d:g}" for d in group.spacing_m),

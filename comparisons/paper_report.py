@@ -362,14 +362,13 @@ def wave_onset(store: Store, row) -> Ours:
     """The first output time with an overhang at each depth (cases by h1); seen when no deeper layer's comes
     sooner and the deepest's comes later than the shallowest's. Not measurable when two depths already overhang at
     the first output time (the onset came before it) or one never does."""
-    first = {}
+    first, t0 = {}, math.inf
     for case in row.cases:
         r = store.finest(case, row.solvers)
         found = overhangs(r)
         if not found:
             raise NoValue(f"not measurable here ({where(r)}: the surface never overhangs at the output times)")
-        first[case] = min(found)
-    t0 = min(min(store.finest(c, row.solvers).run.scene.times) for c in row.cases)
+        first[case], t0 = min(found), min(t0, *r.run.scene.times)
     if sum(abs(t - t0) < 1e-9 for t in first.values()) > 1:
         raise NoValue(f"not measurable here (the surface overhangs at the first output time, {t0:g} s, at several "
                       f"depths: {_listed(first, 's')})")

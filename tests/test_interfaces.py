@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from comparisons.interfaces import (behind_bore_velocity, overhang, contact_speed, equilibrium_time, near_field,
+from comparisons.interfaces import (behind_bore_velocity, contact_speed, equilibrium_time, near_field, overhang,
                                     resample, shape, shape_of_line, share_at, shapes, surface_layer, tail_share_front, uniform_state_window)
 from comparisons.share import cell_samples, share_field, share_table
 from swe.dambreak import DamBreak
@@ -178,7 +178,6 @@ def test_surface_layer_and_front_share_of_a_known_field():
     assert share_front == pytest.approx(h0 * 0.006 / (h0 * (h0 - h1)), abs=0.005)  # the layer over the last h0
     nf = near_field(0.0, g, 1.0, h0, h1)
     assert nf.layer_length == length and math.isfinite(nf.inclination_deg)
-
 
 
 @pytest.mark.parametrize("jet, splash, air", [(True, False, 1.5), (False, True, None), (False, False, None)])

@@ -10,7 +10,9 @@ import pytest
 from comparisons.campaign import load_campaign
 from comparisons.contract import RunRecord, code_version
 from comparisons.interface_report import STUDY_C
-from comparisons.paper_report import (MEASURES, NOT_MEASURABLE, NOT_RUN_HERE, Ours, numbers, study_rows, verdict)
+from comparisons.adapters.swe import solution
+from comparisons.paper_report import (MEASURES, NOT_MEASURABLE, NOT_RUN_HERE, Ours, bore_oscillation, numbers, study_rows,
+                                       verdict)
 from comparisons.report import STUDY_TABLE1, write_report
 from comparisons.results import RunResult, load_results
 
@@ -136,8 +138,6 @@ def test_oscillations_near_the_bore_are_seen_only_where_the_surface_oscillates(a
     """Section 5's six depths with SWE's exact surface at 50 s, plus (or not) a wave of `amplitude` bore heights
     over the six depths h2 behind the bore: its standard deviation there is amplitude / sqrt(2) of the bore
     height (a whole number of wavelengths), against none in the quiet uniform state behind."""
-    from comparisons.adapters.swe import solution
-    from comparisons.paper_report import bore_oscillation
     results = []
     for h1 in ("2", "3", "4", "5", "6", "7"):
         r = _result("sec5", f"sec5_channel_h1_{h1}", "sph", dt=0.0004, alpha=0.1, density_diffusion=0.1)
