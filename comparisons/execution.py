@@ -58,6 +58,13 @@ class ValidatedRun:
 
 
 # --- the cost model -------------------------------------------------------------------------------------------
+SCENE_EXPONENT = (0.0, 2.0)  # a scene's cost ~ work^e: bounds on e (more work never costs less, and no
+# solver here needs more than quadratic: a neighbour search or a linear solve per step)
+LAW_MIN_CPU_S = 300.0  # a scene's law speaks for others only with a stored run this long: below it, fixed costs
+# (compilation, output) flatten it (measured: SPH dry-bed experiments of 10-120 s, e = 0.36-0.44; section 4 and 5
+# runs of 900-2200 s, e = 0.81-1.01)
+
+
 def work_of(record: RunRecord) -> float:
     """A run's work: degrees of freedom x steps (profile samples for the analytical solution)."""
     return float(record.dof) * max(record.steps, 1)
@@ -70,10 +77,14 @@ class CostModel:
     estimate. `calibration_s` is this machine's, to turn calibrated units into CPU seconds here.
 
     The fit predicts from the adapter's work estimate (particles or cells x steps before the run), which misses
-    what the run decides as it goes (the adaptive step, activity tracking, a settling phase): measured, the
-    store-wide fit put section 5's SPH runs at a third of their cost. `scaled` corrects each (scene, solver) of a
-    campaign by the stored run of that scene and solver nearest in estimated work, in any campaign of the store
-    (the run's own earlier entry, stale or not, where there is one): cost = fit x (measured / fit) of that run."""
+    what the run decides as it goes (the adaptive step, activity tracking, a settling phase), and its exponent
+    mixes scenes of every size (measured: SPH 0.39 store-wide, 0.89 within section 5, whose runs it put at a third
+    of their cost). `scaled` corrects each (scene, solver) of a campaign by the stored runs of that scene and
+    solver in any campaign of the store (the run's own earlier entry, stale or not, where there is one): cost =
+    fit x r, r = measured / fit of the stored run nearest in estimated work, carried to the run's work along the
+    scene's own cost law (cost ~ work^e fitted over its stored runs; with one stored run, the median e of the
+    solver's scenes that have more, those with a run of LAW_MIN_CPU_S or longer where there are any;
+    `SCENE_EXPONENT` bounds e)."""
     fits: dict[str, tuple[float, float, int]]  # solver -> (c, b, entries)
     calibration_s: float
     scale: dict[str, tuple[float, str]] = field(default_factory=dict)  # run label -> (factor, the run it is from)
@@ -100,21 +111,52 @@ class CostModel:
         """This model with each of the campaign's runs scaled by its nearest measured sibling (class docstring),
         found among the stored runs of every campaign in the store whose file still loads."""
         measured: dict[tuple[str, str], list[tuple[float, float, str]]] = {}
+        largest: dict[tuple[str, str], float] = {}  # the scene's costliest stored run, CPU seconds
         for run in _stored_campaign_runs(campaign, store):
             record = _stored_record(run.folder(store) / "run.json")
             cost = _calibrated_cost(record)
             if cost and run.solver in self.fits:
-                work = self._estimated_work(run)
+                work, key = self._estimated_work(run), (run.scene.name, run.solver)
                 ratio = cost * self.calibration_s / self._fit_seconds(run.solver, work)
-                measured.setdefault((run.scene.name, run.solver), []).append((math.log(work), ratio, run.label))
+                measured.setdefault(key, []).append((math.log(work), math.log(ratio), run.label))
+                largest[key] = max(largest.get(key, 0.0), record.cpu_s)
+        typical = {}
+        for solver in self.fits:
+            laws = {key: e for key, near in measured.items()
+                    if key[1] == solver and (e := self._scene_exponent(solver, near)) is not None}
+            costly = [e for key, e in laws.items() if largest[key] >= LAW_MIN_CPU_S]
+            if costly or laws:
+                typical[solver] = float(np.median(costly or list(laws.values())))
         scale = {}
         for run in campaign.runs:
             near = measured.get((run.scene.name, run.solver))
             if near:
-                lw = math.log(self._estimated_work(run))
-                _, ratio, label = min(near, key=lambda m: abs(m[0] - lw))
-                scale[run.label] = (ratio, label)
+                scale[run.label] = self._scene_factor(run.solver, math.log(self._estimated_work(run)), near,
+                                                      typical[run.solver] if run.solver in typical else None)
         return replace(self, scale=scale)
+
+    def _scene_exponent(self, solver: str, near: list[tuple[float, float, str]]) -> float | None:
+        """The exponent e of a scene's cost ~ work^e, fitted over its stored runs (log work, log ratio, label),
+        or None with fewer than two runs more than 10 % apart in work."""
+        lw, lr = np.array([m[0] for m in near]), np.array([m[1] for m in near])
+        if np.ptp(lw) <= math.log(1.1):
+            return None
+        slope = float(np.polyfit(lw, lr, 1)[0])
+        return min(max(self.fits[solver][1] + slope, SCENE_EXPONENT[0]), SCENE_EXPONENT[1])
+
+    def _scene_factor(self, solver: str, lw: float, near: list[tuple[float, float, str]],
+                      typical: float | None) -> tuple[float, str]:
+        """measured / fit at log work `lw` from a scene's stored runs (log work, log ratio, label): the nearest
+        run's, carried along the scene's own cost law (`_scene_exponent`), or with a single stored run along the
+        median law of the solver's scenes that have two (`typical`)."""
+        lw0, lr0, label = min(near, key=lambda m: abs(m[0] - lw))
+        exponent, whose = self._scene_exponent(solver, near), "the scene's"
+        if exponent is None:
+            exponent, whose = typical, "the median scene's"
+        if exponent is None or abs(lw - lw0) < 1e-9:
+            return math.exp(lr0), label
+        b = self.fits[solver][1]
+        return math.exp(lr0 + (exponent - b) * (lw - lw0)), f"{label} ({whose} exponent {exponent:.2f})"
 
     def _estimated_work(self, run: Run) -> float:
         est = REGISTRY[run.solver].estimate(run.scene)

@@ -224,6 +224,42 @@ def test_the_cost_model_takes_a_scene_s_measured_bias_from_its_stored_runs(tmp_p
     assert scaled.scale[fine.label][1] == coarse.label and "2 runs scaled" in scaled.basis("sph")
 
 
+def test_the_cost_model_follows_a_scene_s_own_cost_law_and_lends_it_to_a_scene_with_one_run(tmp_path):
+    """The store-wide fit mixes scenes of every size (measured: SPH cost ~ work^0.39 across the store, section 5's
+    own runs ~ work^0.89): a scene stored at two spacings has its third predicted on its own law (here cost ~
+    work^1.5), and a scene stored at one spacing borrows that exponent (its law comes from a run longer than
+    LAW_MIN_CPU_S)."""
+    from comparisons.adapters import REGISTRY
+    from comparisons.execution import LAW_MIN_CPU_S
+    from test_campaign import TINY
+    (tmp_path / "twin.toml").write_text(TINY.replace('name = "tiny"', 'name = "twin"'))
+    path = write_campaign(tmp_path, f'scenes = ["TINY", "{tmp_path / "twin.toml"}"]\nsolvers = ["swe", "sph"]\n'
+                          '[tiers.a]\nper_h0 = 10\n[tiers.b]\nper_h0 = 20\n[tiers.c]\nper_h0 = 40\n')
+    runs = {(r.scene.name, r.tier): r for r in load_campaign(path).runs if r.solver == "sph"}
+    work = {key: REGISTRY["sph"].estimate(r.scene) for key, r in runs.items()}
+    w = {key: e.dof * e.steps for key, e in work.items()}
+    first = 2 * LAW_MIN_CPU_S
+    stored = {("tiny", "a"): first, ("tiny", "b"): first * (w["tiny", "b"] / w["tiny", "a"]) ** 1.5,
+              ("twin", "a"): first / 10}
+    results = tmp_path / "store"
+    for key, cpu in stored.items():
+        record = _record(runs[key], "v0")
+        record.cpu_s, record.dof, record.steps = cpu, int(work[key].dof), round(work[key].steps)
+        write_run(tmp_path / "src" / "_".join(key), record, {"fronts": {"t": [0.0, 1.0], "x_front": [0.5, 0.6]}})
+        store.put(tmp_path / "src" / "_".join(key), runs[key].folder(results))
+    model = CostModel.fitted(results, 0.5)
+    assert model.fits["sph"][1] != pytest.approx(1.5, abs=0.1)  # the store-wide exponent is another
+    scaled = model.scaled(load_campaign(path), results)
+    for key, cpu in stored.items():
+        assert scaled.cpu_seconds(runs[key]) == pytest.approx(cpu, rel=1e-9)
+    assert scaled.cpu_seconds(runs["tiny", "c"]) == pytest.approx(
+        stored["tiny", "b"] * (w["tiny", "c"] / w["tiny", "b"]) ** 1.5, rel=1e-9)
+    assert scaled.cpu_seconds(runs["twin", "b"]) == pytest.approx(
+        stored["twin", "a"] * (w["twin", "b"] / w["twin", "a"]) ** 1.5, rel=1e-9)
+    assert "the scene's exponent 1.50" in scaled.scale[runs["tiny", "c"].label][1]
+    assert "the median scene's exponent 1.50" in scaled.scale[runs["twin", "b"].label][1]
+
+
 def test_a_run_another_campaign_made_is_copied_not_run(smoke, tmp_path):
     """A campaign with the smoke campaign's scenes and tiers under another name: `status` finds every entry in the
     smoke campaign's (expected cost 0), and `validate` copies them, the same tables and costs, running nothing."""
