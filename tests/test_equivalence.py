@@ -3,8 +3,6 @@ checksum; identical results keep the old entries current in every campaign, one 
 import json
 import shutil
 
-import pytest
-
 from comparisons import equivalence, store
 from comparisons.campaign import load_campaign
 from comparisons.contract import read_run, write_run

@@ -93,7 +93,6 @@ def test_relative_reach_bounds_how_far_near_particles_moved_apart(flow):
     grid = CellGrid.covering(2.0, 1.0, radius)
     cell, start, order = np.empty(n, np.int64), np.empty(grid.ncells + 1, np.int64), np.empty(n, np.int64)
     bin_particles(x0, y0, grid.x0, grid.y0, 1.0 / grid.size, grid.ncx, grid.ncy, cell, start, order)
-    active = (np.arange(n) < n_moving).astype(np.uint8)
     nbr, count = np.empty((n, 128), np.uint32), np.empty(n, np.int64)
     assert build_neighbour_list(x0, y0, np.ones(n, np.uint8), order, cell, start, grid.ncx, radius, 1, nbr,
                                 count) <= nbr.shape[1]
