@@ -24,7 +24,7 @@ from comparisons.adapters import REGISTRY
 from comparisons.adapters.swe import solution
 from comparisons.extract import front_from_profile
 from comparisons.interfaces import Overhang, overhang, share_at, uniform_state_window
-from comparisons.report import DEFAULTS, STUDY_GRID, _flat, caption, error_rows, table1
+from comparisons.report import DEFAULTS, _flat, caption, error_rows, table1
 from comparisons.results import RunResult
 
 NUMBERS = "jian2015_numbers.csv"
@@ -177,24 +177,29 @@ def _per_case(store: Store, row, get, solvers: list[str] | None = None) -> Ours:
     return Ours(_listed(values, row.unit), values)
 
 
+def _table1_row(store: Store, r: RunResult):
+    t1 = store.table1
+    return t1[(t1.case == r.run.scene.name) & (t1.tier == r.run.tier)].iloc[0]
+
+
 def _table1_hours(key: str):
-    """CPU hours of report.table1 at the study's grid for the run's tier, and how they were obtained."""
+    """CPU hours of report.table1 at the study's grid for the run's tier; NoValue where Table 1 has none (one
+    spacing off the study's grid: no cost law)."""
     def get(store: Store, r: RunResult) -> float:
-        t1 = store.table1
-        row = t1[(t1.case == r.run.scene.name) & (t1.tier == r.run.tier)].iloc[0]
+        row = _table1_row(store, r)
+        if not math.isfinite(row[f"{key}_cpu_h_at_study_grid"]):
+            raise NoValue(f"not measurable here ({where(r)}: {row[f'{key}_extrapolation']})")
         return float(row[f"{key}_cpu_h_at_study_grid"])
     return get
 
 
 def _table1_how(store: Store, r: RunResult, key: str) -> str:
-    t1 = store.table1
-    row = t1[(t1.case == r.run.scene.name) & (t1.tier == r.run.tier)].iloc[0]
-    measured = abs(row[f"{key}_grid_m"] - STUDY_GRID) <= 1e-3 * STUDY_GRID
-    same_time = abs(row.physical_time_s - row.study_physical_time_s) < 1e-9
-    if measured and same_time:
+    row = _table1_row(store, r)
+    how = row[f"{key}_extrapolation"]
+    if how == "measured":
         return "measured at the study's grid"
-    return (f"extrapolated from {row[f'{key}_grid_m']:g} m and {row.physical_time_s:g} s "
-            f"({row[f'{key}_extrapolation']})")
+    return (f"from {row[f'{key}_grid_m']:g} m and {row.physical_time_s:g} s by the cost law ({how}), "
+            f"{row[f'{key}_cpu_h_low']:.3g}-{row[f'{key}_cpu_h_high']:.3g} h")
 
 
 def table1_cpu(key: str, solver: str):

@@ -311,12 +311,17 @@ def _ok(r: RunResult | None) -> bool:
 
 def table1(results: list[RunResult]) -> pd.DataFrame:
     """Table 1 of the study, measured: each section-3 case's physical time, CPU and wall seconds, steps and
-    particles/cells per solver, and the CPU hours the study's resolution would take here, next to the study's
-    hours: from the case's fitted cost law where the campaign ran it at three or more spacings
-    (`convergence_report.study_grid_hours`), else extrapolated as cost ~ (d_study/d)^-3 x (T_study/T) (degrees
-    of freedom ~ d^-2, steps ~ d^-1)."""
-    from comparisons.convergence_report import cost_key, cost_laws, study_grid_hours
+    particles/cells per solver, and the CPU hours the study's resolution takes here, next to the study's hours:
+    measured where the run is at the study's grid for the study's time, else from the case's cost law fitted to
+    its runs where the campaign ran it at three or more spacings (`convergence_report.study_grid_hours`: the
+    prediction and its ~68 % interval), else none (a law assumed would be a number without measured points; the
+    convergence campaign fits one per case)."""
+    from comparisons.convergence_report import MIN_LEVELS, cost_key, cost_laws, study_grid_hours
     laws = cost_laws(results)
+    spacings: dict[tuple[str, str], set[float]] = {}
+    for r in results:
+        if _ok(r):
+            spacings.setdefault((r.run.scene.name, r.run.solver), set()).add(round(r.resolution, 9))
     rows = []
     for (tier, name), runs in _group(results).items():
         if name not in STUDY_TABLE1:
@@ -338,10 +343,21 @@ def table1(results: list[RunResult]) -> pd.DataFrame:
                 notes.append(f"{REGISTRY[solver].label} {r.status}")
             if not REGISTRY[solver].reference:
                 law = laws.get(cost_key(r)) if ok else None
-                factor = (r.resolution / STUDY_GRID) ** 3 * phys / scene.end_time if r else np.nan
-                row[f"{key}_cpu_h_at_study_grid"] = (study_grid_hours(law, scene)[0] if law else
-                                                     row[f"{key}_cpu_s"] * factor / 3600)
-                row[f"{key}_extrapolation"] = f"fitted d^{law.cpu.b:.2f}" if law else "assumed d^-3"
+                at_study = ok and abs(r.resolution - STUDY_GRID) <= 1e-3 * STUDY_GRID and \
+                    abs(scene.end_time - phys) < 1e-9
+                if at_study:
+                    hours = (r.record.cpu_s / 3600,) * 3
+                    how = "measured"
+                elif law:
+                    hours = study_grid_hours(law, scene)
+                    how = f"fitted d^{law.cpu.b:.2f} ({law.cpu.n} runs)"
+                else:
+                    hours = (np.nan,) * 3
+                    n = len(spacings.get((name, solver), ()))
+                    how = (f"not extrapolated: {n} spacing{'s' if n != 1 else ''} of the case here, a cost law "
+                           f"needs {MIN_LEVELS}" if ok else "")
+                row[f"{key}_cpu_h_at_study_grid"], row[f"{key}_cpu_h_low"], row[f"{key}_cpu_h_high"] = hours
+                row[f"{key}_extrapolation"] = how
         row["study_sph_cpu_h"], row["study_vof_cpu_h"] = sph_h, vof_h
         row["vof_over_sph_cpu"] = row["vof_cpu_s"] / row["sph_cpu_s"]
         row["study_vof_over_sph"] = vof_h / sph_h
@@ -516,14 +532,16 @@ def write_report(campaign: Campaign, store: str | Path = "results", reports: str
     else:
         doc.text("CPU time of each solver on the study's section-3 cases. The study's Table 1 gives CPU hours at "
                  "its resolution (SPH dr = 0.1 m, VOF cells 0.1 m); a coarse tier is marked in the last column, "
-                 "and `*_cpu_h_at_study_grid` extrapolates to the study's grid, times the study's physical time "
-                 "over the run's: by the case's cost law fitted to its runs where the campaign has three or more "
-                 "spacings of it (section 'Cost laws measured'), else from the row's run as cost ~ d^-3 "
-                 "(particles or cells ~ d^-2, steps ~ d^-1); `*_extrapolation` says which.")
+                 "and `*_cpu_h_at_study_grid` is the CPU time at the study's grid for the study's physical time: "
+                 "measured where the run is there, else from the case's cost law fitted to its runs where the "
+                 "campaign has three or more spacings of it (section 'Cost laws measured'; `*_cpu_h_low` and "
+                 "`*_cpu_h_high`: its ~68 % prediction interval), else not extrapolated (no law is assumed); "
+                 "`*_extrapolation` says which.")
         doc.table(t1, "table1", caption(_flat(results, t1.case), version) + " Study: Jian et al. (2015), Table 1.",
                   show=["case", "tier", "physical_time_s", "sph_grid_m", "sph_dof", "sph_steps", "sph_cpu_s",
                         "vof_grid_m", "vof_dof", "vof_steps", "vof_cpu_s", "swe_cpu_s", "sph_cpu_h_at_study_grid",
-                        "vof_cpu_h_at_study_grid", "sph_extrapolation", "vof_extrapolation", "study_sph_cpu_h",
+                        "sph_cpu_h_low", "sph_cpu_h_high", "vof_cpu_h_at_study_grid", "vof_cpu_h_low",
+                        "vof_cpu_h_high", "sph_extrapolation", "vof_extrapolation", "study_sph_cpu_h",
                         "study_vof_cpu_h", "vof_over_sph_cpu", "study_vof_over_sph", "note"])
 
     from comparisons.paper_report import paper_section

@@ -128,8 +128,8 @@ def _result(run, cpu_s: float) -> RunResult:
 
 def test_table1_uses_the_fitted_law_where_a_case_has_three_spacings():
     """The convergence campaign's section-3 dry bed: SPH at three spacings with cpu = 2 d^-2.5 (a law, not d^-3),
-    VOF at two. Table 1 predicts SPH at 0.1 m from the law, 2 x 0.1^-2.5 s, for every tier's row, and VOF from
-    each row's run as d^-3; the law in calibrated units has the same exponent."""
+    VOF at two. Table 1 predicts SPH at 0.1 m from the law, 2 x 0.1^-2.5 s, for every tier's row, and nothing
+    for VOF (two spacings: no law is assumed); the law in calibrated units has the same exponent."""
     runs = [r for r in load_campaign("convergence").runs if r.scene.name == "sec3_dry_bed"
             and ((r.solver == "sph" and r.tier in ("h0_20", "h0_40", "h0_60")) or
                  (r.solver == "openfoam" and r.tier in ("h0_20", "h0_40")))]
@@ -139,11 +139,13 @@ def test_table1_uses_the_fitted_law_where_a_case_has_three_spacings():
     assert law.cpu.b == pytest.approx(-2.5, abs=1e-12) and law.calibrated.b == pytest.approx(-2.5, abs=1e-12)
     t1 = table1(results).set_index("tier")
     expected = 2 * 0.1 ** -2.5 / 3600  # the scene's end time is the study's 7.4 s
-    np.testing.assert_allclose(t1.loc[["h0_20", "h0_40", "h0_60"], "sph_cpu_h_at_study_grid"], expected, rtol=1e-9)
-    assert set(t1.loc[["h0_20", "h0_40", "h0_60"], "sph_extrapolation"]) == {"fitted d^-2.50"}
-    for tier, d in (("h0_20", 0.5), ("h0_40", 0.25)):
-        assert t1.loc[tier, "vof_cpu_h_at_study_grid"] == pytest.approx(2 * d ** -2.5 * (d / 0.1) ** 3 / 3600)
-        assert t1.loc[tier, "vof_extrapolation"] == "assumed d^-3"
+    sph = t1.loc[["h0_20", "h0_40", "h0_60"]]
+    for column in ("sph_cpu_h_at_study_grid", "sph_cpu_h_low", "sph_cpu_h_high"):  # no scatter: a zero interval
+        np.testing.assert_allclose(sph[column], expected, rtol=1e-9)
+    assert set(sph.sph_extrapolation) == {"fitted d^-2.50 (3 runs)"}
+    for tier in ("h0_20", "h0_40"):
+        assert np.isnan(t1.loc[tier, "vof_cpu_h_at_study_grid"])
+        assert t1.loc[tier, "vof_extrapolation"] == "not extrapolated: 2 spacings of the case here, a cost law needs 3"
     [row] = study_grid_table(cost_laws(results), {"sec3_dry_bed": runs[0].scene}).to_dict("records")
     assert (row["solver"], row["runs"], row["study_cpu_h"]) == ("sph", 3, 3.10)
     assert (row["cpu_h_low"], row["cpu_h_at_study_grid"], row["cpu_h_high"]) == pytest.approx((expected,) * 3)

@@ -86,8 +86,8 @@ def test_verdicts_of_values_inside_and_outside_their_tolerance():
 
 
 def _result(tier: str, scene: str, solver: str, status: str = "ok", cpu_s: float = 1.0, reason: str = "",
-            **parameters) -> RunResult:
-    [run] = [r for r in load_campaign("paper").runs if (r.tier, r.scene.name, r.solver) == (tier, scene, solver)]
+            campaign: str = "paper", **parameters) -> RunResult:
+    [run] = [r for r in load_campaign(campaign).runs if (r.tier, r.scene.name, r.solver) == (tier, scene, solver)]
     record = RunRecord(scene=scene, scene_file=str(run.scene.path), scene_digest=run.scene.digest(solver),
                        solver=solver, status=status, reason=reason, code_version="test", cpu_s=cpu_s, dof=1, steps=1,
                        parameters=parameters, machine={"calibration_s": 0.5})
@@ -107,6 +107,15 @@ def test_table1_hours_measured_at_the_studys_grid(factor, expected):
     assert rows.loc["t1_time_dry"].verdict == "reproduced (within ±0.01 s)"
     assert rows.loc["t1_vof_dry"].verdict.startswith("not run in this campaign (no openfoam run of sec3_dry_bed")
     assert rows.loc["t1_sph_wet1"].verdict == NOT_RUN_HERE
+
+
+def test_table1_hours_off_the_studys_grid_without_a_cost_law_have_no_value():
+    """One coarse run of the dry bed (the convergence campaign's 0.5 m): no cost law can be fitted to one spacing
+    and none is assumed, so the row has no value of ours and says why."""
+    sph = _result("h0_20", "sec3_dry_bed", "sph", cpu_s=100.0, campaign="convergence", dt=0.0, activity=False)
+    row = study_rows([sph], code_version()).set_index("id").loc["t1_sph_dry"]
+    assert row.verdict == ("not measurable here (convergence/h0_20/sec3_dry_bed/sph at 0.5 m: not extrapolated: "
+                           "1 spacing of the case here, a cost law needs 3)")
 
 
 def test_a_failed_run_is_the_result_and_a_changed_scheme_is_named():

@@ -1,5 +1,6 @@
 """Reports: the smoke campaign's report (sections, Table 1, figures that show the runs, provenance), refused
 folders, not-applicable runs, and the accuracy-against-cost machinery on records with known errors."""
+import math
 import shutil
 
 import numpy as np
@@ -38,8 +39,9 @@ def test_smoke_report_sections_table1_and_provenance(smoke_report):
         ("sec3_wet_bed_h1_4.5", 7.6, 4.96, 17.12)
     assert row["sph_dof"] == 5800 and row["vof_dof"] == 400 * 28 and row["sph_steps"] > 1000
     assert row["sph_cpu_s"] > 0 and row["vof_cpu_s"] > 0 and "coarse tier" in row["note"]
-    # cost ~ d^-3: the h0/20 tier's CPU times (0.5 / 0.1)^3 = 125
-    assert row["sph_cpu_h_at_study_grid"] == pytest.approx(row["sph_cpu_s"] * 125 / 3600, rel=1e-4)  # CSV: 6 digits
+    # one spacing, off the study's grid: no cost law, so no number at the study's grid (none is assumed)
+    assert math.isnan(row["sph_cpu_h_at_study_grid"]) and math.isnan(row["vof_cpu_h_low"])
+    assert row["sph_extrapolation"] == "not extrapolated: 1 spacing of the case here, a cost law needs 3"
     # every caption names the scene file, the settings and the code version
     captions = [line for line in md.splitlines() if line.startswith("*") and "Scene " in line]
     assert len(captions) >= 8
