@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
 from dataclasses import replace
@@ -93,10 +94,20 @@ def cmd_status(args) -> int:
         cost = f"{r.estimate_s:10.0f} CPU s" if r.estimate_s else " " * 16
         print(f"{r.run.label:60s} {r.state:15s} {cost}  {r.detail}")
     basis = "; ".join(f"{s}: {model.basis(s)}" for s in sorted({r.run.solver for r in need}))
+    seconds = [r.estimate_s for r in need if r.estimate_s]
     print(f"\n{campaign.name}: {len(rows)} entries, {len(rows) - len(need)} current (failed runs that failed on "
           f"their own included: a result), {len(need)} to run, about "
-          f"{sum(r.estimate_s for r in need) / 3600:.3g} CPU hours on this machine ({basis or 'nothing to run'})")
+          f"{sum(seconds) / 3600:.3g} CPU hours on this machine ({basis or 'nothing to run'})"
+          + (f"; {sittings_text(seconds, worker_count(), args.sitting_min)}" if seconds else ""))
     return 0
+
+
+def sittings_text(seconds: list[float], cores: int, sitting_min: float) -> str:
+    """How many budgeted calls of `sitting_min` the runs' expected CPU seconds need at least: the work spread over
+    the cores, and no fewer than the longest run takes on one (a run resumes across calls)."""
+    sitting_s = sitting_min * 60
+    n = max(math.ceil(sum(seconds) / (cores * sitting_s)), math.ceil(max(seconds) / sitting_s), 1)
+    return f"at least {n} sitting{'s' if n > 1 else ''} of {sitting_min:g} min on {cores} core{'s' if cores > 1 else ''}"
 
 
 def cmd_report(args) -> int:
@@ -239,6 +250,8 @@ def main(argv=None) -> int:
     p.add_argument("campaign")
     p.add_argument("--store", default="results", help=STORE_HELP)
     p.add_argument("--out", default="runs", help="runs folder, where stopped runs wait to resume (default runs/)")
+    p.add_argument("--sitting-min", type=float, default=150.0,
+                   help="length of one budgeted call, for the count of calls the campaign needs (default 150)")
     p.set_defaults(func=cmd_status)
     p = sub.add_parser("report", help="write reports/<campaign>/index.md and index.html from the results store")
     p.add_argument("campaign")
