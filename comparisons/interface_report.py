@@ -142,8 +142,20 @@ def channel_rows(results: list[RunResult]) -> pd.DataFrame:
             "normalised_slope_deg": last.normalised_slope_deg, "normalised_top_slope_deg": last.normalised_top_slope_deg,
             "contact_minus_swe_m": last.contact_x - float(swe.contact(last.t)),
             "contact_travel_m": swe.u2 * last.t, "t_s": last.t,
+            "end_walls_change_m": end_walls_change(r.tables["profiles"], s) if "profiles" in r.tables else math.nan,
         })
     return pd.DataFrame(rows).sort_values(["solver", "h1_m", "spacing_m"], ignore_index=True) if rows else pd.DataFrame()
+
+
+def end_walls_change(profiles: pd.DataFrame, scene) -> float:
+    """The largest change of the free surface at the two end walls over the run (the profile's first and last
+    sample against h0 and h1): zero while no wave has reached them, the check that a channel is long enough (a
+    shortened one gives the long one's flow)."""
+    out = 0.0
+    for _, p in profiles.groupby("t"):
+        p = p.sort_values("x")
+        out = max(out, abs(float(p.eta.iloc[0]) - scene.h0), abs(float(p.eta.iloc[-1]) - scene.h1))
+    return out
 
 
 # Per quantity of the convergence table: its column and whether it is an angle (else compared relatively).

@@ -827,7 +827,7 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                         "contact_speed_m_s", "slope_below_deg", "study_slope_below_deg", "slope_above_deg",
                         "study_slope_above_deg", "equilibrium_time_s", "study_equilibrium_time_s", "span_m",
                         "span_per_h1", "normalised_slope_deg", "normalised_top_slope_deg", "contact_minus_swe_m",
-                        "contact_travel_m"])
+                        "contact_travel_m", "end_walls_change_m"])
     conv = ir.convergence_rows(channel, near)
     if not conv.empty:
         doc.heading("The interface measurements' own convergence")

@@ -15,7 +15,7 @@ import pytest
 
 from comparisons.campaign import Run
 from comparisons.contract import RunRecord
-from comparisons.interface_report import channel_rows, convergence_rows
+from comparisons.interface_report import channel_rows, convergence_rows, end_walls_change
 from comparisons.results import RunResult
 from comparisons.scene import load_scene
 from comparisons.share import share_field, share_table
@@ -111,3 +111,19 @@ def test_a_run_smoothed_at_its_own_coarser_spacing_is_left_out_of_the_convergenc
     [row] = convergence_rows(rows, pd.DataFrame()).itertuples()
     assert (row.spacings_m, row.values, row.verdict) == ("0.25, 0.5", "21, 19", "converged")
     assert convergence_rows(rows[rows.spacing_m > 0.3], pd.DataFrame()).empty
+
+
+def test_end_walls_change_is_the_largest_surface_change_at_either_wall():
+    """A channel with h0 = 10 m and h1 = 3 m: undisturbed walls give 0; a wave that raises the downstream wall's
+    surface by 0.2 m at the second time and lowers the upstream one by 0.05 m gives 0.2."""
+    from types import SimpleNamespace
+    x = np.linspace(0.5, 1099.5, 1100)
+    calm = np.where(x < 550.0, 10.0, 3.0)
+    scene = SimpleNamespace(h0=10.0, h1=3.0)
+    profiles = pd.DataFrame({"t": np.repeat([10.0, 50.0], x.size), "x": np.tile(x, 2),
+                             "eta": np.concatenate([calm, calm])})
+    assert end_walls_change(profiles, scene) == 0.0
+    hit = calm.copy()
+    hit[0], hit[-1] = 9.95, 3.2
+    profiles["eta"] = np.concatenate([calm, hit])
+    assert end_walls_change(profiles, scene) == pytest.approx(0.2)
