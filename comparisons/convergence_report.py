@@ -380,8 +380,11 @@ def _answer(quantity: str, study: float, finest: dict[str, tuple[float, str]]) -
     values = {REGISTRY[s].label: finest[s][0] for s in ir.SIMULATED}
     names = " and ".join(values)
     if not all(_agree(quantity, a, b) for a in values.values() for b in values.values()):
+        lo, hi = min(values.values()), max(values.values())
+        between = lo - ir.converged_bound(quantity, lo) <= study <= hi + ir.converged_bound(quantity, hi)
         return (f"the converged models disagree ({', '.join(f'{k} {v:.3g}' for k, v in values.items())}): the "
-                "equations they solve differ here, not their resolution")
+                "equations they solve differ here, not their resolution; the study's "
+                f"{study:g} {'lies between them' if between else 'is given by neither'}")
     mean = float(np.mean(list(values.values())))
     study_text = "reproduced" if _agree(quantity, study, mean) else f"off by {study - mean:+.3g}"
     return f"the equations give {mean:.3g} ({names} converged and agree); the study's {study:g}: {study_text}"

@@ -225,7 +225,10 @@ def _channel(values: dict[str, tuple[float, float]]) -> pd.DataFrame:
     ({"sph": (30.0, 31.0), "openfoam": (34.0, 33.0)}, "the equations give 32 (SPH and VOF converged and agree); "
                                                       "the study's 32: reproduced"),
     ({"sph": (14.0, 15.0), "openfoam": (160.0, 168.0)}, "not decided: VOF not converged"),
-    ({"sph": (14.0, 15.0), "openfoam": (100.0, 101.0)}, "the converged models disagree (SPH 15, VOF 101)"),
+    ({"sph": (14.0, 15.0), "openfoam": (100.0, 101.0)}, "the converged models disagree (SPH 15, VOF 101): the "
+     "equations they solve differ here, not their resolution; the study's 32 lies between them"),
+    ({"sph": (14.0, 15.0), "openfoam": (20.0, 21.0)}, "the converged models disagree (SPH 15, VOF 21): the "
+     "equations they solve differ here, not their resolution; the study's 32 is given by neither"),
     ({"sph": (14.0, 15.0)}, "not decided: no VOF run"),
     ({"sph": (14.0, 15.0), "openfoam": (None, 168.0)}, "not decided: VOF at one spacing"),
 ])
