@@ -120,19 +120,19 @@ class CostModel:
                 ratio = cost * self.calibration_s / self._fit_seconds(run.solver, work)
                 measured.setdefault(key, []).append((math.log(work), math.log(ratio), run.label))
                 largest[key] = max(largest.get(key, 0.0), record.cpu_s)
+        exponents = {key: e for key, near in measured.items() if (e := self._scene_exponent(key[1], near)) is not None}
         typical = {}
         for solver in self.fits:
-            laws = {key: e for key, near in measured.items()
-                    if key[1] == solver and (e := self._scene_exponent(solver, near)) is not None}
-            costly = [e for key, e in laws.items() if largest[key] >= LAW_MIN_CPU_S]
-            if costly or laws:
-                typical[solver] = float(np.median(costly or list(laws.values())))
+            laws = [e for key, e in exponents.items() if key[1] == solver]
+            costly = [e for key, e in exponents.items() if key[1] == solver and largest[key] >= LAW_MIN_CPU_S]
+            if laws:
+                typical[solver] = float(np.median(costly or laws))
         scale = {}
         for run in campaign.runs:
-            near = measured.get((run.scene.name, run.solver))
-            if near:
-                scale[run.label] = self._scene_factor(run.solver, math.log(self._estimated_work(run)), near,
-                                                      typical[run.solver] if run.solver in typical else None)
+            key = (run.scene.name, run.solver)
+            if key in measured:
+                scale[run.label] = self._scene_factor(run.solver, math.log(self._estimated_work(run)), measured[key],
+                                                      exponents.get(key), typical.get(run.solver))
         return replace(self, scale=scale)
 
     def _scene_exponent(self, solver: str, near: list[tuple[float, float, str]]) -> float | None:
@@ -144,13 +144,13 @@ class CostModel:
         slope = float(np.polyfit(lw, lr, 1)[0])
         return min(max(self.fits[solver][1] + slope, SCENE_EXPONENT[0]), SCENE_EXPONENT[1])
 
-    def _scene_factor(self, solver: str, lw: float, near: list[tuple[float, float, str]],
+    def _scene_factor(self, solver: str, lw: float, near: list[tuple[float, float, str]], own: float | None,
                       typical: float | None) -> tuple[float, str]:
         """measured / fit at log work `lw` from a scene's stored runs (log work, log ratio, label): the nearest
-        run's, carried along the scene's own cost law (`_scene_exponent`), or with a single stored run along the
+        run's, carried along the scene's own cost law (`own`, `_scene_exponent`), or with a single stored run along the
         median law of the solver's scenes that have two (`typical`)."""
         lw0, lr0, label = min(near, key=lambda m: abs(m[0] - lw))
-        exponent, whose = self._scene_exponent(solver, near), "the scene's"
+        exponent, whose = own, "the scene's"
         if exponent is None:
             exponent, whose = typical, "the median scene's"
         if exponent is None or abs(lw - lw0) < 1e-9:
