@@ -17,9 +17,17 @@ A campaign file (`scenes/campaigns/<name>.toml`; the file's stem is the campaign
     solvers = ["swe", "sph"]                # optional: and only these of its solvers
     sph = { dt = 0.0 }       # any other scene keys, merged into every scene of the tier
 
+    [tiers.h0_20_changed]    # a fallback tier: it repeats a scene of tier h0_20 only where h0_20's run of it
+    fallback_for = "h0_20"   # failed on its own (a stability guard): the smallest change that runs, beside the
+    sph = { alpha = 0.1 }    # scheme that did not; where h0_20 ran, it costs nothing
+
 A scene is loaded with its overrides merged in (scene file <- overrides.<file> <- tier tables <- per_h0), so
 that they pass the scene loader's checks. A tier whose SPH spacing does not divide a water depth is refused:
 the SPH lattice holds whole layers of particles, so it would simulate another depth than the scene's.
+
+A fallback tier's run of a scene is needed when the run of the same scene and solver in the tier it falls back
+for failed on its own (for a reference solver such as SWE: when any of that tier's grid runs of the scene did);
+until that tier has run, it waits (`Campaign.primaries`, `execution.fallback_waits`).
 
 A run is one (tier, scene, solver); its folder is `<root>/<campaign>/<tier>/<scene>/<solver>/` under a runs
 folder (its scratch and outputs) and under the results store (its entry).
@@ -27,7 +35,7 @@ folder (its scratch and outputs) and under the results store (its entry).
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from comparisons.adapters import REGISTRY, SOLVERS
@@ -50,6 +58,8 @@ TIER_KEYS = {
     "scenes": Key(("list", str), [], "-", "the campaign's scenes that this tier runs; [] = all"),
     "solvers": Key(("list", str), [], "-", "the campaign's solvers that this tier runs; [] = all",
                    {"choices": SOLVERS}),
+    "fallback_for": Key(str, "", "-", "a tier of the file whose scenes this tier repeats only where their run "
+                        "failed on its own; \"\" = always runs"),
 }
 GRID_SOLVERS = tuple(a for a in REGISTRY.values() if not a.reference)  # per_h0 sets their grid size
 
@@ -88,6 +98,8 @@ class Campaign:
     solvers: tuple[str, ...]
     tiers: dict[str, dict]                # tier -> its table in the file
     scenes: dict[str, tuple[tuple[Scene, dict], ...]]  # tier -> (scene with overrides applied, overrides)
+    primaries: dict[str, tuple[Run, ...]] = field(default_factory=dict)  # a fallback run's label -> the runs
+    # whose failing on its own makes it needed (kept when a sitting selects tiers, scenes or solvers)
 
     @property
     def runs(self) -> list[Run]:
@@ -177,6 +189,22 @@ def load_campaign(name_or_path: str | os.PathLike, limits: bool = True) -> Campa
             keys = " and ".join(a.resolution_key for a in GRID_SOLVERS)
             col.bad(f"tiers.{name}.per_h0", tier["per_h0"], f"sets {keys}: give either per_h0 or those keys, not both")
         tiers[name] = tier
+    for name, tier in tiers.items():
+        of = tier.get("fallback_for")
+        if of and (of not in tiers or of == name or tiers[of].get("fallback_for")):
+            col.bad(f"tiers.{name}.fallback_for", of, "must name another tier of the file that is not itself a "
+                    "fallback: " + ", ".join(t for t in tiers if t != name and not tiers[t].get("fallback_for")))
+        elif of:
+            theirs = tiers[of].get("scenes") or listed
+            for file in tier.get("scenes") or listed:
+                if file not in theirs:
+                    col.bad(f"tiers.{name}.scenes", file, f"a fallback for tier {of} repeats its scenes only: "
+                            + ", ".join(theirs))
+            theirs = tiers[of].get("solvers") or top.get("solvers", SOLVERS)
+            for solver in tier.get("solvers") or top.get("solvers", SOLVERS):
+                if solver not in theirs:
+                    col.bad(f"tiers.{name}.solvers", solver, f"a fallback for tier {of} repeats its solvers only: "
+                            + ", ".join(theirs))
     if col.problems:
         raise CampaignError("\n".join(col.problems))
 
@@ -206,8 +234,25 @@ def load_campaign(name_or_path: str | os.PathLike, limits: bool = True) -> Campa
         scenes[tier_name] = tuple(loaded)
     if col.problems:
         raise CampaignError("\n".join(dict.fromkeys(col.problems)))
-    return Campaign(path=path, name=path.stem, about=top["about"], expected_runtime=top["expected_runtime"],
-                    solvers=solvers, tiers=tiers, scenes=scenes)
+    campaign = Campaign(path=path, name=path.stem, about=top["about"], expected_runtime=top["expected_runtime"],
+                        solvers=solvers, tiers=tiers, scenes=scenes)
+    return replace(campaign, primaries=_primaries(campaign))
+
+
+def _primaries(campaign: Campaign) -> dict[str, tuple[Run, ...]]:
+    """Each fallback run's label -> the runs of the tier it falls back for whose failing on its own makes it
+    needed: the run of the same scene and solver; for a reference solver, that tier's grid runs of the scene by
+    the fallback tier's grid solvers."""
+    runs, out = campaign.runs, {}
+    for run in runs:
+        of = campaign.tiers[run.tier].get("fallback_for")
+        if not of:
+            continue
+        mine = {r.solver for r in runs if r.tier == run.tier and r.scene.name == run.scene.name}
+        solvers = {s for s in mine if not REGISTRY[s].reference} if REGISTRY[run.solver].reference else {run.solver}
+        out[run.label] = tuple(r for r in runs if r.tier == of and r.scene.name == run.scene.name
+                               and r.solver in solvers)
+    return out
 
 
 def overrides_text(run: Run) -> str:

@@ -15,6 +15,9 @@ time left (`plan`), and the others are deferred to a later call. At the budget's
 stopped (the local cluster's workers are closed): it leaves no entry, and an SPH or VOF run continues from its
 checkpoint or last write when the same machine calls again. An entry made by a code version the store declares
 equivalent to the working tree's (`comparisons.equivalence`) counts as current.
+
+A fallback tier's run (`campaign`: `fallback_for`) is run only once the run it stands in for has failed on its
+own (`fallback_waits`); when that happens within a call, the fallback runs in the same call while the budget lasts.
 """
 from __future__ import annotations
 
@@ -55,6 +58,7 @@ class ValidatedRun:
     cached: bool
     store_problem: str = ""
     estimate_s: float = math.nan  # the cost model's CPU seconds, for a deferred run
+    waiting: str = ""  # why a fallback run was not needed (its tier's run did not fail on its own)
 
 
 # --- the cost model -------------------------------------------------------------------------------------------
@@ -218,13 +222,28 @@ def _stored_record(path: Path) -> RunRecord | None:
     return record if record.digest == record_digest(record) else None
 
 
+def fallback_waits(campaign: Campaign, store: Path, versions: dict[str, frozenset[str]]) -> dict[str, str]:
+    """Each fallback run that is not needed now, by label, with why: it is needed once one of its primaries
+    (`Campaign.primaries`) is stored, current, as failed on its own (a stability guard: a result, kept)."""
+    out = {}
+    for label, primaries in campaign.primaries.items():
+        records = [current_record(p.folder(store), versions[p.solver], p.scene.digest(p.solver)) for p in primaries]
+        if any(r is not None and r.status == "failed" for r in records):
+            continue
+        names = ", ".join(p.label for p in primaries) or "no run"
+        out[label] = (f"not needed: {names} ran" if records and all(r is not None for r in records) else
+                      f"a fallback: runs only if {names} fails on its own")
+    return out
+
+
 # --- status ---------------------------------------------------------------------------------------------------
 @dataclass
 class EntryStatus:
     run: Run
-    state: str  # current, stale, missing, failed (stopped by the machine), failed-result (kept), not-applicable
+    state: str  # current, stale, missing, failed (stopped by the machine), failed-result (kept), not-applicable,
+    # fallback (waits for the run it stands in for), not-needed (that run did not fail)
     detail: str
-    estimate_s: float  # expected CPU seconds of the run it needs (0 when current)
+    estimate_s: float  # expected CPU seconds of the run it needs (0 when current; a fallback's if it is needed)
 
 
 def left_share(run: Run, out: Path | None) -> float:
@@ -241,10 +260,17 @@ def status(campaign: Campaign, store: Path, model: CostModel, runs: Path | None 
     now = {s: code_version(s) for s in SOLVERS}
     versions = {s: accepted_versions(store, s, now[s]) for s in SOLVERS}
     twins = _current_entries(store, versions)
+    waits = fallback_waits(campaign, store, versions)
     out = []
     for run in campaign.runs:
         entry = run.folder(store)
         twin = twins.get((run.solver, run.scene.digest(run.solver)))
+        stored = current_record(entry, versions[run.solver], run.scene.digest(run.solver))
+        if run.label in waits and stored is None:
+            spared = waits[run.label].startswith("not needed")
+            out.append(EntryStatus(run, "not-needed" if spared else "fallback", waits[run.label],
+                                   0.0 if spared or twin else model.cpu_seconds(run) * left_share(run, runs)))
+            continue
         left = 1.0 if twin else left_share(run, runs)
         need = 0.0 if twin else model.cpu_seconds(run) * left
         copy = f"; validate copies it from {twin.relative_to(store)}" if twin else ""
@@ -491,18 +517,41 @@ def validate(campaign: Campaign, out: str | os.PathLike = "runs", store: str | o
              jobs: int = 1, scheduler: str | None = None, progress: bool = True,
              budget_s: float | None = None, fresh: bool = False) -> list[ValidatedRun]:
     """Run every run of the campaign whose store entry is missing or stale (all of them with `fresh`), storing
-    each as it ends, within `budget_s` seconds of wall time when given (module docstring); return each run's
-    outcome. `store` defaults to `<out>/store`. (`out` is made absolute: openfoam_cases.runner passes the
+    each as it ends, within `budget_s` seconds of wall time when given (module docstring); then, with what is
+    left of the budget, the fallback runs that a run of this call made needed by failing on its own. Return each
+    run's outcome. `store` defaults to `<out>/store`. (`out` is made absolute: openfoam_cases.runner passes the
     case folder to interFoam from inside that folder.)"""
-    from comparisons.machine import calibration_seconds
     started = time.monotonic()
     out = Path(out).resolve()
     store = Path(store).resolve() if store is not None else out / "store"
     versions = {solver: accepted_versions(store, solver, code_version(solver)) for solver in SOLVERS}
     outcomes: dict[str, ValidatedRun] = {}
+    waits = fallback_waits(campaign, store, versions)
+    _run_round(campaign, _to_run(campaign.runs, waits, store, versions, fresh, outcomes), out, store, jobs,
+               scheduler, progress, budget_s, fresh, outcomes)
+    now = fallback_waits(campaign, store, versions)
+    for label, why in now.items():  # what this call's runs decided
+        if label in outcomes and outcomes[label].waiting:
+            outcomes[label].waiting = why
+    needed = [r for r in campaign.runs if r.label in set(waits) - set(now)]
+    left = None if budget_s is None else budget_s - (time.monotonic() - started)
+    if needed and (left is None or left >= MIN_SEGMENT_S):
+        _run_round(campaign, _to_run(needed, {}, store, versions, fresh, outcomes), out, store, jobs, scheduler,
+                   progress, left, fresh, outcomes)
+    for run in (r for r in needed if outcomes[r.label].waiting):
+        outcomes[run.label] = ValidatedRun(run, None, False, "needed now (the run it stands in for failed on its "
+                                           "own), deferred to a later call: the budget is spent")
+    return [outcomes[r.label] for r in campaign.runs if r.label in outcomes]
+
+
+def _to_run(runs: list[Run], waits: dict[str, str], store: Path, versions: dict[str, frozenset[str]], fresh: bool,
+            outcomes: dict[str, ValidatedRun]) -> list[Run]:
+    """The runs that need running; the outcome of each other one goes into `outcomes`: current in the store
+    (copied there first from another campaign's entry of the same scene, solver and code when there is one), or
+    a fallback not needed (`waits`)."""
     todo = []
     twins = None if fresh else _current_entries(store, versions)
-    for run in campaign.runs:
+    for run in runs:
         entry, digest = run.folder(store), run.scene.digest(run.solver)
         record = None if fresh else current_record(entry, versions[run.solver], digest)
         twin = None if fresh or record else twins.get((run.solver, digest))
@@ -511,10 +560,20 @@ def validate(campaign: Campaign, out: str | os.PathLike = "runs", store: str | o
             record = None if problem else current_record(entry, versions[run.solver], digest)
         if record:
             outcomes[run.label] = ValidatedRun(run, record, True)
+        elif run.label in waits:
+            outcomes[run.label] = ValidatedRun(run, None, False, waiting=waits[run.label])
         else:
             todo.append(run)
+    return todo
+
+
+def _run_round(campaign: Campaign, todo: list[Run], out: Path, store: Path, jobs: int, scheduler: str | None,
+               progress: bool, budget_s: float | None, fresh: bool, outcomes: dict[str, ValidatedRun]):
+    """Run `todo` on a Dask cluster within `budget_s` (`plan`), each outcome into `outcomes`."""
+    from comparisons.machine import calibration_seconds
     if not todo:
-        return [outcomes[r.label] for r in campaign.runs]
+        return
+    started = time.monotonic()
     model = CostModel.fitted(store, calibration_seconds()).scaled(campaign, store)
     threads = worker_threads(jobs)
     seconds = {r.label: model.cpu_seconds(r) * left_share(r, out) / threads for r in todo}
@@ -535,7 +594,6 @@ def validate(campaign: Campaign, out: str | os.PathLike = "runs", store: str | o
         finally:
             bar.close()
             client.cancel(list(futures))
-    return [outcomes[r.label] for r in campaign.runs if r.label in outcomes]
 
 
 def _collect(futures: dict, keys: dict[str, Run], out: Path, outcomes: dict, bar: Progress, deadline: float | None):

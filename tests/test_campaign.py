@@ -90,6 +90,11 @@ BAD = [  # (campaign text, key named, words)
     ('scenes = ["TINY"]\ncolour = "blue"\n[tiers.a]\n', "colour", "unknown key"),
     ('scenes = ["TINY"]\nsolvers = ["swe", "sph"]\n[tiers.a]\nsolvers = ["openfoam"]\n', "tiers.a.solvers",
      "campaign's solvers"),
+    ('scenes = ["TINY"]\n[tiers.a]\n[tiers.b]\nfallback_for = "z"\n', "tiers.b.fallback_for", "another tier"),
+    ('scenes = ["TINY"]\n[tiers.a]\n[tiers.b]\nfallback_for = "a"\n[tiers.c]\nfallback_for = "b"\n',
+     "tiers.c.fallback_for", "not itself a fallback"),
+    ('scenes = ["TINY"]\n[tiers.a]\nsolvers = ["swe", "sph"]\n[tiers.b]\nfallback_for = "a"\n',
+     "tiers.b.solvers", "repeats its solvers only"),
 ]
 
 
@@ -204,6 +209,32 @@ def test_a_failed_run_is_recorded_reported_and_fails_its_check(tmp_path):
     third = validate(load_campaign(path), out, jobs=1, progress=False)
     assert {o.run.solver: o.cached for o in third} == {"swe": True, "sph": False}
     assert "density" in next(o for o in third if o.run.solver == "sph").record.reason
+
+
+def test_a_fallback_tier_runs_only_where_the_tier_it_stands_in_for_failed_on_its_own(tmp_path):
+    """Tier a's SPH run fails at its first step (density_bound 1e-4), tier c's runs. A sitting of the fallbacks
+    alone (b for a, d for c) runs nothing: neither has failed yet. A whole call runs a, c and, in the same call,
+    b (SPH and its SWE reference) once a failed; d stays unrun, `not-needed` in the status at no cost."""
+    from dataclasses import replace
+    path = write_campaign(tmp_path, 'scenes = ["TINY"]\nsolvers = ["swe", "sph"]\n'
+                          '[tiers.a]\nsph = { density_bound = 0.0001 }\n[tiers.b]\nfallback_for = "a"\n'
+                          '[tiers.c]\nsph = { alpha = 0.05 }\n[tiers.d]\nfallback_for = "c"\nsph = { alpha = 0.2 }\n')
+    out = tmp_path / "runs"
+    campaign = load_campaign(path)
+    alone = replace(campaign, tiers={t: campaign.tiers[t] for t in "bd"}, scenes={t: campaign.scenes[t] for t in "bd"})
+    first = validate(alone, out, jobs=1, progress=False)
+    assert [o.record for o in first] == [None] * 4
+    assert all("runs only if" in o.waiting for o in first), [o.waiting for o in first]
+    outcomes = {o.run.label: o for o in validate(campaign, out, jobs=1, progress=False)}
+    states = {label: (o.record.status if o.record else "not run") for label, o in outcomes.items()}
+    assert states == {"a/tiny/swe": "ok", "a/tiny/sph": "failed", "b/tiny/swe": "ok", "b/tiny/sph": "ok",
+                      "c/tiny/swe": "ok", "c/tiny/sph": "ok", "d/tiny/swe": "not run", "d/tiny/sph": "not run"}
+    assert outcomes["d/tiny/sph"].waiting == "not needed: c/tiny/sph ran"
+    model = CostModel.fitted(out / "store", 1.0)
+    rows = {r.run.label: r for r in status(campaign, out / "store", model)}
+    assert {k: (r.state, r.estimate_s) for k, r in rows.items() if k.startswith("d/")} == {
+        "d/tiny/swe": ("not-needed", 0.0), "d/tiny/sph": ("not-needed", 0.0)}
+    assert rows["b/tiny/sph"].state == "current" and rows["a/tiny/sph"].state == "failed-result"
 
 
 def test_an_interrupted_campaign_leaves_failed_records(tmp_path):
