@@ -96,10 +96,12 @@ class CostModel:
     @classmethod
     def fitted(cls, store: Path, calibration_s: float) -> CostModel:
         points: dict[str, list[tuple[float, float]]] = {}
+        seen = set()  # a run copied into another campaign's entry (the same record) counts once
         for path in Path(store).rglob("run.json"):
             record = _stored_record(path)
             cost = _calibrated_cost(record)
-            if cost and work_of(record) > 0:
+            if cost and work_of(record) > 0 and record.digest not in seen:
+                seen.add(record.digest)
                 points.setdefault(record.solver, []).append((work_of(record), cost))
         fits = {}
         for solver, pts in points.items():
@@ -116,10 +118,12 @@ class CostModel:
         found among the stored runs of every campaign in the store whose file still loads."""
         measured: dict[tuple[str, str], list[tuple[float, float, str]]] = {}
         largest: dict[tuple[str, str], float] = {}  # the scene's costliest stored run, CPU seconds
+        seen = set()  # a run copied into another campaign's entry counts once
         for run in _stored_campaign_runs(campaign, store):
             record = _stored_record(run.folder(store) / "run.json")
             cost = _calibrated_cost(record)
-            if cost and run.solver in self.fits:
+            if cost and run.solver in self.fits and record.digest not in seen:
+                seen.add(record.digest)
                 work, key = self._estimated_work(run), (run.scene.name, run.solver)
                 ratio = cost * self.calibration_s / self._fit_seconds(run.solver, work)
                 measured.setdefault(key, []).append((math.log(work), math.log(ratio), run.label))

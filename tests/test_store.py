@@ -271,7 +271,8 @@ def test_the_cost_model_follows_a_scene_s_own_cost_law_and_lends_it_to_a_scene_w
 
 def test_a_run_another_campaign_made_is_copied_not_run(smoke, tmp_path):
     """A campaign with the smoke campaign's scenes and tiers under another name: `status` finds every entry in the
-    smoke campaign's (expected cost 0), and `validate` copies them, the same tables and costs, running nothing."""
+    smoke campaign's (expected cost 0), and `validate` copies them, the same tables and costs, running nothing;
+    the cost model counts each copied run once."""
     campaign, out, _ = smoke
     results = tmp_path / "store"
     shutil.copytree(out / "store", results)
@@ -290,6 +291,9 @@ def test_a_run_another_campaign_made_is_copied_not_run(smoke, tmp_path):
         theirs, _ = read_run(results / "smoke" / o.run.tier / o.run.scene.name / o.run.solver)
         assert (mine.files, mine.cpu_s, mine.scene_digest) == (theirs.files, theirs.cpu_s, theirs.scene_digest)
     assert {s.state for s in status(twin, results, model)} == {"current"}
+    again = CostModel.fitted(results, 0.05)  # the copies are the same runs: the fit is unchanged
+    assert again.fits == model.fits
+    assert again.scaled(campaign, results).scale == model.scaled(campaign, results).scale
 
 
 def test_a_run_whose_storing_fails_keeps_its_folder_and_is_stored_by_the_next_call(tmp_path, monkeypatch):
