@@ -39,7 +39,7 @@ from comparisons.campaign import Campaign, Run
 from comparisons.contract import OutputError, RunRecord, code_version, read_run, record_digest, write_run
 from comparisons.effects import scene_effects
 from comparisons.runs import run_scene
-from comparisons.store import (RECORD, StoreError, accepted_versions, current_record, headline, put,
+from comparisons.store import (RECORD, StoreError, accepted_versions, current_record, fallback_waits, headline, put,
                                stopped_by_machine)
 
 EVENTS = "dambreak-run"  # Dask event topic: a worker says when it starts a run
@@ -224,20 +224,6 @@ def _stored_record(path: Path) -> RunRecord | None:
     except (OSError, ValueError, TypeError):
         return None
     return record if record.digest == record_digest(record) else None
-
-
-def fallback_waits(campaign: Campaign, store: Path, versions: dict[str, frozenset[str]]) -> dict[str, str]:
-    """Each fallback run that is not needed now, by label, with why: it is needed once one of its primaries
-    (`Campaign.primaries`) is stored, current, as failed on its own (a stability guard: a result, kept)."""
-    out = {}
-    for label, primaries in campaign.primaries.items():
-        records = [current_record(p.folder(store), versions[p.solver], p.scene.digest(p.solver)) for p in primaries]
-        if any(r is not None and r.status == "failed" for r in records):
-            continue
-        names = ", ".join(p.label for p in primaries) or "no run"
-        out[label] = (f"not needed: {names} ran" if records and all(r is not None for r in records) else
-                      f"a fallback: runs only if {names} fails on its own")
-    return out
 
 
 # --- status ---------------------------------------------------------------------------------------------------

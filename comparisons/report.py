@@ -35,7 +35,7 @@ from comparisons.adapters.sph import SPHNotes  # noqa: E402
 from comparisons.effects import EFFECTS, scene_effects  # noqa: E402
 from comparisons.experiments import EXPERIMENTS, front_data  # noqa: E402
 from comparisons.metrics import observed_order, pareto  # noqa: E402
-from comparisons.results import RunResult, load_results  # noqa: E402
+from comparisons.results import RunResult, fallbacks_not_run, load_results  # noqa: E402
 from comparisons.scene import Scene  # noqa: E402
 
 # Jian et al. (2015) Table 1: physical time (s), CPU hours of WCSPH and of VOF, and the study's grid (m).
@@ -512,6 +512,13 @@ def write_report(campaign: Campaign, store: str | Path = "results", reports: str
     doc.text(DATE_LINE + time.strftime("%Y-%m-%d %H:%M:%S"))
     doc.bullets([f"runs: {len(results)} (" + ", ".join(f"{v} {k}" for k, v in by_status.items()) + ")",
                  f"checks: {len(all_checks)} declared, {len(failed_checks)} failed"])
+    spared = fallbacks_not_run(campaign, out)
+    if spared:
+        doc.heading("Fallback runs not run")
+        doc.text("Runs of a fallback tier (`fallback_for` in the campaign file: the smallest change that runs, "
+                 "where the scheme of the tier it stands in for fails), left out because that tier's run did not "
+                 "fail on its own:")
+        doc.bullets([f"`{label}`: {why}" for label, why in spared.items()])
     refused = [r for r in results if r.record is None]
     if refused:
         doc.heading("Folders not read")

@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from comparisons.adapters import REGISTRY
+from comparisons.adapters import REGISTRY, SOLVERS
 from comparisons.adapters.base import RunNotes
 from comparisons.campaign import Campaign, Run
 from comparisons.contract import OutputError, RunRecord, code_version, read_run
-from comparisons.store import accepted_versions
+from comparisons.store import accepted_versions, fallback_waits
 from comparisons.adapters.swe import solution
 from comparisons.interfaces import contact_errors, shapes
 from comparisons.metrics import (front_position_error, front_speed_error, pressure_errors, profile_l1,
@@ -126,13 +126,24 @@ def errors(result: RunResult, swe: RunResult | None) -> Errors | None:
     return Errors(label, u, speed_ref, rel, pos, l1, by_time, *contact, *impact)
 
 
+def fallbacks_not_run(campaign: Campaign, root: str | Path) -> dict[str, str]:
+    """The fallback runs with no entry in `root` that are not needed (store.fallback_waits), by label, with
+    why: they are no part of the campaign's outcome until the run they stand in for fails on its own."""
+    accepted = {solver: accepted_versions(Path(root), solver, code_version(solver)) for solver in SOLVERS}
+    waits = fallback_waits(campaign, Path(root), accepted)
+    return {run.label: waits[run.label] for run in campaign.runs
+            if run.label in waits and not (run.folder(Path(root)) / "run.json").exists()}
+
+
 def load_results(campaign: Campaign, root: str | Path) -> list[RunResult]:
-    """Every run of the campaign in `root` (the store, or a runs folder), read back and verified, marked stale
-    where its code version or scene digest is not the working tree's, with its errors against the scene's
-    references."""
+    """Every run of the campaign in `root` (the store, or a runs folder) but the fallbacks not run
+    (`fallbacks_not_run`), read back and verified, marked stale where its code version or scene digest is not
+    the working tree's, with its errors against the scene's references."""
     versions = {solver: code_version(solver) for solver in {run.solver for run in campaign.runs}}
     accepted = {solver: accepted_versions(Path(root), solver, v) for solver, v in versions.items()}
-    results = [read_result(run, Path(root), versions[run.solver], accepted[run.solver]) for run in campaign.runs]
+    spared = fallbacks_not_run(campaign, root)
+    results = [read_result(run, Path(root), versions[run.solver], accepted[run.solver]) for run in campaign.runs
+               if run.label not in spared]
     swe = {(r.run.tier, r.run.scene.name): r for r in results if r.run.solver == "swe"}
     for r in results:
         r.errors = errors(r, swe.get((r.run.tier, r.run.scene.name)))

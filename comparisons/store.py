@@ -19,7 +19,12 @@ import shutil
 from dataclasses import asdict
 from pathlib import Path
 
+from typing import TYPE_CHECKING
+
 from comparisons.contract import OutputError, RunRecord, read_run, record_digest, sha256
+
+if TYPE_CHECKING:
+    from comparisons.campaign import Campaign
 
 MAX_ENTRY_BYTES = 4 << 20  # a section-4 SPH run at 1.25 mm takes about 3.2 MiB (its share field on 2.5 mm)
 COMPRESS_ABOVE = 256 << 10
@@ -134,6 +139,20 @@ def current_record(entry: Path, versions: frozenset[str], digest: str) -> RunRec
         return None
     current = record.code_version in versions and record.scene_digest == digest
     return record if current and not stopped_by_machine(record) else None
+
+
+def fallback_waits(campaign: Campaign, store: Path, versions: dict[str, frozenset[str]]) -> dict[str, str]:
+    """Each fallback run that is not needed now, by label, with why: it is needed once one of its primaries
+    (`Campaign.primaries`) is stored, current, as failed on its own (a stability guard: a result, kept)."""
+    out = {}
+    for label, primaries in campaign.primaries.items():
+        records = [current_record(p.folder(store), versions[p.solver], p.scene.digest(p.solver)) for p in primaries]
+        if any(r is not None and r.status == "failed" for r in records):
+            continue
+        names = ", ".join(p.label for p in primaries) or "no run"
+        out[label] = (f"not needed: {names} ran" if records and all(r is not None for r in records) else
+                      f"a fallback: runs only if {names} fails on its own")
+    return out
 
 
 # --- equivalent code versions ---------------------------------------------------------------------------------

@@ -214,7 +214,8 @@ def test_a_failed_run_is_recorded_reported_and_fails_its_check(tmp_path):
 def test_a_fallback_tier_runs_only_where_the_tier_it_stands_in_for_failed_on_its_own(tmp_path):
     """Tier a's SPH run fails at its first step (density_bound 1e-4), tier c's runs. A sitting of the fallbacks
     alone (b for a, d for c) runs nothing: neither has failed yet. A whole call runs a, c and, in the same call,
-    b (SPH and its SWE reference) once a failed; d stays unrun, `not-needed` in the status at no cost."""
+    b (SPH and its SWE reference) once a failed; d stays unrun, `not-needed` in the status at no cost, and out
+    of the results that reports and checks read."""
     from dataclasses import replace
     path = write_campaign(tmp_path, 'scenes = ["TINY"]\nsolvers = ["swe", "sph"]\n'
                           '[tiers.a]\nsph = { density_bound = 0.0001 }\n[tiers.b]\nfallback_for = "a"\n'
@@ -235,6 +236,10 @@ def test_a_fallback_tier_runs_only_where_the_tier_it_stands_in_for_failed_on_its
     assert {k: (r.state, r.estimate_s) for k, r in rows.items() if k.startswith("d/")} == {
         "d/tiny/swe": ("not-needed", 0.0), "d/tiny/sph": ("not-needed", 0.0)}
     assert rows["b/tiny/sph"].state == "current" and rows["a/tiny/sph"].state == "failed-result"
+    from comparisons.results import fallbacks_not_run  # reports and checks leave the fallbacks not run out
+    assert fallbacks_not_run(campaign, out / "store") == {"d/tiny/swe": "not needed: c/tiny/sph ran",
+                                                          "d/tiny/sph": "not needed: c/tiny/sph ran"}
+    assert sorted(r.run.label for r in load_results(campaign, out / "store")) == sorted(states)[:6]
 
 
 def test_an_interrupted_campaign_leaves_failed_records(tmp_path):
