@@ -8,7 +8,8 @@ ends, its entry is stored (`comparisons.store`), by the worker. A worker holds t
 runs: a second campaign on the same folders waits and then reuses the stored entry.
 
 A run that another campaign of the store already made, current (the same solver, scene digest and code
-version), is copied from that entry, not run again. With a budget, the runs are chosen longest first so that,
+version), is copied from that entry, not run again. With a budget, the runs are chosen (those that resume where
+they stopped first, least left first; then longest first) so that,
 by the cost model (`CostModel`, fitted to the store's entries in calibrated units), they fit the budget on the
 workers; a run that can resume (SPH, VOF) but cannot end within the budget is still started on a worker with
 time left (`plan`), and the others are deferred to a later call. At the budget's end whatever still runs is
@@ -431,13 +432,16 @@ def dask_client(jobs: int, scheduler: str | None):
 MIN_SEGMENT_S = 600.0  # the least a worker's time left must be to start a run that cannot end in the budget
 
 
-def plan(runs: list[Run], seconds: dict[str, float], workers: int, budget_s: float | None) -> list[Run]:
+def plan(runs: list[Run], seconds: dict[str, float], workers: int, budget_s: float | None,
+         resumed: frozenset[str] = frozenset()) -> list[Run]:
     """The runs to start, in order: the analytical ones first (the references of every other run, seconds),
-    then the longest first; with a budget, only those that by `seconds` (expected wall seconds per run label)
+    then the runs that continue where they stopped (`resumed`, by label), least left first, so that a sitting
+    stores them before anything else, then the longest first; with a budget, only those that by `seconds` (expected wall seconds per run label)
     end within it when each starts on the first free worker, and then, on each worker left with at least
     MIN_SEGMENT_S, the longest run that does not fit and can resume (SPH, VOF): it runs to the budget's end and
     continues where it stopped in a later call, so that a run longer than any sitting is built up over sittings."""
-    order = sorted(runs, key=lambda r: (not REGISTRY[r.solver].reference, -seconds[r.label]))
+    order = sorted(runs, key=lambda r: (not REGISTRY[r.solver].reference, r.label not in resumed,
+                                        seconds[r.label] if r.label in resumed else -seconds[r.label]))
     if budget_s is None:
         return order
     free = [0.0] * max(workers, 1)
@@ -566,10 +570,11 @@ def _run_round(campaign: Campaign, todo: list[Run], out: Path, store: Path, jobs
     started = time.monotonic()
     model = CostModel.fitted(store, calibration_seconds()).scaled(campaign, store)
     threads = worker_threads(jobs)
-    seconds = {r.label: model.cpu_seconds(r) * left_share(r, out) / threads for r in todo}
+    left = {r.label: left_share(r, out) for r in todo}
+    seconds = {r.label: model.cpu_seconds(r) * left[r.label] / threads for r in todo}
     with dask_client(jobs, scheduler) as client:
         workers = sum(client.nthreads().values()) or jobs
-        chosen = plan(todo, seconds, workers, budget_s)
+        chosen = plan(todo, seconds, workers, budget_s, frozenset(k for k, v in left.items() if v < 1.0))
         for run in todo:
             if run not in chosen:
                 outcomes[run.label] = ValidatedRun(run, None, False, estimate_s=seconds[run.label] * threads)

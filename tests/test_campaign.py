@@ -126,7 +126,7 @@ def test_a_tier_runs_only_its_solvers(tmp_path):
 def test_a_budget_starts_a_resumable_run_longer_than_itself_and_defers_what_cannot_resume(tmp_path):
     """An hour on two workers: the runs that fit, longest first on the first free worker; then the SPH run of
     10 h on the worker left with MIN_SEGMENT_S (it continues in a later call), but not on one left with less;
-    never the SWE run longer than the budget (it cannot resume)."""
+    never the SWE run longer than the budget (it cannot resume). A run that resumes goes before the others."""
     path = write_campaign(tmp_path, 'scenes = ["TINY"]\n[tiers.a]\nper_h0 = 20\n[tiers.b]\nper_h0 = 40\n')
     runs = {(r.tier, r.solver): r for r in load_campaign(path).runs}
     budget = 3600.0
@@ -138,6 +138,10 @@ def test_a_budget_starts_a_resumable_run_longer_than_itself_and_defers_what_cann
     seconds[runs["a", "openfoam"].label] = budget - MIN_SEGMENT_S / 2  # both workers left with less
     chosen = [(r.tier, r.solver) for r in plan(list(runs.values()), seconds, 2, budget)]
     assert chosen == [("a", "swe"), ("a", "openfoam"), ("b", "openfoam"), ("b", "sph")]
+    seconds[runs["a", "openfoam"].label] = budget - MIN_SEGMENT_S
+    chosen = [(r.tier, r.solver) for r in plan(list(runs.values()), seconds, 2, budget,
+                                               frozenset({runs["b", "sph"].label}))]
+    assert chosen == [("a", "swe"), ("b", "sph"), ("a", "openfoam"), ("b", "openfoam")]  # resumed: first
 
 
 def test_overrides_pass_the_scene_checks_and_enter_the_digest():
