@@ -26,7 +26,8 @@ from comparisons.contract import OutputError, RunRecord, read_run, record_digest
 if TYPE_CHECKING:
     from comparisons.campaign import Campaign
 
-MAX_ENTRY_BYTES = 4 << 20  # a section-4 SPH run at 1.25 mm takes about 3.2 MiB (its share field on 2.5 mm)
+MAX_ENTRY_BYTES = 8 << 20  # a section-5 SPH run at the study's 0.2 m takes 4.4 MiB (h1 = 3 m: the profiles of
+# the 2000 m channel 1.6 MiB, the particles 1.1 MiB); a section-4 one at 1.25 mm about 3.2 MiB
 COMPRESS_ABOVE = 256 << 10
 HISTORY = "history.json"
 HISTORY_LENGTH = 20  # earlier results kept per entry
