@@ -69,7 +69,7 @@ def observed_order(h: list[float], f: list[float]) -> tuple[float, float]:
     by the iteration of Celik et al. (2008, J. Fluids Eng. 130, 078001) for a non-constant refinement ratio:
     p = |ln|e32/e21| + q(p)| / ln r21, q(p) = ln((r21^p - s)/(r32^p - s)), s = sign(e32/e21), with
     h1 < h2 < h3, e21 = f2 - f1, e32 = f3 - f2, r21 = h2/h1, r32 = h3/h2; f_ext = (r21^p f1 - f2)/(r21^p - 1).
-    NaN when two of the values are equal or the ratio does not converge."""
+    NaN when two of the values are equal, the ratio does not converge or p = 0 (equal steps of opposite sign)."""
     (h1, f1), (h2, f2), (h3, f3) = sorted(zip(h, f))
     e21, e32 = f2 - f1, f3 - f2
     if e21 == 0 or e32 == 0 or h1 == h2 or h2 == h3:
@@ -87,6 +87,8 @@ def observed_order(h: list[float], f: list[float]) -> tuple[float, float]:
             break
         p = new
     else:
+        return float("nan"), float("nan")
+    if r21 ** p == 1.0:  # p = 0: an oscillation of equal steps (grid-quantised values) has no order
         return float("nan"), float("nan")
     return p, (r21 ** p * f1 - f2) / (r21 ** p - 1)
 

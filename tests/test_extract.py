@@ -86,6 +86,7 @@ def test_observed_order_recovers_a_known_order_and_limit():
     p, f0 = observed_order(h, [2 + 0.3 * v ** 1.5 for v in h])
     assert p == pytest.approx(1.5, rel=1e-6) and f0 == pytest.approx(2.0, rel=1e-6)
     assert np.isnan(observed_order(h, [1.0, 1.0, 2.0])[0])
+    assert np.isnan(observed_order([0.2, 0.25, 0.5], [5.3, 5.55, 5.3])[0])  # equal steps, opposite signs: p = 0
 
 
 def test_pareto_front_of_known_points():
