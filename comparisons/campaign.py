@@ -27,7 +27,7 @@ the SPH lattice holds whole layers of particles, so it would simulate another de
 
 A fallback tier's run of a scene is needed when the run of the same scene and solver in the tier it falls back
 for failed on its own (for a reference solver such as SWE: when any of that tier's grid runs of the scene did);
-until that tier has run, it waits (`Campaign.primaries`, `execution.fallback_waits`).
+until that tier has run, it waits (`Campaign.primaries`, `store.fallback_waits`).
 
 A run is one (tier, scene, solver); its folder is `<root>/<campaign>/<tier>/<scene>/<solver>/` under a runs
 folder (its scratch and outputs) and under the results store (its entry).

@@ -63,10 +63,8 @@ def _validate(name: str, args, store: str) -> tuple[Campaign, int]:
     outcomes = validate(campaign, out=args.out, store=store, jobs=args.jobs, scheduler=getattr(args, "scheduler", None),
                         progress=True, budget_s=budget, fresh=getattr(args, "fresh", False))
     for o in outcomes:
-        if o.waiting:
-            print(f"{o.run.scene.name:32s} {o.run.solver:9s} {'not run':15s} {'':8s}   {'':6s} ({o.waiting})")
-        elif o.record is None:
-            why = o.store_problem or f"deferred: about {o.estimate_s:.0f} CPU s, beyond the budget"
+        if o.record is None:
+            why = o.waiting or o.store_problem or f"deferred: about {o.estimate_s:.0f} CPU s, beyond the budget"
             print(f"{o.run.scene.name:32s} {o.run.solver:9s} {'not run':15s} {'':8s}   {'':6s} ({why})")
         else:
             _print_record(o.record, o.run.folder(Path(store)), "stored" if not o.cached else "reused",
@@ -93,17 +91,19 @@ def cmd_status(args) -> int:
     campaign = load_campaign(args.campaign, limits=False)
     model = CostModel.fitted(Path(args.store), calibration_seconds()).scaled(campaign, Path(args.store))
     rows = status(campaign, Path(args.store), model, Path(args.out))
-    done = [r for r in rows if r.state in ("current", "failed-result", "not-applicable")]
+    finished = ("current", "failed-result", "not-applicable")
+    done = [r for r in rows if r.state in finished]
     spared = [r for r in rows if r.state == "not-needed"]
     fallbacks = [r.estimate_s for r in rows if r.state == "fallback"]
-    need = [r for r in rows if r not in done + spared and r.state != "fallback"]
+    need = [r for r in rows if r.state not in (*finished, "not-needed", "fallback")]
     for r in rows:
         cost = f"{r.estimate_s:10.0f} CPU s" if r.estimate_s else " " * 16
         print(f"{r.run.label:60s} {r.state:15s} {cost}  {r.detail}")
     basis = "; ".join(f"{s}: {model.basis(s)}" for s in sorted({r.run.solver for r in need}))
     seconds = [r.estimate_s for r in need if r.estimate_s]
     print(f"\n{campaign.name}: {len(rows)} entries, {len(done)} current (failed runs that failed on their own "
-          f"included: a result), " + (f"{len(spared)} fallbacks not needed, " if spared else "") + f"{len(need)} to run, about "
+          f"included: a result), " + (f"{len(spared)} fallbacks not needed, " if spared else "")
+          + f"{len(need)} to run, about "
           f"{sum(seconds) / 3600:.3g} CPU hours on this machine ({basis or 'nothing to run'})"
           + (f"; {sittings_text(seconds, worker_count(), args.sitting_min)}" if seconds else "")
           + (f"; and up to {sum(fallbacks) / 3600:.3g} CPU hours more for {len(fallbacks)} fallback runs, each "

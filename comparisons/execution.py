@@ -40,8 +40,8 @@ from comparisons.campaign import Campaign, Run
 from comparisons.contract import OutputError, RunRecord, code_version, read_run, record_digest, write_run
 from comparisons.effects import scene_effects
 from comparisons.runs import run_scene
-from comparisons.store import (RECORD, StoreError, accepted_versions, current_record, fallback_waits, headline, put,
-                               stopped_by_machine)
+from comparisons.store import (RECORD, StoreError, accepted_versions, current_record, fallback_waits, headline,
+                               put, stopped_by_machine)
 
 EVENTS = "dambreak-run"  # Dask event topic: a worker says when it starts a run
 
@@ -256,10 +256,9 @@ def status(campaign: Campaign, store: Path, model: CostModel, runs: Path | None 
     for run in campaign.runs:
         entry = run.folder(store)
         twin = twins.get((run.solver, run.scene.digest(run.solver)))
-        stored = current_record(entry, versions[run.solver], run.scene.digest(run.solver))
-        if run.label in waits and stored is None:
-            spared = waits[run.label].startswith("not needed")
-            out.append(EntryStatus(run, "not-needed" if spared else "fallback", waits[run.label],
+        if run.label in waits and current_record(entry, versions[run.solver], run.scene.digest(run.solver)) is None:
+            spared, why = waits[run.label]
+            out.append(EntryStatus(run, "not-needed" if spared else "fallback", why,
                                    0.0 if spared or twin else model.cpu_seconds(run) * left_share(run, runs)))
             continue
         left = 1.0 if twin else left_share(run, runs)
@@ -436,10 +435,11 @@ def plan(runs: list[Run], seconds: dict[str, float], workers: int, budget_s: flo
          resumed: frozenset[str] = frozenset()) -> list[Run]:
     """The runs to start, in order: the analytical ones first (the references of every other run, seconds),
     then the runs that continue where they stopped (`resumed`, by label), least left first, so that a sitting
-    stores them before anything else, then the longest first; with a budget, only those that by `seconds` (expected wall seconds per run label)
-    end within it when each starts on the first free worker, and then, on each worker left with at least
-    MIN_SEGMENT_S, the longest run that does not fit and can resume (SPH, VOF): it runs to the budget's end and
-    continues where it stopped in a later call, so that a run longer than any sitting is built up over sittings."""
+    stores them before anything else, then the longest first; with a budget, only those that by `seconds`
+    (expected wall seconds per run label) end within it when each starts on the first free worker, and then, on
+    each worker left with at least MIN_SEGMENT_S, the longest run that does not fit and can resume (SPH, VOF): it
+    runs to the budget's end and continues where it stopped in a later call, so that a run longer than any sitting
+    is built up over sittings."""
     order = sorted(runs, key=lambda r: (not REGISTRY[r.solver].reference, r.label not in resumed,
                                         seconds[r.label] if r.label in resumed else -seconds[r.label]))
     if budget_s is None:
@@ -524,7 +524,7 @@ def validate(campaign: Campaign, out: str | os.PathLike = "runs", store: str | o
     _run_round(campaign, _to_run(campaign.runs, waits, store, versions, fresh, outcomes), out, store, jobs,
                scheduler, progress, budget_s, fresh, outcomes)
     now = fallback_waits(campaign, store, versions)
-    for label, why in now.items():  # what this call's runs decided
+    for label, (_, why) in now.items():  # what this call's runs decided
         if label in outcomes and outcomes[label].waiting:
             outcomes[label].waiting = why
     needed = [r for r in campaign.runs if r.label in set(waits) - set(now)]
@@ -555,7 +555,7 @@ def _to_run(runs: list[Run], waits: dict[str, str], store: Path, versions: dict[
         if record:
             outcomes[run.label] = ValidatedRun(run, record, True)
         elif run.label in waits:
-            outcomes[run.label] = ValidatedRun(run, None, False, waiting=waits[run.label])
+            outcomes[run.label] = ValidatedRun(run, None, False, waiting=waits[run.label][1])
         else:
             todo.append(run)
     return todo

@@ -18,7 +18,6 @@ import os
 import shutil
 from dataclasses import asdict
 from pathlib import Path
-
 from typing import TYPE_CHECKING
 
 from comparisons.contract import OutputError, RunRecord, read_run, record_digest, sha256
@@ -142,17 +141,20 @@ def current_record(entry: Path, versions: frozenset[str], digest: str) -> RunRec
     return record if current and not stopped_by_machine(record) else None
 
 
-def fallback_waits(campaign: Campaign, store: Path, versions: dict[str, frozenset[str]]) -> dict[str, str]:
-    """Each fallback run that is not needed now, by label, with why: it is needed once one of its primaries
-    (`Campaign.primaries`) is stored, current, as failed on its own (a stability guard: a result, kept)."""
+def fallback_waits(campaign: Campaign, store: Path, versions: dict[str, frozenset[str]]
+                   ) -> dict[str, tuple[bool, str]]:
+    """Each fallback run that is not needed now, by label: (spared: its primaries all ran, why). It is needed once
+    one of its primaries (`Campaign.primaries`) is stored, current, as failed on its own (a stability guard: a
+    result, kept)."""
     out = {}
     for label, primaries in campaign.primaries.items():
         records = [current_record(p.folder(store), versions[p.solver], p.scene.digest(p.solver)) for p in primaries]
         if any(r is not None and r.status == "failed" for r in records):
             continue
         names = ", ".join(p.label for p in primaries) or "no run"
-        out[label] = (f"not needed: {names} ran" if records and all(r is not None for r in records) else
-                      f"a fallback: runs only if {names} fails on its own")
+        spared = bool(records) and all(r is not None for r in records)
+        out[label] = (spared, f"not needed: {names} ran" if spared else f"a fallback: runs only if {names} fails "
+                      "on its own")
     return out
 
 

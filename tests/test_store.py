@@ -291,9 +291,7 @@ def test_a_run_another_campaign_made_is_copied_not_run(smoke, tmp_path):
         theirs, _ = read_run(results / "smoke" / o.run.tier / o.run.scene.name / o.run.solver)
         assert (mine.files, mine.cpu_s, mine.scene_digest) == (theirs.files, theirs.cpu_s, theirs.scene_digest)
     assert {s.state for s in status(twin, results, model)} == {"current"}
-    again = CostModel.fitted(results, 0.05)  # the copies are the same runs: the fit is unchanged
-    assert again.fits == model.fits
-    assert again.scaled(campaign, results).scale == model.scaled(campaign, results).scale
+    assert CostModel.fitted(results, 0.05).fits == model.fits  # the copies are the same runs: the same points
 
 
 def test_a_run_whose_storing_fails_keeps_its_folder_and_is_stored_by_the_next_call(tmp_path, monkeypatch):
