@@ -63,8 +63,10 @@ class ValidatedRun:
 
 
 # --- the cost model -------------------------------------------------------------------------------------------
-SCENE_EXPONENT = (0.0, 2.0)  # a scene's cost ~ work^e: bounds on e (more work never costs less, and no
-# solver here needs more than quadratic: a neighbour search or a linear solve per step)
+COST_EXPONENT = (0.0, 2.0)  # cost ~ work^e: bounds on e, store-wide or a scene's (more work never costs less, and
+# no solver here needs more than quadratic: a neighbour search or a linear solve per step)
+LAW_MIN_SPREAD = math.log(1.1)  # an exponent is fitted only over runs more than 10 % apart in work: closer, timing
+# noise sets it (seen in CI: two tiny SPH runs nearly equal in work gave e = 131, and a prediction overflowed)
 LAW_MIN_CPU_S = 300.0  # a scene's law speaks for others only with a stored run this long: below it, fixed costs
 # (compilation, output) flatten it (measured: SPH dry-bed experiments of 10-120 s, e = 0.36-0.44; section 4 and 5
 # runs of 900-2200 s, e = 0.81-1.01)
@@ -78,7 +80,8 @@ def work_of(record: RunRecord) -> float:
 @dataclass
 class CostModel:
     """Per solver, calibrated cost = c (work)^b, fitted by least squares in log-log over the store's `ok`
-    entries of that solver (b = 1 with one entry); a solver without entries falls back on its adapter's
+    entries of that solver (b = 1 with one entry or entries closer than LAW_MIN_SPREAD in work; `COST_EXPONENT`
+    bounds b); a solver without entries falls back on its adapter's
     estimate. `calibration_s` is this machine's, to turn calibrated units into CPU seconds here.
 
     The fit predicts from the adapter's work estimate (particles or cells x steps before the run), which misses
@@ -89,7 +92,7 @@ class CostModel:
     fit x r, r = measured / fit of the stored run nearest in estimated work, carried to the run's work along the
     scene's own cost law (cost ~ work^e fitted over its stored runs; with one stored run, the median e of the
     solver's scenes that have more, those with a run of LAW_MIN_CPU_S or longer where there are any;
-    `SCENE_EXPONENT` bounds e)."""
+    `COST_EXPONENT` bounds e)."""
     fits: dict[str, tuple[float, float, int]]  # solver -> (c, b, entries)
     calibration_s: float
     scale: dict[str, tuple[float, str]] = field(default_factory=dict)  # run label -> (factor, the run it is from)
@@ -107,11 +110,9 @@ class CostModel:
         fits = {}
         for solver, pts in points.items():
             w, c = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
-            if len(pts) >= 2 and np.ptp(w) > 0:
-                b, a = np.polyfit(w, c, 1)
-            else:
-                b, a = 1.0, float(np.mean(c - w))
-            fits[solver] = (float(np.exp(a)), float(b), len(pts))
+            b = float(np.polyfit(w, c, 1)[0]) if np.ptp(w) > LAW_MIN_SPREAD else 1.0
+            b = min(max(b, COST_EXPONENT[0]), COST_EXPONENT[1])
+            fits[solver] = (float(np.exp(np.mean(c - b * w))), b, len(pts))
         return cls(fits, calibration_s)
 
     def scaled(self, campaign: Campaign, store: Path) -> CostModel:
@@ -148,10 +149,10 @@ class CostModel:
         """The exponent e of a scene's cost ~ work^e, fitted over its stored runs (log work, log ratio, label),
         or None with fewer than two runs more than 10 % apart in work."""
         lw, lr = np.array([m[0] for m in near]), np.array([m[1] for m in near])
-        if np.ptp(lw) <= math.log(1.1):
+        if np.ptp(lw) <= LAW_MIN_SPREAD:
             return None
         slope = float(np.polyfit(lw, lr, 1)[0])
-        return min(max(self.fits[solver][1] + slope, SCENE_EXPONENT[0]), SCENE_EXPONENT[1])
+        return min(max(self.fits[solver][1] + slope, COST_EXPONENT[0]), COST_EXPONENT[1])
 
     def _scene_factor(self, solver: str, lw: float, near: list[tuple[float, float, str]], own: float | None,
                       typical: float | None) -> tuple[float, str]:

@@ -1,6 +1,7 @@
 """The results store: run -> store -> report equals run -> report, entries valid by the code that made them,
 budgeted campaigns that a later call completes, checksums, the size limit, and history."""
 import json
+import math
 import shutil
 from pathlib import Path
 
@@ -267,6 +268,28 @@ def test_the_cost_model_follows_a_scene_s_own_cost_law_and_lends_it_to_a_scene_w
         stored["twin", "a"] * (w["twin", "b"] / w["twin", "a"]) ** 1.5, rel=1e-9)
     assert "the scene's exponent 1.50" in scaled.scale[runs["tiny", "c"].label][1]
     assert "the median scene's exponent 1.50" in scaled.scale[runs["twin", "b"].label][1]
+
+
+def test_the_store_wide_exponent_is_fitted_only_over_runs_apart_in_work_and_stays_bounded(tmp_path):
+    """Two stored runs 1 % apart in work whose CPU times differ fourfold (timing noise) set no exponent: b = 1
+    through their geometric mean; runs far apart in work whose cost falls with it are held to b >= 0. Either way a
+    run 10^6 times larger is predicted a finite cost, not an overflow."""
+    path = write_campaign(tmp_path, 'scenes = ["TINY"]\nsolvers = ["swe", "sph"]\n[tiers.a]\n[tiers.b]\nper_h0 = 40\n'
+                          '[tiers.c]\nper_h0 = 80\n')
+    runs = [r for r in load_campaign(path).runs if r.solver == "sph"]
+    for case, points in {"near": [(1000, 1.0), (1010, 4.0)], "falling": [(1000, 4.0), (100_000, 1.0)]}.items():
+        results = tmp_path / case
+        for run, (dof, cpu) in zip(runs, points):
+            record = _record(run, "v0")
+            record.dof, record.steps, record.cpu_s = dof, 1, cpu
+            write_run(tmp_path / case / "src" / run.tier, record, {"fronts": {"t": [0.0, 1.0], "x_front": [0.5, 0.6]}})
+            store.put(tmp_path / case / "src" / run.tier, run.folder(results / "store"))
+        c, b, n = CostModel.fitted(results / "store", 0.5).fits["sph"]
+        assert n == 2 and math.isfinite(c * 1e9 ** b)
+        if case == "near":  # calibrated costs 2 and 8 units: b = 1 through their geometric mean, 4 units at ~1005
+            assert b == 1.0 and c * 1005 == pytest.approx(4.0, rel=0.01)
+        else:
+            assert b == 0.0 and c == pytest.approx(4.0, rel=1e-9)  # geometric mean of 8 and 2 calibrated units
 
 
 def test_a_run_another_campaign_made_is_copied_not_run(smoke, tmp_path):
