@@ -69,7 +69,7 @@ def checks(results: list[RunResult]) -> list[Check]:
                 continue
             value, problem = math.nan, ""
             if r.record is None:
-                problem = f"refused: {r.problem}"
+                problem = r.problem if r.status == "not-run" else f"refused: {r.problem}"
             elif r.stale:
                 problem = f"stale: {r.stale}"
             elif r.status != "ok":

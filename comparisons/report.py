@@ -519,10 +519,16 @@ def write_report(campaign: Campaign, store: str | Path = "results", reports: str
                  "where the scheme of the tier it stands in for fails), left out because that tier's run did not "
                  "fail on its own:")
         doc.bullets([f"`{label}`: {why}" for label, why in spared.items()])
-    refused = [r for r in results if r.record is None]
+    not_run = [r.run.label for r in results if r.status == "not-run"]
+    if not_run:
+        doc.heading("Runs not made yet")
+        doc.text(f"These runs have no entry (`dambreak status {campaign.name}` gives their cost; `dambreak validate "
+                 f"{campaign.name}` makes them); their rows read '–' or 'not run':")
+        doc.bullets([f"`{label}`" for label in not_run])
+    refused = [r for r in results if r.status == "refused"]
     if refused:
         doc.heading("Folders not read")
-        doc.text("These entries were refused (missing, unfinished, edited or corrupt) and are left out of every "
+        doc.text("These entries were refused (unfinished, edited or corrupt) and are left out of every "
                  "figure and table:")
         doc.bullets([f"`{r.run.label}`: {r.problem}" for r in refused])
     stale = [r for r in results if r.stale]

@@ -46,17 +46,17 @@ class RunResult:
     """A campaign run as the report and the checks read it: its verified record and tables, with its errors."""
     run: Run
     folder: Path
-    record: RunRecord | None       # None when the folder was refused
+    record: RunRecord | None       # None when the folder was refused or is not there
     tables: dict[str, pd.DataFrame]
-    problem: str = ""              # why the folder was refused
+    problem: str = ""              # why the folder was refused, or that the run has no entry yet
     errors: Errors | None = None
     stale: str = ""                # why the entry is not current ("" when it is)
 
     @property
     def status(self) -> str:
-        """ok, failed or not-applicable for a current entry; stale, or refused (unreadable)."""
+        """ok, failed or not-applicable for a current entry; stale; not-run (no entry) or refused (unreadable)."""
         if self.record is None:
-            return "refused"
+            return "refused" if self.folder.exists() else "not-run"
         return "stale" if self.stale else self.record.status
 
     @property
@@ -85,6 +85,8 @@ def read_result(run: Run, root: Path, version: str, accepted: frozenset[str] = f
     another code version than `version` and the `accepted` ones (those the store declares equivalent to it:
     store.accepted_versions) or from another version of the scene."""
     folder = run.folder(root)
+    if not folder.exists():
+        return RunResult(run, folder, None, {}, f"not run yet: no entry {folder}")
     try:
         record, tables = read_run(folder)
     except OutputError as exc:

@@ -80,19 +80,25 @@ def test_free_surface_figure_shows_particles_of_both_bodies_and_the_vof_line(smo
 
 
 def test_refused_folder_is_listed_and_never_read(smoke, tmp_path):
+    """An edited entry is refused; an entry that is not there is a run not made yet, listed apart: both fail
+    their checks, each saying which."""
     campaign, out, _ = smoke
     copy = tmp_path / "runs"
     shutil.copytree(out, copy)
     bad = copy / "smoke" / "h0_20" / "sec3_wet_bed_h1_4.5" / "openfoam" / "fronts.csv"
     bad.write_text(bad.read_text().replace("9", "8"))
+    shutil.rmtree(copy / "smoke" / "h0_20" / "exp_koshizuka_oka" / "sph")
     html = write_report(campaign, copy, tmp_path / "reports")
     md = (html.parent / "index.md").read_text()
     assert "## Folders not read" in md and "h0_20/sec3_wet_bed_h1_4.5/openfoam`: " in md and "checksum" in md
+    made, read = md.split("## Runs not made yet")[1].split("## Folders not read")
+    assert "`h0_20/exp_koshizuka_oka/sph`" in made and "exp_koshizuka_oka" not in read.split("\n## ")[0]
     fs = pd.read_csv(html.parent / "front_speed.csv")
     assert not ((fs.scene == "sec3_wet_bed_h1_4.5") & (fs.solver == "openfoam")).any()
     failed = [c for c in checks(load_results(campaign, copy)) if not c.passed]
-    assert {(c.scene, c.solver) for c in failed} == {("sec3_wet_bed_h1_4.5", "openfoam")}
-    assert all("refused" in c.problem and "checksum" in c.problem for c in failed)
+    assert {(c.scene, c.solver) for c in failed} == {("sec3_wet_bed_h1_4.5", "openfoam"), ("exp_koshizuka_oka", "sph")}
+    assert all(("refused" in c.problem and "checksum" in c.problem) if c.solver == "openfoam" else
+               c.problem.startswith("not run yet") for c in failed)
 
 
 GATE = TINY.replace("[output]", "[gate]\nlift_speed = 1.5\n[output]").replace('name = "tiny"', 'name = "gate"')
