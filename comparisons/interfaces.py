@@ -42,6 +42,14 @@ Overturning (sections 3 and 4: a front that breaks, a plunging wave that forms),
 connected wet region, so that a detached splash does not count), by at least the smoothing length L (two grid
 points: thinner air is below what the field resolves); the overhang is the column with the deepest such air, its x
 and that depth.
+Mushroom jet (sections 3 and 4: "a mushroom-shaped jet forms where the plunging front meets the tail water"), on
+the same field: the tail water (wet, psi < 0.5) of the largest connected tail body that has risen above the tail
+depth h1 by more than 2L is the jet; a column of the jet is undercut where at least two grid points (L) below its
+highest tail water are not tail water (air, or reservoir water that has run under it), and is a stem where it is
+not. The jet is a mushroom when one stretch of risen columns holds a stem with at least two undercut columns (L)
+on each side of it: a head that overhangs its stem upstream and downstream by the smoothing length or more (one
+column is what the smoothing alone makes of a stem standing beside reservoir water). Reported: the stem's x and
+the head's extent.
 """
 from __future__ import annotations
 
@@ -421,3 +429,46 @@ def overhang(g: ShareGrid) -> Overhang | None:
         if air >= 2 and (best is None or air > best[1]):  # 2 grid points: the smoothing length
             best = (c, air)
     return None if best is None else Overhang(float(g.x[best[0]]), best[1] * g.spacing)
+
+
+# --- the mushroom jet (sections 3 and 4) ------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Mushroom:
+    """A tail-water jet whose head overhangs its stem on both sides (module docstring)."""
+    stem_x: float
+    head_from_x: float
+    head_to_x: float
+    rise: float  # m above the tail depth
+
+
+def mushroom(g: ShareGrid, h1: float) -> Mushroom | None:
+    """The mushroom jet of the field (module docstring); None where the risen tail water has no stem with an
+    undercut column on each side in one stretch of risen columns."""
+    from scipy.ndimage import label
+    tail = g.wet & (np.nan_to_num(g.psi, nan=1.0) < 0.5)
+    labels, n = label(tail)
+    if n == 0:
+        return None
+    body = labels == 1 + int(np.argmax(np.bincount(labels.ravel())[1:]))
+    has = body.any(axis=0)
+    top = np.where(has, g.y.size - 1 - np.argmax(body[::-1], axis=0), -1)  # highest tail-water row per column
+    risen = has & (g.y[np.maximum(top, 0)] > h1 + 2.0 * g.smoothing)
+    gap = np.array([int((~tail[: top[c], c]).sum()) if risen[c] else 0 for c in range(g.x.size)])
+    undercut = risen & (gap >= 2)
+    stem = risen & ~undercut
+    best = None
+    for start, stop in _runs(risen):
+        cols = np.arange(start, stop)
+        for s_col in cols[stem[start:stop]]:
+            if undercut[start:s_col].sum() >= 2 and undercut[s_col + 1: stop].sum() >= 2:
+                rise = float(g.y[top[start:stop]].max() - h1)
+                if best is None or rise > best.rise:
+                    best = Mushroom(float(g.x[s_col]), float(g.x[start]), float(g.x[stop - 1]), rise)
+                break
+    return best
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) of each stretch of True in a 1-D mask."""
+    edges = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
+    return list(zip(np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]))

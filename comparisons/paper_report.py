@@ -23,7 +23,7 @@ from comparisons import interface_report as ir
 from comparisons.adapters import REGISTRY
 from comparisons.adapters.swe import solution
 from comparisons.extract import front_from_profile
-from comparisons.interfaces import Overhang, overhang, share_at, uniform_state_window
+from comparisons.interfaces import Mushroom, Overhang, mushroom, overhang, share_at, uniform_state_window
 from comparisons.report import DEFAULTS, _flat, caption, error_rows, table1
 from comparisons.results import RunResult
 
@@ -37,8 +37,6 @@ NOT_RUN_HERE = "not run in this campaign (the paper campaign runs it)"
 NOT_MEASURABLE = {
     "front_vs_stansby_experiment": "needs the fronts measured by Stansby, Chegini & Barnes (1998), which "
                                    "comparisons/data does not hold, to set the frictionless front against",
-    "jet_shape": "needs a detector of the jet's shape: tail water lifted over the plunging reservoir water on "
-                 "both sides of its head, from the particles or the share field",
     "wave_directions": "needs the positions over time of the waves leaving the impact zone, the upstream one as "
                        "well as the downstream front",
 }
@@ -335,16 +333,21 @@ def bore_oscillations(store: Store, row) -> Ours:
     return Ours("surface standard deviation over the bore height, " + "; ".join(texts), values, bool(seen))
 
 
-def overhangs(r: RunResult) -> dict[float, Overhang]:
-    """Output time -> where the surface overhangs air then (interfaces.overhang, on the run's share field)."""
+def at_output_times(r: RunResult, measure) -> dict[float, object]:
+    """Output time -> measure(share grid) where it finds something (not None), on the run's share field."""
     if "share" not in r.tables:
         raise NoValue(f"not measurable here ({where(r)} has no share field)")
     out = {}
     for t in r.run.scene.times:
         g = share_at(r.tables["share"], t)
-        if g is not None and (o := overhang(g)) is not None:
-            out[float(t)] = o
+        if g is not None and (found := measure(g)) is not None:
+            out[float(t)] = found
     return out
+
+
+def overhangs(r: RunResult) -> dict[float, Overhang]:
+    """Output time -> where the surface overhangs air then (interfaces.overhang)."""
+    return at_output_times(r, overhang)
 
 
 def _overhang_text(found: dict) -> str:
@@ -360,6 +363,24 @@ def overturned_by(store: Store, row) -> Ours:
         found = {t: o for t, o in overhangs(store.finest(case, row.solvers)).items() if t <= row.time_s + 1e-9}
         seen &= bool(found)
         texts.append(f"{case}: overhang at " + _overhang_text(found))
+    return Ours("; ".join(texts), {}, seen)
+
+
+def mushrooms(r: RunResult) -> dict[float, Mushroom]:
+    """Output time -> the mushroom jet then (interfaces.mushroom)."""
+    return at_output_times(r, lambda g: mushroom(g, r.run.scene.h1))
+
+
+def mushroom_jet(store: Store, row) -> Ours:
+    """Seen when at some output time the tail water's jet overhangs its stem on both sides, in every case (the
+    field covers the mixing zone and 4L beyond it, comparisons.share: a head outside it is not seen)."""
+    texts, seen = [], True
+    for case in row.cases:
+        found = mushrooms(store.finest(case, row.solvers))
+        seen &= bool(found)
+        texts.append(f"{case}: " + ("; ".join(f"{t:g} s, stem at x = {m.stem_x:.3g} m, head over {m.head_from_x:.3g}"
+                                              f"-{m.head_to_x:.3g} m, {m.rise:.2g} m above the tail water"
+                                              for t, m in found.items()) or "no mushroom at the output times"))
     return Ours("; ".join(texts), {}, seen)
 
 
@@ -454,6 +475,7 @@ MEASURES = {
     "bore_oscillations": bore_oscillations,
     "overturned_by": overturned_by,
     "wave_onset": wave_onset,
+    "jet_shape": mushroom_jet,
 }
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from comparisons.interfaces import (behind_bore_velocity, contact_speed, equilibrium_time, near_field, overhang,
+from comparisons.interfaces import (behind_bore_velocity, contact_speed, equilibrium_time, mushroom, near_field, overhang,
                                     resample, shape, shape_of_line, share_at, shapes, surface_layer, tail_share_front, uniform_state_window)
 from comparisons.share import cell_samples, share_field, share_table
 from swe.dambreak import DamBreak
@@ -200,3 +200,24 @@ def test_overhang_of_a_plunging_jet_and_not_of_a_splash(jet, splash, air):
         assert found is None
     else:
         assert 20.0 < found.x < 26.0 and abs(found.air_depth - air) <= L
+
+
+@pytest.mark.parametrize("dr", [0.1, 0.2])
+@pytest.mark.parametrize("head, found", [((18.5, 21.8), True), ((20.0, 21.8), False), ((20.0, 21.0), False)])
+def test_mushroom_jet_overhangs_its_stem_on_both_sides(dr, head, found):
+    """Reservoir water 5 m deep behind x = 20 m against tail water 3 m deep, and a stem of tail water at x = 20-21 m
+    rising to 7.5 m with a head at 6.5-7.5 m over `head`: a head out over the reservoir water (with air between)
+    and over the tail water downstream is a mushroom, its stem at 20-21 m, its head's ends within L and its rise
+    4.5 m within L; a head on the downstream side only (a plunging curl) or none (a bare column) is not."""
+    X, Y = np.meshgrid((np.arange(round(40 / dr)) + 0.5) * dr, (np.arange(round(8 / dr)) + 0.5) * dr)
+    reservoir = (X < 20.0) & (Y < 5.0)
+    tail = ((X >= 20.0) & (Y < 3.0)) | ((X >= 20.0) & (X < 21.0) & (Y < 7.5)) | (
+        (X >= head[0]) & (X < head[1]) & (Y >= 6.5) & (Y < 7.5))
+    water = reservoir | tail
+    x, y = X[water], Y[water]
+    m = mushroom(measured(x, y, np.full(x.size, dr * dr), reservoir[water].astype(float), length=40.0), 3.0)
+    if not found:
+        assert m is None
+    else:
+        assert 20.0 <= m.stem_x <= 21.0 and abs(m.head_from_x - head[0]) <= L and abs(m.head_to_x - head[1]) <= L
+        assert abs(m.rise - 4.5) <= L

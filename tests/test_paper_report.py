@@ -186,6 +186,31 @@ def test_the_front_has_broken_by_6_6_s_when_its_surface_overhangs_by_then(jet_at
     assert ("4 s at x = " in row.ours) == (4.0 in jet_at)
 
 
+def mushroom_share(t: float, on: bool, scale: float) -> pd.DataFrame:
+    """A share table at time t on a grid of 0.25 scale (the field's L/2 for L = 0.5 scale): reservoir water 5 scale
+    deep behind x = 20 scale, tail water 3 scale deep ahead of it, a stem of tail water at 20-21 scale rising to 7.5
+    scale with (or without) a head at 6.5-7.5 scale from 18.5 to 21.8 scale (tests/test_interfaces.py draws it at
+    1 m through the real field)."""
+    X, Y = np.meshgrid(np.arange(240) * 0.25 * scale, np.arange(36) * 0.25 * scale)
+    reservoir = (X < 20 * scale) & (Y < 5 * scale)
+    tail = ((X >= 20 * scale) & (Y < 3 * scale)) | ((X >= 20 * scale) & (X < 21 * scale) & (Y < 7.5 * scale))
+    if on:
+        tail |= (X >= 18.5 * scale) & (X < 21.8 * scale) & (Y >= 6.5 * scale) & (Y < 7.5 * scale)
+    water = reservoir | tail
+    return pd.DataFrame({"t": t, "x": X[water], "y": Y[water], "phi": 1.0, "psi": reservoir[water] * 1.0})
+
+
+@pytest.mark.parametrize("at, expected", [((0.327,), "reproduced (seen)"), ((), "differs (not seen)")])
+def test_the_mushroom_jet_is_seen_where_the_tail_water_head_overhangs_its_stem_on_both_sides(at, expected):
+    """Section 4's shallow layer (h1 = 0.015 m = 3 scale, L = 2.5 mm): a head over the stem at one snapshot is the
+    study's mushroom jet, named with its time and stem; a bare stem at every snapshot is not."""
+    r = _result("sec4", "sec4_mixing_h1_0.015", "sph", dt=0.00001, **STUDY)
+    r.tables["share"] = pd.concat([mushroom_share(t, t in at, 0.005) for t in r.run.scene.times])
+    row = study_rows([r], code_version()).set_index("id").loc["s4_mushroom"]
+    assert row.verdict == expected
+    assert ("0.327 s, stem at x = 0.1 m, head over 0.0925-0.109 m" in row.ours) == bool(at), row.ours
+
+
 @pytest.mark.parametrize("onsets, expected", [((0.2, 0.25, 0.3), "reproduced (seen)"),
                                               ((0.3, 0.25, 0.3), "differs (not seen)"),
                                               ((0.15, 0.15, 0.3), "not measurable here (the surface overhangs at "
