@@ -37,14 +37,16 @@ NOT_RUN_HERE = "not run in this campaign (the paper campaign runs it)"
 NOT_MEASURABLE = {
     "front_vs_stansby_experiment": "needs the fronts measured by Stansby, Chegini & Barnes (1998), which "
                                    "comparisons/data does not hold, to set the frictionless front against",
-    "wave_directions": "needs the positions over time of the waves leaving the impact zone, the upstream one as "
-                       "well as the downstream front",
 }
 # The surface near the bore (section 5): its standard deviation over NEAR_BORE_DEPTHS behind the run's own bore
 # front (in uniform-state depths h2; the bore's face, within one h2, left out) against the same over the middle of
 # SWE's uniform state farther behind, where the flow is quiet; seen when the first is OSCILLATING times the second.
 NEAR_BORE_DEPTHS = (1.0, 6.0)
 OSCILLATING = 2.0
+# The waves leaving the impact zone (section 3): at each output time the two most prominent crests of the surface
+# (prominence, scipy.signal.find_peaks: a crest's height above the higher of the troughs that separate it from
+# higher ground), each of CREST_PROMINENCE (h0 - h1) or more.
+CREST_PROMINENCE = 0.1
 
 
 def numbers() -> pd.DataFrame:
@@ -345,6 +347,42 @@ def at_output_times(r: RunResult, measure) -> dict[float, object]:
     return out
 
 
+def crest_pair(x: np.ndarray, eta: np.ndarray, least: float) -> tuple[float, float] | None:
+    """x of the two most prominent crests of a surface profile (upstream one first), each at least `least`
+    prominent; None with fewer than two."""
+    from scipy.signal import find_peaks
+    peaks, props = find_peaks(eta, prominence=least)
+    if peaks.size < 2:
+        return None
+    two = np.sort(peaks[np.argsort(props["prominences"])[-2:]])
+    return float(x[two[0]]), float(x[two[1]])
+
+
+def opposite_waves(store: Store, row) -> Ours:
+    """Seen when, over every output time with two crests (`crest_pair`), at least three, the upstream crest moves
+    upstream and the downstream one downstream between each pair of times; ours: their least-squares speeds."""
+    texts, seen, values = [], True, {}
+    for case in row.cases:
+        r = store.finest(case, row.solvers)
+        s = r.run.scene
+        if "profiles" not in r.tables:
+            raise NoValue(f"not measurable here ({where(r)} has no profiles)")
+        p, pairs = r.tables["profiles"], {}
+        for t in s.times:
+            d = p[np.isclose(p.t, t, rtol=0, atol=1e-9)].sort_values("x")
+            if (pair := crest_pair(d.x.to_numpy(float), d.eta.to_numpy(float), CREST_PROMINENCE * (s.h0 - s.h1))):
+                pairs[float(t)] = pair
+        if len(pairs) < 3:
+            raise NoValue(f"not measurable here ({where(r)}: two crests at {len(pairs)} output times, fewer than 3)")
+        t, up, down = np.array(list(pairs)), *np.array(list(pairs.values())).T
+        speeds = float(np.polyfit(t, up, 1)[0]), float(np.polyfit(t, down, 1)[0])
+        seen &= bool(np.all(np.diff(up) < 0) and np.all(np.diff(down) > 0))
+        values[case] = speeds[0]
+        texts.append(f"{case}: crests at " + ", ".join(f"{a:.4g} and {b:.4g} m at {k:g} s" for k, (a, b) in pairs.items())
+                     + f"; speeds {speeds[0]:+.2g} and {speeds[1]:+.2g} m/s")
+    return Ours("; ".join(texts), values, seen)
+
+
 def overhangs(r: RunResult) -> dict[float, Overhang]:
     """Output time -> where the surface overhangs air then (interfaces.overhang)."""
     return at_output_times(r, overhang)
@@ -476,6 +514,7 @@ MEASURES = {
     "overturned_by": overturned_by,
     "wave_onset": wave_onset,
     "jet_shape": mushroom_jet,
+    "wave_directions": opposite_waves,
 }
 
 

@@ -186,6 +186,25 @@ def test_the_front_has_broken_by_6_6_s_when_its_surface_overhangs_by_then(jet_at
     assert ("4 s at x = " in row.ours) == (4.0 in jet_at)
 
 
+@pytest.mark.parametrize("speeds, expected", [((-2.0, 9.0), "reproduced (seen)"), ((1.0, 9.0), "differs (not seen)"),
+                                              ((None, 9.0), "not measurable here (")])
+def test_two_waves_part_in_opposite_directions_on_the_deep_wet_bed(speeds, expected):
+    """A 7 m surface with two humps 1.5 m high leaving x = 110 m at the given speeds (None: no second hump) and a
+    ripple of 0.1 m, below the crests' prominence (0.1 (h0 - h1) = 0.55 m): parting humps are the study's two
+    waves, their speeds recovered; humps that both go downstream are not; one hump is no pair to follow."""
+    r = _result("study", "sec3_wet_bed_h1_4.5", "sph", dt=0.0002, **STUDY)
+    x = np.arange(0.0, 200.0, 0.05)
+    frames = []
+    for t in r.run.scene.times:
+        eta = 7.0 + 0.1 * np.sin(x) + sum(1.5 * np.exp(-((x - 110.0 - u * t) / 2.0) ** 2) for u in speeds if u)
+        frames.append(pd.DataFrame({"t": t, "x": x, "eta": eta}))
+    r.tables["profiles"] = pd.concat(frames)
+    row = study_rows([r], code_version()).set_index("id").loc["s3_two_waves"]
+    assert row.verdict.startswith(expected), row.verdict
+    if speeds[0] is not None:
+        assert row.ours_value == pytest.approx(speeds[0], abs=0.1)
+
+
 def mushroom_share(t: float, on: bool, scale: float) -> pd.DataFrame:
     """A share table at time t on a grid of 0.25 scale (the field's L/2 for L = 0.5 scale): reservoir water 5 scale
     deep behind x = 20 scale, tail water 3 scale deep ahead of it, a stem of tail water at 20-21 scale rising to 7.5
