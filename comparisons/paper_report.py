@@ -22,6 +22,7 @@ import pandas as pd
 from comparisons import interface_report as ir
 from comparisons.adapters import REGISTRY
 from comparisons.adapters.swe import solution
+from comparisons.effects import not_applicable_reason
 from comparisons.extract import front_from_profile
 from comparisons.interfaces import Mushroom, Overhang, mushroom, overhang, share_at, uniform_state_window
 from comparisons.report import DEFAULTS, _flat, caption, error_rows, table1
@@ -294,6 +295,9 @@ def vof_over_sph_cpu(store: Store, row) -> Ours:
     values = {}
     for case in row.cases:
         vof = store.runs(case, "openfoam")
+        scene = next((r.run.scene for r in store.results if r.run.scene.name == case), None)
+        if not vof and scene is not None and (why := not_applicable_reason(scene, "openfoam")):
+            raise NoValue(f"not measurable here (VOF cannot run {case}: {why})")
         if not vof:
             raise NoValue(f"not measurable here (no VOF run of {case} in this campaign)")
         na = [r for r in vof if r.status == "not-applicable"]

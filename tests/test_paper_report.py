@@ -205,6 +205,15 @@ def test_two_waves_part_in_opposite_directions_on_the_deep_wet_bed(speeds, expec
         assert row.ours_value == pytest.approx(speeds[0], abs=0.1)
 
 
+def test_sph_against_vof_cost_in_section_4_is_not_measurable_where_vof_cannot_lift_a_gate():
+    """The study ran VOF with the gate of section 4; our generated cases have no moving gate: the row says so
+    instead of lacking a run."""
+    runs = [_result("sec4", f"sec4_mixing_h1_{h1}", "sph", dt=0.00001, **STUDY)
+            for h1 in ("0.015", "0.030", "0.058", "0.070")]
+    row = study_rows(runs, code_version()).set_index("id").loc["s4_sph_cheaper"]
+    assert row.verdict.startswith("not measurable here (VOF cannot run sec4_mixing_h1_0.015: moving_gate: ")
+
+
 def mushroom_share(t: float, on: bool, scale: float) -> pd.DataFrame:
     """A share table at time t on a grid of 0.25 scale (the field's L/2 for L = 0.5 scale): reservoir water 5 scale
     deep behind x = 20 scale, tail water 3 scale deep ahead of it, a stem of tail water at 20-21 scale rising to 7.5
