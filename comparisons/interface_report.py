@@ -13,8 +13,8 @@ import numpy as np
 import pandas as pd
 
 from comparisons.interfaces import (EQUILIBRIUM_TOLERANCE, NORMALISED_TOP, behind_bore_velocity, contact_speed,
-                                    equilibrium_time, grid_at, interface_line, interface_speed, near_field,
-                                    share_at, smoothed, uniform_state_window)
+                                    equilibrium_time, equivalent_line, equivalent_shape, grid_at, interface_line,
+                                    interface_speed, near_field, share_at, smoothed, uniform_state_window)
 from comparisons.adapters import REGISTRY
 from comparisons.adapters.swe import solution
 from comparisons.results import RunResult
@@ -125,6 +125,7 @@ def channel_rows(results: list[RunResult]) -> pd.DataFrame:
         t = np.array([f.t for f in found])
         t_eq = equilibrium_time(t, [f.span for f in found])
         last = found[-1]
+        eq = equivalent_shape(last.t, share_at(r.tables["share"], last.t), s.interface_bed_height)
         u = behind_bore_velocity(r.tables["velocity"], swe, s.end_time) if "velocity" in r.tables else math.nan
         study = STUDY_C.get(s.h1, {})
         rows.append({
@@ -140,6 +141,7 @@ def channel_rows(results: list[RunResult]) -> pd.DataFrame:
             "equilibrium_time_s": t_eq, "study_equilibrium_time_s": STUDY_EQUILIBRIUM_S,
             "span_m": last.span, "mixing_depth_m": last.depth, "span_per_h1": last.span / s.h1,
             "normalised_slope_deg": last.normalised_slope_deg, "normalised_top_slope_deg": last.normalised_top_slope_deg,
+            **{f"equivalent_{c}": getattr(eq, a) if eq else math.nan for c, a in EQUIVALENT.items()},
             "contact_minus_swe_m": last.contact_x - float(swe.contact(last.t)),
             "contact_travel_m": swe.u2 * last.t, "t_s": last.t,
             "end_walls_change_m": end_walls_change(r.tables["profiles"], s) if "profiles" in r.tables else math.nan,
@@ -158,10 +160,16 @@ def end_walls_change(profiles: pd.DataFrame, scene) -> float:
     return out
 
 
+# The equivalent interface's quantities (interfaces.equivalent_line) in columns equivalent_<column> beside the
+# traced line's: column -> Shape attribute.
+EQUIVALENT = {"slope_below_deg": "slope_below_deg", "slope_above_deg": "slope_above_deg",
+              "normalised_slope_deg": "normalised_slope_deg", "span_m": "span"}
 # Per quantity of the convergence table: its column and whether it is an angle (else compared relatively).
 CONVERGENCE = {
     "slope_below_deg": True, "slope_above_deg": True, "normalised_slope_deg": True,
-    "normalised_top_slope_deg": True, "span_m": False, "mixing_depth_m": False, "equilibrium_time_s": False,
+    "normalised_top_slope_deg": True, "span_m": False, "equivalent_slope_below_deg": True,
+    "equivalent_slope_above_deg": True, "equivalent_normalised_slope_deg": True, "equivalent_span_m": False,
+    "mixing_depth_m": False, "equilibrium_time_s": False,
     "interface_speed_m_s": False, "contact_speed_m_s": False, "velocity_deficit": False,
     "inclination_deg": True, "tail_share_of_front": False, "surface_layer_length_m": False,
     "surface_layer_thickness_m": False,
@@ -274,6 +282,8 @@ def final_interfaces_figure(results: list[RunResult]):
             colour = cmap(r.run.scene.h1 / r.run.scene.h0)
             label = f"h1 = {r.run.scene.h1:g} m ({r.run.tier})"
             ax.plot(last.line_x - last.x_bed, last.line_y, color=colour, label=label)
+            x_e, y_e = equivalent_line(share_at(r.tables["share"], last.t), r.run.scene.interface_bed_height)
+            ax.plot(x_e - last.x_bed, y_e, color=colour, ls=":", lw=1.0)
             ax_n.plot(*last.normalised(), color=colour, label=label)
         ax_n.plot([0, 1], [0, 1], color="0.5", ls="--", lw=0.8, label="45° (the study's overall slope)")
         ax_n.axhspan(*NORMALISED_TOP, color="0.92", lw=0)

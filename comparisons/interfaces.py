@@ -21,6 +21,13 @@ Long channel (section 5, Figures 12-17), at each output time:
   normalised line between 10 and 90 % (the ends left out as above), so that a curved or kinked interface can
   differ from the study's 45 deg (the chord is 45 deg by construction and is not used); its top slope is the
   fit over NORMALISED_TOP (the study: milder above 80 %);
+- the equivalent interface, beside the traced line (a second definition of the same slopes, span and normalised
+  slope, by the same band fits): in each row of the field from the bed height up, x_e(y) = x_lo + sum_x phi psi
+  dx, the row's reservoir water laid out from the field's upstream edge x_lo (pure reservoir water), up to the
+  first row where that point is not in the water. Where the psi = 0.5 line is sharp and single-valued in y the
+  two coincide; where it folds (a tongue of one body over the other: a band fit through a folded line measures the
+  fold, not a slope) x_e is single-valued by construction, the row's volume-equivalent position, as the contact
+  is the column's;
 - contact: the volume-equivalent position x_lo + integral of sigma(x) dx over the mixing zone, with sigma the
   reservoir share of a column's water: the vertical line that leaves as much tail water upstream of it as
   reservoir water downstream. It is where SWE's contact discontinuity x0 + u2 t is, whatever the interface's
@@ -244,6 +251,23 @@ def shape_of_line(t: float, x: np.ndarray, y: np.ndarray, bed_height: float, smo
                  slope_above_deg=slopes["above"], slope_whole_deg=slopes["whole"], normalised_slope_deg=norm_all,
                  normalised_top_slope_deg=norm_top, contact_x=contact_x, smoothing=smoothing, line_x=x,
                  line_y=y)
+
+
+def equivalent_line(g: ShareGrid, bed_height: float) -> tuple[np.ndarray, np.ndarray]:
+    """(x_e, y) of the equivalent interface (module docstring): per row from the bed height up, x_lo + sum phi
+    psi dx (phi clipped to [0, 1]), until the first row where (x_e, y) is not in the water."""
+    water = np.clip(np.nan_to_num(g.phi), 0.0, 1.0) * np.nan_to_num(g.psi)
+    x_e = g.x[0] - 0.5 * g.spacing + water.sum(axis=1) * g.spacing
+    rows = np.nonzero(g.y >= bed_height)[0]
+    cols = np.clip(np.rint((x_e - g.x[0]) / g.spacing).astype(int), 0, g.x.size - 1)
+    dry = np.nonzero(~g.wet[rows, cols[rows]])[0]
+    rows = rows[: dry[0]] if dry.size else rows
+    return x_e[rows], g.y[rows]
+
+
+def equivalent_shape(t: float, g: ShareGrid, bed_height: float) -> Shape | None:
+    """The module docstring's definitions applied to the equivalent interface at one time."""
+    return shape_of_line(t, *equivalent_line(g, bed_height), bed_height, g.smoothing, contact_position(g))
 
 
 def shapes(table: pd.DataFrame, bed_height: float) -> list[Shape]:

@@ -825,7 +825,8 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
         subset = _flat(results, channel.scene)
         cap = caption(subset, version)
         doc.figure(ir.final_interfaces_figure(subset), "interfaces_final", "Final interfaces of every h1 and their "
-                   f"normalised shapes (the study's Figures 15 and 17), the finest run of each. {cap}", cap)
+                   "normalised shapes (the study's Figures 15 and 17), the finest run of each; dotted: the equivalent "
+                   f"interface of the same field. {cap}", cap)
         for fig, name, what in ((ir.velocity_depth_figure(subset), "velocity_over_depth", "Horizontal velocity "
                                  "over the depth in the middle of the uniform state at the last field time, "
                                  "against Stoker's u2 (the study's Figure 11)"),
@@ -839,8 +840,9 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                         "velocity_deficit", "study_deficit", "interface_speed_m_s", "study_u_equilibrium_m_s",
                         "contact_speed_m_s", "slope_below_deg", "study_slope_below_deg", "slope_above_deg",
                         "study_slope_above_deg", "equilibrium_time_s", "study_equilibrium_time_s", "span_m",
-                        "span_per_h1", "normalised_slope_deg", "normalised_top_slope_deg", "contact_minus_swe_m",
-                        "contact_travel_m", "end_walls_change_m"])
+                        "span_per_h1", "normalised_slope_deg", "normalised_top_slope_deg",
+                        *[f"equivalent_{c}" for c in ir.EQUIVALENT], "contact_minus_swe_m", "contact_travel_m",
+                        "end_walls_change_m"])
     conv = ir.convergence_rows(channel, near)
     if not conv.empty:
         doc.heading("The interface measurements' own convergence")
@@ -850,7 +852,9 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                  + "".join(f"{b:g} for {q} ({why}), " for q, (b, why) in ir.CONVERGED_ABS.items())
                  + f"{ir.CONVERGED_REL:.0%} of the finest value otherwise. Only runs measured at the finest run's "
                  "smoothing length count: a run coarser than the scene's L is smoothed at its own spacing, another "
-                 "field.")
+                 "field. The equivalent_ quantities are those of the equivalent interface (each row's reservoir water "
+                 "laid out from the upstream edge: single-valued where the psi = 0.5 line folds), the others of the "
+                 "traced line; where they part, the traced line folds.")
         doc.table(conv, "interface_convergence", "Spread of every interface quantity across spacings. "
                   + caption(_flat(results, conv.scene), version))
     from comparisons.convergence_report import arbiter_section

@@ -8,7 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from comparisons.interfaces import (behind_bore_velocity, contact_speed, equilibrium_time, mushroom, near_field, overhang,
+from comparisons.interfaces import (behind_bore_velocity, contact_speed, equilibrium_time, equivalent_line,
+                                    equivalent_shape, interface_line, mushroom, near_field, overhang,
                                     resample, shape, shape_of_line, share_at, shapes, surface_layer, tail_share_front, uniform_state_window)
 from comparisons.share import cell_samples, share_field, share_table
 from swe.dambreak import DamBreak
@@ -221,3 +222,30 @@ def test_mushroom_jet_overhangs_its_stem_on_both_sides(dr, head, found):
     else:
         assert 20.0 <= m.stem_x <= 21.0 and abs(m.head_from_x - head[0]) <= L and abs(m.head_to_x - head[1]) <= L
         assert abs(m.rise - 4.5) <= L
+
+
+@pytest.mark.parametrize("dr", [0.5, 0.25, 0.125])
+def test_equivalent_interface_of_a_straight_interface_is_the_traced_one(dr):
+    """A 40 deg interface (particles jittered by 0.2 dr): the equivalent interface's band slopes within 2 deg of
+    40 and of the traced line's, its span within L of the traced one's, its normalised slope 45 within 2 deg."""
+    g = measured(*lattice(dr, straight(40.0), jitter=0.2, seed=int(1 / dr)))
+    traced, eq = shape(0.0, g, BED), equivalent_shape(0.0, g, BED)
+    for name in ("slope_below_deg", "slope_above_deg", "slope_whole_deg"):
+        assert abs(getattr(eq, name) - 40.0) < 2.0 and abs(getattr(eq, name) - getattr(traced, name)) < 2.0
+    assert abs(eq.span - traced.span) < L and abs(eq.normalised_slope_deg - 45.0) < 2.0
+
+
+def test_equivalent_interface_of_a_folded_tongue_is_each_row_s_reservoir_length():
+    """Reservoir water behind x = 30 m with a tongue of it 2 m thick (y = 6-8 m) out over the tail water to
+    x = 40 m, its tip hanging down to y = 4 m over x = 38-40 m: the traced psi = 0.5 line folds (it runs back down
+    the tip's inside); the equivalent interface stays single-valued at each row's reservoir length (within L): 30 m
+    below the tip, 32 m beside it, 40 m in the tongue, 30 m above."""
+    dr = 0.125
+    g = measured(*lattice(dr, lambda x, y: (x < 30.0) | ((y > 6.0) & (y < 8.0) & (x < 40.0))
+                          | ((y > 4.0) & (y < 8.0) & (x > 38.0) & (x < 40.0)), jitter=0.2))
+    x_t, y_t = interface_line(g)
+    assert np.any(np.diff(y_t) < -dr)  # the traced line folds back down
+    x_e, y_e = equivalent_line(g, BED)
+    assert np.all(np.diff(y_e) > 0) and y_e[-1] > DEPTH - 2 * L
+    for y, expected in ((2.5, 30.0), (5.0, 32.0), (7.0, 40.0), (9.0, 30.0)):
+        assert abs(np.interp(y, y_e, x_e) - expected) < L, (y, np.interp(y, y_e, x_e))
