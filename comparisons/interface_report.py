@@ -35,6 +35,10 @@ CONVERGED_DEG = 5.0
 CONVERGED_REL = 0.05
 # Quantities whose converged value may be near zero, where a share of it bounds nothing: an absolute bound.
 CONVERGED_ABS = {"velocity_deficit": (0.01, "a third of the study's smallest deficit, 3.3 % at h1 = 5 m")}
+# Lengths measured on the field: a change below its smoothing length L is below what the field resolves, so their
+# bound is CONVERGED_REL of the value or L, whichever is larger.
+FIELD_LENGTHS = {"span_m", "equivalent_span_m", "mixing_depth_m", "surface_layer_length_m",
+                 "surface_layer_thickness_m"}
 
 
 def has_tables(r: RunResult, *tables: str) -> bool:
@@ -176,14 +180,15 @@ CONVERGENCE = {
 }
 
 
-def converged_bound(quantity: str, value: float) -> float:
+def converged_bound(quantity: str, value: float, smoothing: float = 0.0) -> float:
     """The largest change of a quantity about `value` that still counts as converged (or as agreeing): CONVERGED_DEG
-    for an angle, CONVERGED_ABS for a quantity near zero, CONVERGED_REL of the value otherwise."""
+    for an angle, CONVERGED_ABS for a quantity near zero, CONVERGED_REL of the value otherwise, at least the field's
+    smoothing length for FIELD_LENGTHS."""
     if CONVERGENCE.get(quantity):
         return CONVERGED_DEG
     if quantity in CONVERGED_ABS:
         return CONVERGED_ABS[quantity][0]
-    return CONVERGED_REL * abs(value)
+    return max(CONVERGED_REL * abs(value), smoothing if quantity in FIELD_LENGTHS else 0.0)
 
 
 def convergence_rows(channel: pd.DataFrame, near: pd.DataFrame) -> pd.DataFrame:
@@ -191,7 +196,7 @@ def convergence_rows(channel: pd.DataFrame, near: pd.DataFrame) -> pd.DataFrame:
     the same smoothing length as the finest run's (a run coarser than the scene's L is smoothed at its own
     spacing: another field, left out): its values from the finest spacing down, their spread, the change between
     the two finest and whether that change is within CONVERGED_DEG (angles), CONVERGED_ABS (quantities near zero)
-    or CONVERGED_REL (the rest) of the finest value."""
+    or CONVERGED_REL (the rest) of the finest value, at least the smoothing length for FIELD_LENGTHS."""
     rows = []
     for table, keys in ((channel, ["scene", "solver"]), (near, ["scene", "solver", "t_s"])):
         if table.empty:
@@ -206,7 +211,7 @@ def convergence_rows(channel: pd.DataFrame, near: pd.DataFrame) -> pd.DataFrame:
                     continue
                 v = group[quantity].to_numpy(float)
                 change = abs(v[1] - v[0])
-                bound = converged_bound(quantity, v[0])
+                bound = converged_bound(quantity, v[0], float(group.smoothing_m.iloc[0]))
                 verdict = ("converged" if change <= bound else "not converged") if np.isfinite(change) else "no value"
                 rows.append({**dict(zip(keys, key if isinstance(key, tuple) else (key,))), "quantity": quantity,
                              "spacings_m": ", ".join(f"{d:g}" for d in group.spacing_m),

@@ -850,7 +850,9 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                  f"the two finest spacings, and the verdict: converged when that change is within "
                  f"{ir.CONVERGED_DEG:g}° for an angle, "
                  + "".join(f"{b:g} for {q} ({why}), " for q, (b, why) in ir.CONVERGED_ABS.items())
-                 + f"{ir.CONVERGED_REL:.0%} of the finest value otherwise. Only runs measured at the finest run's "
+                 + f"{ir.CONVERGED_REL:.0%} of the finest value otherwise, and at least the field's smoothing "
+                 "length L for a length on the field (" + ", ".join(sorted(ir.FIELD_LENGTHS)) + "): the field does "
+                 "not resolve less. Only runs measured at the finest run's "
                  "smoothing length count: a run coarser than the scene's L is smoothed at its own spacing, another "
                  "field. The equivalent_ quantities are those of the equivalent interface (each row's reservoir water "
                  "laid out from the upstream edge: single-valued where the psi = 0.5 line folds), the others of the "

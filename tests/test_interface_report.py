@@ -95,6 +95,12 @@ def test_convergence_table_of_exact_data_at_two_spacings():
         rows.loc[rows.spacing_m == 0.25, "velocity_deficit"] = coarse_deficit
         row = convergence_rows(rows, pd.DataFrame()).set_index("quantity").loc["velocity_deficit"]
         assert row.verdict == verdict and row.bound == pytest.approx(0.01), coarse_deficit
+    # a span of 3.5 m is bounded by the field's L = 0.5 m, not 5 % of it (0.18 m): 0.4 m agrees, 0.6 m does not
+    for coarse_span, verdict in ((3.1, "converged"), (2.9, "not converged")):
+        rows.loc[rows.spacing_m == 0.125, "span_m"] = 3.5
+        rows.loc[rows.spacing_m == 0.25, "span_m"] = coarse_span
+        row = convergence_rows(rows, pd.DataFrame()).set_index("quantity").loc["span_m"]
+        assert row.verdict == verdict and row.bound == pytest.approx(0.5), coarse_span
 
 
 def test_runs_without_an_interface_give_no_row():
