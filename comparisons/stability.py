@@ -1,5 +1,5 @@
 """The stability suite: hard scenes (scenes/stability/) through every applicable solver, and a table of each
-bound's worst value over the run.
+bound's worst value over the run; and the scenes that reproduce a failure of the study's scheme (REPRODUCTIONS).
 
 Two layers. The SPH solver's guards stop a run that breaks down (no NaN, no particle outside the tank or
 through the closed gate, the particle count, and the `sph.density_bound`, `energy_tolerance`, `clumping_bound`
@@ -35,6 +35,11 @@ def bounds_of(record) -> list[dict]:
 
 
 CI_SCENES = ("very_coarse", "terms_off", "tall_column", "gate_full_reservoir", "dry_bed_run_back")
+# Hard scenes that reproduce a failure of the study's scheme at the study's resolution (issue 22: the failure is a
+# result, and the suite keeps it): scene name -> the words its failure's reason holds. Only the study's SPH
+# (Lennard-Jones walls) runs them, and their one row holds while the run fails so; a change that lets it run
+# through says that the stored failure no longer stands.
+REPRODUCTIONS = {"stab_plunging_jet_study_scheme": "density"}
 
 
 def _shown(value) -> str:
@@ -67,6 +72,14 @@ def write_table(table: pd.DataFrame, folder: Path) -> Path:
     return path
 
 
+def reproduction_row(scene_name: str, record) -> dict:
+    """The row of a scene in REPRODUCTIONS: ok while its run fails for the stated reason."""
+    words = REPRODUCTIONS[scene_name]
+    return {"scene": scene_name, "solver": "sph", "bound": "reproduces a failure", "worst": record.status,
+            "limit": f"failed ({words})", "ok": record.status == "failed" and words in record.reason,
+            "why": "the study's scheme failed here in the paper campaign", "reason": record.reason}
+
+
 def variants(solver: str, walls: tuple[str, ...] = SPH_WALLS) -> list[tuple[str, dict]]:
     """The (name, scene overrides) a solver runs each hard scene with: SPH once per wall model ("sph" with the
     study's, "sph:particles" with wall particles), every other solver once as the scene has it."""
@@ -85,7 +98,12 @@ def run_suite(scene_paths, solvers: tuple[str, ...] = SIMULATED, out: Path = Pat
         for solver in solvers:
             for name, overrides in variants(solver, walls):
                 scene = load_scene(path, overrides)
+                if scene.name in REPRODUCTIONS and name != "sph":
+                    continue
                 record = run_scene(scene, solver, Path(out) / name)
+                if scene.name in REPRODUCTIONS:
+                    rows.append(reproduction_row(scene.name, record))
+                    continue
                 if record.status == "not-applicable":
                     rows.append({"scene": scene.name, "solver": name, "bound": "not-applicable",
                                  "worst": record.reason, "limit": "", "ok": True})

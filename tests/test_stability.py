@@ -5,7 +5,7 @@ import pytest
 
 from comparisons.runs import run_scene
 from comparisons.scene import load_scene
-from comparisons.stability import CI_SCENES, SPH_WALLS, STABILITY_SCENES, run_suite
+from comparisons.stability import CI_SCENES, REPRODUCTIONS, SPH_WALLS, STABILITY_SCENES, run_suite
 
 CI_SPH = list(CI_SCENES)
 CI_VOF = ["very_coarse", "tall_column"]
@@ -70,3 +70,13 @@ def test_a_run_degraded_on_purpose_fails_the_bounds_it_should(tmp_path):
     assert float(worst["energy rise / E_pot0"]) < 0.01 and float(worst["closest pair / dr"]) > 0.0  # old limits
     assert not table.loc["energy rise / E_pot0", "ok"] and not table.loc["closest pair / dr", "ok"]
     assert table.loc["max |rho/rho0 - 1| (bulk)", "ok"] and table.loc["min dt / first dt", "ok"]
+
+
+@pytest.mark.slow
+def test_the_failure_of_the_study_scheme_at_its_resolution_reproduces(tmp_path):
+    """Section 5 at h1 = 4 m with the study's scheme fails by density at 4.9 s, as the paper campaign's run did; the
+    suite runs it once (the study's SPH only) and its one row holds because it fails."""
+    table = run_suite([STABILITY_SCENES / "plunging_jet_study_scheme.toml"], out=tmp_path)
+    [row] = table.itertuples()
+    assert (row.bound, row.worst, row.ok) == ("reproduces a failure", "failed", True)
+    assert REPRODUCTIONS[row.scene] in row.reason and "t = 4.89" in row.reason
