@@ -549,14 +549,15 @@ def _to_run(runs: list[Run], waits: dict[str, str], store: Path, versions: dict[
     for run in runs:
         entry, digest = run.folder(store), run.scene.digest(run.solver)
         record = None if fresh else current_record(entry, versions[run.solver], digest)
+        if not record and run.label in waits:  # a fallback not needed is neither run nor copied
+            outcomes[run.label] = ValidatedRun(run, None, False, waiting=waits[run.label][1])
+            continue
         twin = None if fresh or record else twins.get((run.solver, digest))
         if twin:  # the same scene run by the same code for another campaign: stored here too, not run again
             problem = store_run(run, twin, entry)
             record = None if problem else current_record(entry, versions[run.solver], digest)
         if record:
             outcomes[run.label] = ValidatedRun(run, record, True)
-        elif run.label in waits:
-            outcomes[run.label] = ValidatedRun(run, None, False, waiting=waits[run.label][1])
         else:
             todo.append(run)
     return todo

@@ -235,6 +235,8 @@ def test_a_fallback_tier_runs_only_where_the_tier_it_stands_in_for_failed_on_its
     assert states == {"a/tiny/swe": "ok", "a/tiny/sph": "failed", "b/tiny/swe": "ok", "b/tiny/sph": "ok",
                       "c/tiny/swe": "ok", "c/tiny/sph": "ok", "d/tiny/swe": "not run", "d/tiny/sph": "not run"}
     assert outcomes["d/tiny/sph"].waiting == "not needed: c/tiny/sph ran"
+    again = {o.run.label: o for o in validate(campaign, out, jobs=1, progress=False)}  # d's SWE has a twin (c's):
+    assert again["d/tiny/swe"].record is None and not (out / "store" / "d").exists()  # still neither run nor copied
     model = CostModel.fitted(out / "store", 1.0)
     rows = {r.run.label: r for r in status(campaign, out / "store", model)}
     assert {k: (r.state, r.estimate_s) for k, r in rows.items() if k.startswith("d/")} == {
