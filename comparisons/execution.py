@@ -257,7 +257,7 @@ def status(campaign: Campaign, store: Path, model: CostModel, runs: Path | None 
     for run in campaign.runs:
         entry = run.folder(store)
         twin = twins.get((run.solver, run.scene.digest(run.solver)))
-        if run.label in waits and current_record(entry, versions[run.solver], run.scene.digest(run.solver)) is None:
+        if run.label in waits:
             spared, why = waits[run.label]
             out.append(EntryStatus(run, "not-needed" if spared else "fallback", why,
                                    0.0 if spared or twin else model.cpu_seconds(run) * left_share(run, runs)))
@@ -539,8 +539,8 @@ def validate(campaign: Campaign, out: str | os.PathLike = "runs", store: str | o
     return [outcomes[r.label] for r in campaign.runs if r.label in outcomes]
 
 
-def _to_run(runs: list[Run], waits: dict[str, str], store: Path, versions: dict[str, frozenset[str]], fresh: bool,
-            outcomes: dict[str, ValidatedRun]) -> list[Run]:
+def _to_run(runs: list[Run], waits: dict[str, tuple[bool, str]], store: Path, versions: dict[str, frozenset[str]],
+            fresh: bool, outcomes: dict[str, ValidatedRun]) -> list[Run]:
     """The runs that need running; the outcome of each other one goes into `outcomes`: current in the store
     (copied there first from another campaign's entry of the same scene, solver and code when there is one), or
     a fallback not needed (`waits`)."""
@@ -548,10 +548,10 @@ def _to_run(runs: list[Run], waits: dict[str, str], store: Path, versions: dict[
     twins = None if fresh else _current_entries(store, versions)
     for run in runs:
         entry, digest = run.folder(store), run.scene.digest(run.solver)
-        record = None if fresh else current_record(entry, versions[run.solver], digest)
-        if not record and run.label in waits:  # a fallback not needed is neither run nor copied
+        if run.label in waits:  # a fallback not needed is neither run nor copied
             outcomes[run.label] = ValidatedRun(run, None, False, waiting=waits[run.label][1])
             continue
+        record = None if fresh else current_record(entry, versions[run.solver], digest)
         twin = None if fresh or record else twins.get((run.solver, digest))
         if twin:  # the same scene run by the same code for another campaign: stored here too, not run again
             problem = store_run(run, twin, entry)

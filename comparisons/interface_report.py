@@ -171,13 +171,12 @@ EQUIVALENT = {"slope_below_deg": "slope_below_deg", "slope_above_deg": "slope_ab
 # Per quantity of the convergence table: its column and whether it is an angle (else compared relatively).
 CONVERGENCE = {
     "slope_below_deg": True, "slope_above_deg": True, "normalised_slope_deg": True,
-    "normalised_top_slope_deg": True, "span_m": False, "equivalent_slope_below_deg": True,
-    "equivalent_slope_above_deg": True, "equivalent_normalised_slope_deg": True, "equivalent_span_m": False,
-    "mixing_depth_m": False, "equilibrium_time_s": False,
+    "normalised_top_slope_deg": True, "span_m": False, "mixing_depth_m": False, "equilibrium_time_s": False,
     "interface_speed_m_s": False, "contact_speed_m_s": False, "velocity_deficit": False,
     "inclination_deg": True, "tail_share_of_front": False, "surface_layer_length_m": False,
     "surface_layer_thickness_m": False,
 }
+CONVERGENCE.update({f"equivalent_{c}": CONVERGENCE[c] for c in EQUIVALENT})  # as the traced line's
 
 
 def converged_bound(quantity: str, value: float, smoothing: float = 0.0) -> float:

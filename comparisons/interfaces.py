@@ -438,12 +438,10 @@ class Overhang:
 
 def overhang(g: ShareGrid) -> Overhang | None:
     """The deepest air under main-body water in one column of the field; None where no column has any."""
-    from scipy.ndimage import label
     wet = g.wet
-    labels, n = label(wet)
-    if n == 0:
+    main = _largest_region(wet)
+    if main is None:
         return None
-    main = labels == 1 + int(np.argmax(np.bincount(labels.ravel())[1:]))
     best = None
     for c in range(g.x.size):
         rows = np.nonzero(main[:, c])[0]
@@ -466,14 +464,12 @@ class Mushroom:
 
 
 def mushroom(g: ShareGrid, h1: float) -> Mushroom | None:
-    """The mushroom jet of the field (module docstring); None where the risen tail water has no stem with an
-    undercut column on each side in one stretch of risen columns."""
-    from scipy.ndimage import label
+    """The mushroom jet of the field (module docstring); None where the risen tail water has no stem with two
+    undercut columns or more on each side in one stretch of risen columns."""
     tail = g.wet & (np.nan_to_num(g.psi, nan=1.0) < 0.5)
-    labels, n = label(tail)
-    if n == 0:
+    body = _largest_region(tail)
+    if body is None:
         return None
-    body = labels == 1 + int(np.argmax(np.bincount(labels.ravel())[1:]))
     has = body.any(axis=0)
     top = np.where(has, g.y.size - 1 - np.argmax(body[::-1], axis=0), -1)  # highest tail-water row per column
     risen = has & (g.y[np.maximum(top, 0)] > h1 + 2.0 * g.smoothing)
@@ -490,6 +486,13 @@ def mushroom(g: ShareGrid, h1: float) -> Mushroom | None:
                     best = Mushroom(float(g.x[s_col]), float(g.x[start]), float(g.x[stop - 1]), rise)
                 break
     return best
+
+
+def _largest_region(mask: np.ndarray) -> np.ndarray | None:
+    """The largest connected region of a 2-D mask (scipy.ndimage.label), as a mask; None where the mask is empty."""
+    from scipy.ndimage import label
+    labels, n = label(mask)
+    return None if n == 0 else labels == 1 + int(np.argmax(np.bincount(labels.ravel())[1:]))
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:

@@ -18,7 +18,7 @@ from comparisons.adapters import REGISTRY, SOLVERS
 from comparisons.adapters.base import RunNotes
 from comparisons.campaign import Campaign, Run
 from comparisons.contract import OutputError, RunRecord, code_version, read_run
-from comparisons.store import accepted_versions, current_record, fallback_waits
+from comparisons.store import accepted_versions, fallback_waits
 from comparisons.adapters.swe import solution
 from comparisons.interfaces import contact_errors, shapes
 from comparisons.metrics import (front_position_error, front_speed_error, pressure_errors, profile_l1,
@@ -133,9 +133,7 @@ def fallbacks_not_run(campaign: Campaign, root: str | Path) -> dict[str, str]:
     with why: as for `validate` and `status`, they are no part of the campaign's outcome until the run they stand
     in for fails on its own."""
     accepted = {solver: accepted_versions(Path(root), solver, code_version(solver)) for solver in SOLVERS}
-    waits = fallback_waits(campaign, Path(root), accepted)
-    return {run.label: waits[run.label][1] for run in campaign.runs if run.label in waits
-            and current_record(run.folder(Path(root)), accepted[run.solver], run.scene.digest(run.solver)) is None}
+    return {label: why for label, (_, why) in fallback_waits(campaign, Path(root), accepted).items()}
 
 
 def load_results(campaign: Campaign, root: str | Path) -> list[RunResult]:

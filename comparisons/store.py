@@ -143,11 +143,15 @@ def current_record(entry: Path, versions: frozenset[str], digest: str) -> RunRec
 
 def fallback_waits(campaign: Campaign, store: Path, versions: dict[str, frozenset[str]]
                    ) -> dict[str, tuple[bool, str]]:
-    """Each fallback run that is not needed now, by label: (spared: its primaries all ran, why). It is needed once
-    one of its primaries (`Campaign.primaries`) is stored, current, as failed on its own (a stability guard: a
-    result, kept)."""
+    """Each fallback run without a current entry that is not needed now, by label: (spared: its primaries all ran,
+    why). It is needed once one of its primaries (`Campaign.primaries`) is stored, current, as failed on its own (a
+    stability guard: a result, kept); one with a current entry is a result like any other run."""
     out = {}
+    runs = {r.label: r for r in campaign.runs}
     for label, primaries in campaign.primaries.items():
+        run = runs[label]
+        if current_record(run.folder(store), versions[run.solver], run.scene.digest(run.solver)) is not None:
+            continue
         records = [current_record(p.folder(store), versions[p.solver], p.scene.digest(p.solver)) for p in primaries]
         if any(r is not None and r.status == "failed" for r in records):
             continue
