@@ -12,9 +12,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from comparisons.interfaces import (EQUILIBRIUM_TOLERANCE, NORMALISED_TOP, behind_bore_velocity, contact_speed,
-                                    equilibrium_time, equivalent_line, equivalent_shape, grid_at, interface_line,
-                                    interface_speed, near_field, share_at, smoothed, uniform_state_window)
+from comparisons.interfaces import (EQUILIBRIUM_TOLERANCE, MEAN_FROM, NORMALISED_TOP, behind_bore_velocity,
+                                    contact_speed, equilibrium_time, equivalent_line, equivalent_shape, grid_at,
+                                    interface_line, interface_speed, mean_equivalent_shape, near_field, share_at,
+                                    smoothed, uniform_state_window)
 from comparisons.adapters import REGISTRY
 from comparisons.adapters.swe import solution
 from comparisons.results import RunResult
@@ -37,7 +38,7 @@ CONVERGED_REL = 0.05
 CONVERGED_ABS = {"velocity_deficit": (0.01, "a third of the study's smallest deficit, 3.3 % at h1 = 5 m")}
 # Lengths measured on the field: a change below its smoothing length L is below what the field resolves, so their
 # bound is CONVERGED_REL of the value or L, whichever is larger.
-FIELD_LENGTHS = {"span_m", "equivalent_span_m", "mixing_depth_m", "surface_layer_length_m",
+FIELD_LENGTHS = {"span_m", "equivalent_span_m", "mean_span_m", "mixing_depth_m", "surface_layer_length_m",
                  "surface_layer_thickness_m"}
 
 
@@ -130,6 +131,7 @@ def channel_rows(results: list[RunResult]) -> pd.DataFrame:
         t_eq = equilibrium_time(t, [f.span for f in found])
         last = found[-1]
         eq = equivalent_shape(last.t, share_at(r.tables["share"], last.t), s.interface_bed_height)
+        mean = mean_equivalent_shape(r.tables["share"], s.interface_bed_height, MEAN_FROM * last.t)
         u = behind_bore_velocity(r.tables["velocity"], swe, s.end_time) if "velocity" in r.tables else math.nan
         study = STUDY_C.get(s.h1, {})
         rows.append({
@@ -146,6 +148,7 @@ def channel_rows(results: list[RunResult]) -> pd.DataFrame:
             "span_m": last.span, "mixing_depth_m": last.depth, "span_per_h1": last.span / s.h1,
             "normalised_slope_deg": last.normalised_slope_deg, "normalised_top_slope_deg": last.normalised_top_slope_deg,
             **{f"equivalent_{c}": getattr(eq, a) if eq else math.nan for c, a in EQUIVALENT.items()},
+            **{f"mean_{c}": getattr(mean, a) if mean else math.nan for c, a in MEAN.items()},
             "contact_minus_swe_m": last.contact_x - float(swe.contact(last.t)),
             "contact_travel_m": swe.u2 * last.t, "t_s": last.t,
             "end_walls_change_m": end_walls_change(r.tables["profiles"], s) if "profiles" in r.tables else math.nan,
@@ -176,7 +179,10 @@ CONVERGENCE = {
     "inclination_deg": True, "tail_share_of_front": False, "surface_layer_length_m": False,
     "surface_layer_thickness_m": False,
 }
+# The mean interface's (interfaces.mean_equivalent_shape) in columns mean_<column>: the same and the whole-line slope.
+MEAN = {**EQUIVALENT, "slope_whole_deg": "slope_whole_deg"}
 CONVERGENCE.update({f"equivalent_{c}": CONVERGENCE[c] for c in EQUIVALENT})  # as the traced line's
+CONVERGENCE.update({f"mean_{c}": c.endswith("_deg") for c in MEAN})
 
 
 def converged_bound(quantity: str, value: float, smoothing: float = 0.0) -> float:

@@ -28,6 +28,13 @@ Long channel (section 5, Figures 12-17), at each output time:
   two coincide; where it folds (a tongue of one body over the other: a band fit through a folded line measures the
   fold, not a slope) x_e is single-valued by construction, the row's volume-equivalent position, as the contact
   is the column's;
+- the mean interface: the equivalent interface averaged over the settled flow, the output times from MEAN_FROM of
+  the run on (after the study's equilibrium, about 20 s of 50), in the frame of the contact: per row, the mean of
+  x_e(y) - x_contact over those times, placed at the last time's contact; the same band fits give its slopes,
+  span and normalised slope. The settled interface still moves and rolls up (at h1 = 3 m its shear layer winds
+  into billows that change from one output to the next and with the spacing); a fit through one instant measures
+  the billows, the mean over the settled times measures the shape they fluctuate about, as the mean profile of a
+  turbulent mixing layer is what converges;
 - contact: the volume-equivalent position x_lo + integral of sigma(x) dx over the mixing zone, with sigma the
   reservoir share of a column's water: the vertical line that leaves as much tail water upstream of it as
   reservoir water downstream. It is where SWE's contact discontinuity x0 + u2 t is, whatever the interface's
@@ -76,6 +83,7 @@ NORMALISED_TOP = (0.8, 0.95)  # the study: "milder above 80 % of the depth"; the
 EQUILIBRIUM_TOLERANCE = 0.1  # of the settled span
 SMOOTHING_OUTPUTS = 3  # output times in the centred mean of the span history
 SETTLED_SHARE = 0.25  # of the run: the stretch the settled span is taken over
+MEAN_FROM = 0.5  # of the run: the mean interface averages the output times from here on
 
 
 def inclination_deg(y: np.ndarray, x: np.ndarray) -> float:
@@ -268,6 +276,24 @@ def equivalent_line(g: ShareGrid, bed_height: float) -> tuple[np.ndarray, np.nda
 def equivalent_shape(t: float, g: ShareGrid, bed_height: float) -> Shape | None:
     """The module docstring's definitions applied to the equivalent interface at one time."""
     return shape_of_line(t, *equivalent_line(g, bed_height), bed_height, g.smoothing, contact_position(g))
+
+
+def mean_equivalent_shape(table: pd.DataFrame, bed_height: float, t_from: float) -> Shape | None:
+    """The mean interface (module docstring) over the share table's output times from t_from on: per row, the
+    mean of x_e - x_contact over the rows that every time's equivalent line reaches; None under two times."""
+    lines = []
+    for t in np.unique(table.t):
+        g = share_at(table, t) if t >= t_from - 1e-9 else None
+        if g is not None:
+            x_e, y = equivalent_line(g, bed_height)
+            lines.append((t, x_e - contact_position(g), y, g))
+    rows = min((y.size for _, _, y, _ in lines), default=0)
+    if len(lines) < 2 or rows < 2:
+        return None
+    t, _, y, g = lines[-1]
+    offset = np.mean([x[:rows] for _, x, _, _ in lines], axis=0)
+    contact = contact_position(g)
+    return shape_of_line(t, contact + offset, y[:rows], bed_height, g.smoothing, contact)
 
 
 def shapes(table: pd.DataFrame, bed_height: float) -> list[Shape]:

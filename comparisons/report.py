@@ -769,7 +769,7 @@ def _wall_sections(doc: Document, results: list[RunResult], version: str) -> Non
 def _interface_sections(doc: Document, results: list[RunResult], read: dict, version: str) -> None:
     """Sections 4 and 5 of the study: near-field mixing and the long channel (comparisons.interface_report)."""
     from comparisons import interface_report as ir
-    from comparisons.interfaces import BANDS, NORMALISED_TOP, SETTLED_SHARE, SMOOTHING_OUTPUTS
+    from comparisons.interfaces import BANDS, MEAN_FROM, NORMALISED_TOP, SETTLED_SHARE, SMOOTHING_OUTPUTS
     near, channel = ir.near_field_rows(results), ir.channel_rows(results)
     if not near.empty or not channel.empty:
         doc.heading("How the interface is measured")
@@ -841,7 +841,8 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                         "contact_speed_m_s", "slope_below_deg", "study_slope_below_deg", "slope_above_deg",
                         "study_slope_above_deg", "equilibrium_time_s", "study_equilibrium_time_s", "span_m",
                         "span_per_h1", "normalised_slope_deg", "normalised_top_slope_deg",
-                        *[f"equivalent_{c}" for c in ir.EQUIVALENT], "contact_minus_swe_m", "contact_travel_m",
+                        *[f"equivalent_{c}" for c in ir.EQUIVALENT], *[f"mean_{c}" for c in ir.MEAN],
+                        "contact_minus_swe_m", "contact_travel_m",
                         "end_walls_change_m"])
     conv = ir.convergence_rows(channel, near)
     if not conv.empty:
@@ -855,8 +856,11 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                  "not resolve less. Only runs measured at the finest run's "
                  "smoothing length count: a run coarser than the scene's L is smoothed at its own spacing, another "
                  "field. The equivalent_ quantities are those of the equivalent interface (each row's reservoir water "
-                 "laid out from the upstream edge: single-valued where the psi = 0.5 line folds), the others of the "
-                 "traced line; where they part, the traced line folds.")
+                 "laid out from the upstream edge: single-valued where the psi = 0.5 line folds), the mean_ ones "
+                 f"those of the mean interface (the equivalent interface averaged, in the contact's frame, over the "
+                 f"output times of the last {1 - MEAN_FROM:.0%} of the run: the shape the settled interface's "
+                 "billows fluctuate about), the others of the traced line; where they part, the traced line folds "
+                 "or the instant's billows differ from the mean.")
         doc.table(conv, "interface_convergence", "Spread of every interface quantity across spacings. "
                   + caption(_flat(results, conv.scene), version))
     from comparisons.convergence_report import arbiter_section

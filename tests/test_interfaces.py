@@ -9,7 +9,8 @@ import pandas as pd
 import pytest
 
 from comparisons.interfaces import (behind_bore_velocity, contact_speed, equilibrium_time, equivalent_line,
-                                    equivalent_shape, interface_line, mushroom, near_field, overhang,
+                                    equivalent_shape, interface_line, mean_equivalent_shape, mushroom, near_field,
+                                    overhang,
                                     resample, shape, shape_of_line, share_at, shapes, surface_layer, tail_share_front, uniform_state_window)
 from comparisons.share import cell_samples, share_field, share_table
 from swe.dambreak import DamBreak
@@ -249,3 +250,29 @@ def test_equivalent_interface_of_a_folded_tongue_is_each_row_s_reservoir_length(
     assert np.all(np.diff(y_e) > 0) and y_e[-1] > DEPTH - 2 * L
     for y, expected in ((2.5, 30.0), (5.0, 32.0), (7.0, 40.0), (9.0, 30.0)):
         assert abs(np.interp(y, y_e, x_e) - expected) < L, (y, np.interp(y, y_e, x_e))
+
+
+def billowed(t: float, amplitude: float = 1.5, wavelength: float = 4.0):
+    """A 40 deg interface moving at 3 m/s with billows: x shifted by amplitude sin(2 pi y / wavelength + phase),
+    the phase a quarter turn further at each second."""
+    cot = 1.0 / math.tan(math.radians(40.0))
+    return lambda x, y: x < 20.0 + 3.0 * t + (y - 0.5 * DEPTH) * cot + amplitude * np.sin(
+        2 * math.pi * y / wavelength + 0.5 * math.pi * t)
+
+
+def test_mean_interface_of_a_billowed_moving_interface_is_the_shape_it_fluctuates_about():
+    """The billowed interface at t = 1-8 s: each instant's equivalent band slopes miss 40 deg by more than 5 deg
+    (the billows), the mean interface over t >= 5 s (four phases a quarter turn apart, in the contact's frame while
+    the interface moves 9 m) is within 2 deg of 40 in both bands and overall, and sits at the last contact."""
+    frames = []
+    for t in range(1, 9):
+        x, y, vol, share = lattice(0.25, billowed(float(t)), jitter=0.2, seed=t)
+        frames.append(pd.DataFrame(share_table(float(t), share_field(x, y, vol, share, L, LENGTH))))
+    table = pd.concat(frames)
+    instants = [equivalent_shape(t, share_at(table, t), BED) for t in (5.0, 6.0, 7.0, 8.0)]
+    assert max(max(abs(s.slope_below_deg - 40.0), abs(s.slope_above_deg - 40.0)) for s in instants) > 5.0
+    mean = mean_equivalent_shape(table, BED, 5.0)
+    for slope in (mean.slope_below_deg, mean.slope_above_deg, mean.slope_whole_deg):
+        assert abs(slope - 40.0) < 2.0
+    assert mean.t == 8.0 and mean.contact_x == pytest.approx(44.0, abs=0.5)
+    assert mean_equivalent_shape(table, BED, 8.0) is None  # one time: no mean
