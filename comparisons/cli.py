@@ -61,7 +61,8 @@ def _validate(name: str, args, store: str) -> tuple[Campaign, int]:
     print(f"campaign {campaign.name}: {len(campaign.runs)} runs on {where}, store {store}"
           + (f", budget {budget / 60:.4g} min" if budget else ""), file=sys.stderr)
     outcomes = validate(campaign, out=args.out, store=store, jobs=args.jobs, scheduler=getattr(args, "scheduler", None),
-                        progress=True, budget_s=budget, fresh=getattr(args, "fresh", False))
+                        progress=True, budget_s=budget, fresh=getattr(args, "fresh", False),
+                        segments=not getattr(args, "whole_runs", False))
     for o in outcomes:
         if o.record is None:
             why = o.waiting or o.store_problem or f"deferred: about {o.estimate_s:.0f} CPU s, beyond the budget"
@@ -248,6 +249,9 @@ def main(argv=None) -> int:
     p.add_argument("--scheduler", help="address of a Dask scheduler to run on instead (e.g. tcp://host:8786)")
     p.add_argument("--budget", type=_duration, help="wall time to stay within, e.g. 150m, 2h, 90s: the runs that "
                    "fit it, longest first; the rest are left for a later call")
+    p.add_argument("--whole-runs", action="store_true", help="with --budget: start only the runs expected to end "
+                   "within it, not a segment of a longer one (a machine's last sitting: a stopped run resumes only "
+                   "from the runs folder on the machine that ran it)")
     p.add_argument("--solver", action="append", choices=SOLVERS, help="only this solver's runs (repeatable), "
                    "for example to keep one solver's long runs going while another's code changes")
     p.add_argument("--tier", action="append", help="only this tier's runs (repeatable), for example to run one "

@@ -433,14 +433,15 @@ MIN_SEGMENT_S = 600.0  # the least a worker's time left must be to start a run t
 
 
 def plan(runs: list[Run], seconds: dict[str, float], workers: int, budget_s: float | None,
-         resumed: frozenset[str] = frozenset()) -> list[Run]:
+         resumed: frozenset[str] = frozenset(), segments: bool = True) -> list[Run]:
     """The runs to start, in order: the analytical ones first (the references of every other run, seconds),
     then the runs that continue where they stopped (`resumed`, by label), least left first, so that a sitting
     stores them before anything else, then the longest first; with a budget, only those that by `seconds`
     (expected wall seconds per run label) end within it when each starts on the first free worker, and then, on
     each worker left with at least MIN_SEGMENT_S, the longest run that does not fit and can resume (SPH, VOF): it
     runs to the budget's end and continues where it stopped in a later call, so that a run longer than any sitting
-    is built up over sittings."""
+    is built up over sittings. Without `segments` only runs that end within the budget are started (a machine's last
+    sitting: the runs folder that a stopped run would resume from does not outlive the machine)."""
     order = sorted(runs, key=lambda r: (not REGISTRY[r.solver].reference, r.label not in resumed,
                                         seconds[r.label] if r.label in resumed else -seconds[r.label]))
     if budget_s is None:
@@ -452,7 +453,7 @@ def plan(runs: list[Run], seconds: dict[str, float], workers: int, budget_s: flo
         if free[i] + seconds[run.label] <= budget_s:
             free[i] += seconds[run.label]
             chosen.append(run)
-        elif REGISTRY[run.solver].resumable:
+        elif segments and REGISTRY[run.solver].resumable:
             too_long.append(run)
     for run in too_long:
         i = int(np.argmin(free))
@@ -510,10 +511,11 @@ class Progress:
 
 def validate(campaign: Campaign, out: str | os.PathLike = "runs", store: str | os.PathLike | None = None,
              jobs: int = 1, scheduler: str | None = None, progress: bool = True,
-             budget_s: float | None = None, fresh: bool = False) -> list[ValidatedRun]:
+             budget_s: float | None = None, fresh: bool = False, segments: bool = True) -> list[ValidatedRun]:
     """Run every run of the campaign whose store entry is missing or stale (all of them with `fresh`), storing
     each as it ends, within `budget_s` seconds of wall time when given (module docstring); then, with what is
-    left of the budget, the fallback runs that a run of this call made needed by failing on its own. Return each
+    left of the budget, the fallback runs that a run of this call made needed by failing on its own; without
+    `segments`, no run that the budget cannot see to its end is started (`plan`). Return each
     run's outcome. `store` defaults to `<out>/store`. (`out` is made absolute: openfoam_cases.runner passes the
     case folder to interFoam from inside that folder.)"""
     started = time.monotonic()
@@ -523,7 +525,7 @@ def validate(campaign: Campaign, out: str | os.PathLike = "runs", store: str | o
     outcomes: dict[str, ValidatedRun] = {}
     waits = fallback_waits(campaign, store, versions)
     _run_round(campaign, _to_run(campaign.runs, waits, store, versions, fresh, outcomes), out, store, jobs,
-               scheduler, progress, budget_s, fresh, outcomes)
+               scheduler, progress, budget_s, fresh, outcomes, segments)
     now = fallback_waits(campaign, store, versions)
     for label, (_, why) in now.items():  # what this call's runs decided
         if label in outcomes and outcomes[label].waiting:
@@ -532,7 +534,7 @@ def validate(campaign: Campaign, out: str | os.PathLike = "runs", store: str | o
     left = None if budget_s is None else budget_s - (time.monotonic() - started)
     if needed and (left is None or left >= MIN_SEGMENT_S):
         _run_round(campaign, _to_run(needed, {}, store, versions, fresh, outcomes), out, store, jobs, scheduler,
-                   progress, left, fresh, outcomes)
+                   progress, left, fresh, outcomes, segments)
     for run in (r for r in needed if outcomes[r.label].waiting):
         outcomes[run.label] = ValidatedRun(run, None, False, "needed now (the run it stands in for failed on its "
                                            "own), deferred to a later call: the budget is spent")
@@ -564,8 +566,10 @@ def _to_run(runs: list[Run], waits: dict[str, tuple[bool, str]], store: Path, ve
 
 
 def _run_round(campaign: Campaign, todo: list[Run], out: Path, store: Path, jobs: int, scheduler: str | None,
-               progress: bool, budget_s: float | None, fresh: bool, outcomes: dict[str, ValidatedRun]):
-    """Run `todo` on a Dask cluster within `budget_s` (`plan`), each outcome into `outcomes`."""
+               progress: bool, budget_s: float | None, fresh: bool, outcomes: dict[str, ValidatedRun],
+               segments: bool = True):
+    """Run `todo` on a Dask cluster within `budget_s` (`plan`, with or without `segments`), each outcome into
+    `outcomes`."""
     from comparisons.machine import calibration_seconds
     if not todo:
         return
@@ -576,7 +580,7 @@ def _run_round(campaign: Campaign, todo: list[Run], out: Path, store: Path, jobs
     seconds = {r.label: model.cpu_seconds(r) * left[r.label] / threads for r in todo}
     with dask_client(jobs, scheduler) as client:
         workers = sum(client.nthreads().values()) or jobs
-        chosen = plan(todo, seconds, workers, budget_s, frozenset(k for k, v in left.items() if v < 1.0))
+        chosen = plan(todo, seconds, workers, budget_s, frozenset(k for k, v in left.items() if v < 1.0), segments)
         for run in todo:
             if run not in chosen:
                 outcomes[run.label] = ValidatedRun(run, None, False, estimate_s=seconds[run.label] * threads)

@@ -142,6 +142,8 @@ def test_a_budget_starts_a_resumable_run_longer_than_itself_and_defers_what_cann
     chosen = [(r.tier, r.solver) for r in plan(list(runs.values()), seconds, 2, budget,
                                                frozenset({runs["b", "sph"].label}))]
     assert chosen == [("a", "swe"), ("b", "sph"), ("a", "openfoam"), ("b", "openfoam")]  # resumed: first
+    chosen = [(r.tier, r.solver) for r in plan(list(runs.values()), seconds, 2, budget, segments=False)]
+    assert chosen == [("a", "swe"), ("a", "openfoam"), ("b", "openfoam"), ("b", "sph")]  # no segment of a, sph
 
 
 def test_overrides_pass_the_scene_checks_and_enter_the_digest():
