@@ -179,8 +179,9 @@ CONVERGENCE = {
     "inclination_deg": True, "tail_share_of_front": False, "surface_layer_length_m": False,
     "surface_layer_thickness_m": False,
 }
-# The mean interface's (interfaces.mean_equivalent_shape) in columns mean_<column>: the same and the whole-line slope.
-MEAN = {**EQUIVALENT, "slope_whole_deg": "slope_whole_deg"}
+# The mean interface's (interfaces.mean_equivalent_shape) in columns mean_<column>: the same, the whole-line slope and
+# the normalised top slope.
+MEAN = {**EQUIVALENT, "slope_whole_deg": "slope_whole_deg", "normalised_top_slope_deg": "normalised_top_slope_deg"}
 CONVERGENCE.update({f"equivalent_{c}": CONVERGENCE[c] for c in EQUIVALENT})  # as the traced line's
 CONVERGENCE.update({f"mean_{c}": c.endswith("_deg") for c in MEAN})
 

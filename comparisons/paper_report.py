@@ -461,8 +461,8 @@ def channel_column(column: str):
 
 
 def span_decreases(store: Store, row) -> Ours:
-    """Seen when each deeper layer (cases by h1) has a shorter span at the last output time."""
-    ours = channel_column("span_m")(store, row)
+    """Seen when each deeper layer (cases by h1) has a shorter span (of the mean interface over the settled flow)."""
+    ours = channel_column("mean_span_m")(store, row)
     ours.seen = bool(np.all(np.diff(list(ours.values.values())) < 0))
     return ours
 
@@ -476,16 +476,16 @@ def settles_faster(store: Store, row) -> Ours:
 
 
 def normalised_spread(store: Store, row) -> Ours:
-    """max - min of the normalised slope over the cases."""
-    ours = channel_column("normalised_slope_deg")(store, row)
+    """max - min of the mean interface's normalised slope over the cases."""
+    ours = channel_column("mean_normalised_slope_deg")(store, row)
     spread = float(np.ptp(list(ours.values.values())))
     return Ours(f"spread {spread:.3g} deg of " + ours.text, {"spread": spread})
 
 
 def top_milder(store: Store, row) -> Ours:
-    """Seen when the normalised top slope is below the overall normalised slope at every depth."""
-    top = channel_column("normalised_top_slope_deg")(store, row)
-    whole = channel_column("normalised_slope_deg")(store, row)
+    """Seen when the mean interface's normalised top slope is below its overall normalised slope at every depth."""
+    top = channel_column("mean_normalised_top_slope_deg")(store, row)
+    whole = channel_column("mean_normalised_slope_deg")(store, row)
     top.seen = all(top.values[c] < whole.values[c] for c in row.cases)
     top.text = "top slope " + top.text + "; overall " + whole.text
     return top
@@ -507,8 +507,8 @@ MEASURES = {
     "inclination_deg": near_column("inclination_deg"),
     "tail_share_of_front": near_column("tail_share_of_front"),
     "vof_over_sph_cpu": vof_over_sph_cpu,
-    **{c: channel_column(c) for c in ("velocity_deficit", "interface_speed_m_s", "slope_above_deg",
-                                      "slope_below_deg", "equilibrium_time_s", "normalised_slope_deg")},
+    **{c: channel_column(c) for c in ("velocity_deficit", "interface_speed_m_s", "mean_slope_above_deg",
+                                      "mean_slope_below_deg", "equilibrium_time_s", "mean_normalised_slope_deg")},
     "span_decreases": span_decreases,
     "settles_faster": settles_faster,
     "normalised_slope_spread_deg": normalised_spread,
