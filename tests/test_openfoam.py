@@ -373,7 +373,9 @@ def test_a_stopped_run_resumes_from_its_last_complete_write_to_the_uninterrupted
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and worker.is_alive():
         latest = last_complete_time(case, folder, ranks)
-        if latest and 0.2 < float(latest) < 0.35 and (pid := _solver_pid(folder)):
+        # any complete write of the second segment before the last: on a loaded machine the poll can miss a
+        # narrower window (seen: the run ended uninterrupted while another campaign shared the cores)
+        if latest and 0.2 < float(latest) < case.end_time and (pid := _solver_pid(folder)):
             os.kill(pid, signal.SIGKILL)
             break
         time.sleep(0.02)
