@@ -281,19 +281,19 @@ def equivalent_shape(t: float, g: ShareGrid, bed_height: float) -> Shape | None:
 def mean_equivalent_shape(table: pd.DataFrame, bed_height: float, t_from: float) -> Shape | None:
     """The mean interface (module docstring) over the share table's output times from t_from on: per row, the
     mean of x_e - x_contact over the rows that every time's equivalent line reaches; None under two times."""
-    lines = []
-    for t in np.unique(table.t):
-        g = share_at(table, t) if t >= t_from - 1e-9 else None
+    lines = []  # (t, x_e - contact, y, contact, smoothing) per output time
+    for t in np.unique(table.t[table.t >= t_from - 1e-9]):
+        g = share_at(table, t)
         if g is not None:
             x_e, y = equivalent_line(g, bed_height)
-            lines.append((t, x_e - contact_position(g), y, g))
-    rows = min((y.size for _, _, y, _ in lines), default=0)
+            contact = contact_position(g)
+            lines.append((t, x_e - contact, y, contact, g.smoothing))
+    rows = min((line[2].size for line in lines), default=0)
     if len(lines) < 2 or rows < 2:
         return None
-    t, _, y, g = lines[-1]
-    offset = np.mean([x[:rows] for _, x, _, _ in lines], axis=0)
-    contact = contact_position(g)
-    return shape_of_line(t, contact + offset, y[:rows], bed_height, g.smoothing, contact)
+    t, _, y, contact, smoothing = lines[-1]
+    offset = np.mean([line[1][:rows] for line in lines], axis=0)
+    return shape_of_line(t, contact + offset, y[:rows], bed_height, smoothing, contact)
 
 
 def shapes(table: pd.DataFrame, bed_height: float) -> list[Shape]:
