@@ -217,6 +217,17 @@ def test_a_failed_run_is_recorded_reported_and_fails_its_check(tmp_path):
     assert "density" in next(o for o in third if o.run.solver == "sph").record.reason
 
 
+def test_a_sitting_for_one_solver_keeps_the_fallbacks_of_that_solver(tmp_path, capsys):
+    """`--solver sph` on a campaign whose fallback tier also holds SWE runs: the sitting drops the SWE fallback
+    and still runs the SPH one once its primary (tier a's SPH, density_bound 1e-4) fails on its own."""
+    path = write_campaign(tmp_path, 'scenes = ["TINY"]\nsolvers = ["swe", "sph"]\n'
+                          '[tiers.a]\nsph = { density_bound = 0.0001 }\n[tiers.b]\nfallback_for = "a"\n')
+    out, store = tmp_path / "runs", tmp_path / "store"
+    main(["validate", str(path), "--out", str(out), "--store", str(store), "--jobs", "1", "--solver", "sph"])
+    states = {"/".join(p.parts[-4:-1]): json.loads(p.read_text())["status"] for p in store.rglob("run.json")}
+    assert states == {"a/tiny/sph": "failed", "b/tiny/sph": "ok"}, states
+
+
 def test_a_fallback_tier_runs_only_where_the_tier_it_stands_in_for_failed_on_its_own(tmp_path):
     """Tier a's SPH run fails at its first step (density_bound 1e-4), tier c's runs. A sitting of the fallbacks
     alone (b for a, d for c) runs nothing: neither has failed yet. A whole call runs a, c and, in the same call,
