@@ -45,9 +45,9 @@ ONE_SIGMA = stats.norm.cdf(1.0)  # the quantile that bounds a ~68 % two-sided in
 # The study's section-5 findings that our SPH does not reproduce (issue 23, item 6): scene, quantity of
 # interface_report.channel_rows, the study's value (the slopes at h1 = 3 m of the traced line at the last output
 # and of the mean interface over the settled flow).
-DISPUTED = (("sec5_channel_h1_3", "slope_above_deg", 32.0), ("sec5_channel_h1_3", "slope_below_deg", 20.0),
-            ("sec5_channel_h1_3", "mean_slope_above_deg", 32.0), ("sec5_channel_h1_3", "mean_slope_below_deg", 20.0),
-            ("sec5_channel_h1_7", "velocity_deficit", 0.25))
+DISPUTED = (*(("sec5_channel_h1_3", line + q, ir.STUDY_C[3.0][q]) for line in ("", "mean_")
+              for q in ("slope_above_deg", "slope_below_deg")),
+            ("sec5_channel_h1_7", "velocity_deficit", ir.STUDY_C[7.0]["deficit"]))
 
 
 def _simulating(solver: str) -> bool:

@@ -171,26 +171,21 @@ def end_walls_change(profiles: pd.DataFrame, scene) -> float:
 # traced line's: column -> Shape attribute.
 EQUIVALENT = {"slope_below_deg": "slope_below_deg", "slope_above_deg": "slope_above_deg",
               "normalised_slope_deg": "normalised_slope_deg", "span_m": "span"}
-# Per quantity of the convergence table: its column and whether it is an angle (else compared relatively).
-CONVERGENCE = {
-    "slope_below_deg": True, "slope_above_deg": True, "normalised_slope_deg": True,
-    "normalised_top_slope_deg": True, "span_m": False, "mixing_depth_m": False, "equilibrium_time_s": False,
-    "interface_speed_m_s": False, "contact_speed_m_s": False, "velocity_deficit": False,
-    "inclination_deg": True, "tail_share_of_front": False, "surface_layer_length_m": False,
-    "surface_layer_thickness_m": False,
-}
-# The mean interface's (interfaces.mean_equivalent_shape) in columns mean_<column>: the same, the whole-line slope and
-# the normalised top slope.
+# The quantities of the convergence table, by column; a column named *_deg is an angle (compared absolutely), the
+# others are compared relatively. The equivalent and the mean interface's (interfaces.mean_equivalent_shape, in
+# columns mean_<column>: the same, the whole-line slope and the normalised top slope) follow the traced line's.
+CONVERGENCE = ("slope_below_deg", "slope_above_deg", "normalised_slope_deg", "normalised_top_slope_deg", "span_m",
+               "mixing_depth_m", "equilibrium_time_s", "interface_speed_m_s", "contact_speed_m_s", "velocity_deficit",
+               "inclination_deg", "tail_share_of_front", "surface_layer_length_m", "surface_layer_thickness_m")
 MEAN = {**EQUIVALENT, "slope_whole_deg": "slope_whole_deg", "normalised_top_slope_deg": "normalised_top_slope_deg"}
-CONVERGENCE.update({f"equivalent_{c}": CONVERGENCE[c] for c in EQUIVALENT})  # as the traced line's
-CONVERGENCE.update({f"mean_{c}": c.endswith("_deg") for c in MEAN})
+CONVERGENCE += tuple(f"equivalent_{c}" for c in EQUIVALENT) + tuple(f"mean_{c}" for c in MEAN)
 
 
 def converged_bound(quantity: str, value: float, smoothing: float = 0.0) -> float:
     """The largest change of a quantity about `value` that still counts as converged (or as agreeing): CONVERGED_DEG
     for an angle, CONVERGED_ABS for a quantity near zero, CONVERGED_REL of the value otherwise, at least the field's
     smoothing length for FIELD_LENGTHS."""
-    if CONVERGENCE.get(quantity):
+    if quantity.endswith("_deg"):
         return CONVERGED_DEG
     if quantity in CONVERGED_ABS:
         return CONVERGED_ABS[quantity][0]
