@@ -121,7 +121,8 @@ class Store:
     def finest(self, case: str, solvers: list[str]) -> RunResult:
         """The finest current run (ok or failed) of the first solver with one: at one spacing ok before failed,
         the study's scheme first, kept in `picked`. RunFailed when it failed; failed runs as fine beside an ok one
-        are kept in `failures`; NoValue ("not run yet") when no run is current."""
+        are kept in `failures`; NoValue ("not run yet") when no run is current, or when the finest failed and a
+        run of the same spacing that stands in for it (a fallback tier's, needed now) has no entry yet."""
         missing = []
         for solver in solvers:
             mine = self.runs(case, solver)
@@ -129,6 +130,11 @@ class Store:
             if current:
                 best = min(current, key=lambda r: (round(r.resolution, 9), r.status != "ok",
                                                    r.run.solver == "sph" and bool(scheme_changes(r))))
+                pending = [r for r in mine if r.status == "not-run" and math.isclose(r.resolution, best.resolution)]
+                if best.status == "failed" and pending:
+                    self.picked.append(best)
+                    raise NoValue(f"not run yet ({_failure(best)}; {pending[0].run.campaign}/{pending[0].run.label} "
+                                  f"stands in for it and has no entry; `dambreak validate {best.run.campaign}`)")
                 if best.status == "failed":
                     raise RunFailed(best)
                 self.picked.append(best)

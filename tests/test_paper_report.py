@@ -134,6 +134,20 @@ def test_a_failed_run_is_the_result_and_a_changed_scheme_is_named():
     assert row.note.startswith("fails with the study's scheme: density bound") and "paper/sec5_study/" in row.note
 
 
+def test_a_failed_run_whose_fallback_has_not_run_yet_leaves_the_row_not_run_yet():
+    """The study's scheme fails at h1 = 3 m and the fallback tier's run (sec5) has no entry yet: the row waits for
+    it ("not run yet", naming the failure and the run that stands in for it) instead of reading as a difference."""
+    failed = _result("sec5_study", "sec5_channel_h1_3", "sph", "failed", reason="density bound: 739 kg/m3",
+                     dt=0.0004, **STUDY)
+    [run] = [r for r in load_campaign("paper").runs if r.label == "sec5/sec5_channel_h1_3/sph"]
+    fallback = RunResult(run, Path("no such folder"), None, {}, "not run yet")
+    row = study_rows([failed, fallback], code_version()).set_index("id").loc["s5_u_eq_h1_3"]
+    assert row.verdict == ("not run yet (fails with the study's scheme: density bound: 739 kg/m3 (paper/sec5_study/"
+                           "sec5_channel_h1_3/sph at 0.2 m); paper/sec5/sec5_channel_h1_3/sph stands in for it and "
+                           "has no entry; `dambreak validate paper`)")
+    assert row.runs == "paper/sec5_study/sec5_channel_h1_3/sph at 0.2 m"
+
+
 def test_report_writes_the_section_and_its_csv(tmp_path):
     index = write_report(load_campaign("interfaces"), STORE, tmp_path)
     md = (index.parent / "index.md").read_text()
