@@ -56,8 +56,6 @@ def _validate(name: str, args, store: str) -> tuple[Campaign, int]:
                              f"(its scenes: {', '.join(sorted(names))})")
         campaign = replace(campaign, scenes={t: tuple(x for x in runs if x[0].name in args.scene)
                                              for t, runs in campaign.scenes.items()})
-    kept = {r.label for r in campaign.runs}  # a narrowed sitting's fallbacks; their primaries may lie outside it
-    campaign = replace(campaign, primaries={k: v for k, v in campaign.primaries.items() if k in kept})
     where = f"the cluster at {args.scheduler}" if getattr(args, "scheduler", None) else f"{args.jobs} local worker(s)"
     budget = getattr(args, "budget", None)
     print(f"campaign {campaign.name}: {len(campaign.runs)} runs on {where}, store {store}"

@@ -145,10 +145,14 @@ def fallback_waits(campaign: Campaign, store: Path, versions: dict[str, frozense
                    ) -> dict[str, tuple[bool, str]]:
     """Each fallback run without a current entry that is not needed now, by label: (spared: its primaries all ran,
     why). It is needed once one of its primaries (`Campaign.primaries`) is stored, current, as failed on its own (a
-    stability guard: a result, kept); one with a current entry is a result like any other run."""
+    stability guard: a result, kept); one with a current entry is a result like any other run. A campaign narrowed
+    to some tiers, scenes or solvers (`validate --tier`) keeps the whole campaign's `primaries`: those of fallbacks
+    it no longer holds are passed over, those of its own may lie outside it."""
     out = {}
     runs = {r.label: r for r in campaign.runs}
     for label, primaries in campaign.primaries.items():
+        if label not in runs:
+            continue
         run = runs[label]
         if current_record(run.folder(store), versions[run.solver], run.scene.digest(run.solver)) is not None:
             continue
