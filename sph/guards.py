@@ -115,8 +115,8 @@ class Guards:
                 raise RunFailed(f"particle {i} has a non-finite value {where}")
             if kind == 2:
                 raise RunFailed(f"particle {i} left the tank at ({st.x[i]:.4g}, {st.y[i]:.4g}) m {where}")
-            raise RunFailed(f"particle {i} density {st.rho[i]:.6g} kg/m3 is beyond rho0 (1 +/- "
-                            f"{s.density_bound}) {where}")
+            raise RunFailed(f"particle {i} at ({st.x[i]:.6g}, {st.y[i]:.4g}) m: density {st.rho[i]:.6g} kg/m3 is "
+                            f"beyond rho0 (1 +/- {s.density_bound}) {where}")
         self.max_dev = max(self.max_dev, dev)
 
     def energy(self, walls: np.ndarray) -> float:

@@ -327,7 +327,7 @@ def test_the_parallel_guard_reports_the_first_bad_particle_and_the_largest_devia
     with pytest.raises(RunFailed, match="particle 12000 has a non-finite value"):
         guards.judge(*guards.first_bad())
     u[12000] = 0.0
-    with pytest.raises(RunFailed, match="particle 15000 density 1200 kg/m3 is beyond"):
+    with pytest.raises(RunFailed, match=rf"particle 15000 at \({x[15000]:.6g}, {y[15000]:.4g}\) m: density 1200 kg/m3 is beyond"):
         guards.judge(*guards.first_bad())
     rho[15000] = RHO0
     with pytest.raises(RunFailed, match="particle 17000 left the tank"):
