@@ -10,6 +10,7 @@ closest pair, bulk density, time-step collapse; VOF: water volume, alpha within 
 """
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pandas as pd
@@ -36,10 +37,17 @@ def bounds_of(record) -> list[dict]:
 
 CI_SCENES = ("very_coarse", "terms_off", "tall_column", "gate_full_reservoir", "dry_bed_run_back")
 # Hard scenes that reproduce a failure of the study's scheme at the study's resolution (issue 22: the failure is a
-# result, and the suite keeps it): scene name -> the words its failure's reason holds. Only the study's SPH
-# (Lennard-Jones walls) runs them, and their one row holds while the run fails so; a change that lets it run
-# through says that the stored failure no longer stands.
-REPRODUCTIONS = {"stab_plunging_jet_study_scheme": "density"}
+# result, and the suite keeps it): scene name -> the paper campaign's stored entry (under results/) whose run the
+# scene repeats, its output schedule cut just after the failure (the study's SPH steps land on every output time,
+# so the schedule up to the failure is the entry's). Only the study's SPH (Lennard-Jones walls) runs them; each one
+# row holds while its run fails with the entry's reason word for word (the same particle, place, value, step and
+# time): a change of the code or of the scheme that moves or removes the failure shows.
+REPRODUCTIONS = {"stab_plunging_jet_h1_2_study_scheme": "paper/sec5_study/sec5_channel_h1_2/sph",
+                 "stab_plunging_jet_h1_3_study_scheme": "paper/sec5_study/sec5_channel_h1_3/sph",
+                 "stab_plunging_jet_h1_4_study_scheme": "paper/sec5_study/sec5_channel_h1_4/sph",
+                 "stab_near_field_h1_0.030_study_scheme": "paper/sec4/sec4_mixing_h1_0.030/sph",
+                 "stab_dry_bed_far_wall_study_scheme": "paper/study/sec3_dry_bed/sph"}
+RESULTS = Path(__file__).resolve().parent.parent / "results"
 
 
 def _shown(value) -> str:
@@ -51,13 +59,15 @@ def _shown(value) -> str:
 
 
 def write_table(table: pd.DataFrame, folder: Path) -> Path:
-    """The stability table as CSV and Markdown under `folder` (reports/stability/). Rows of scenes not in
-    `table` are kept from the table already there, so that rerunning one scene updates only its rows."""
+    """The stability table as CSV and Markdown under `folder` (reports/stability/). Rows of the suite's other
+    scenes are kept from the table already there, so that rerunning one scene updates only its rows; rows of a
+    scene the suite no longer holds (renamed or removed) are dropped."""
     folder.mkdir(parents=True, exist_ok=True)
     old = folder / "stability.csv"
     if old.exists():
         kept = pd.read_csv(old)
-        table = pd.concat([kept[~kept.scene.isin(set(table.scene))], table], ignore_index=True)
+        others = {load_scene(p).name for p in STABILITY_SCENES.glob("*.toml")} - set(table.scene)
+        table = pd.concat([kept[kept.scene.isin(others)], table], ignore_index=True)
         table = table.sort_values(["scene", "solver"], kind="stable", ignore_index=True)
     table.to_csv(old, index=False)
     shown = table.assign(ok=table.ok.map({True: "pass", False: "FAIL"}))
@@ -72,12 +82,16 @@ def write_table(table: pd.DataFrame, folder: Path) -> Path:
     return path
 
 
-def reproduction_row(scene_name: str, record) -> dict:
-    """The row of a scene in REPRODUCTIONS: ok while its run fails for the stated reason."""
-    words = REPRODUCTIONS[scene_name]
+def reproduction_row(scene_name: str, record, results: Path = RESULTS) -> dict:
+    """The row of a scene in REPRODUCTIONS: ok while its run fails with the reason of the stored entry it
+    repeats."""
+    entry = results / REPRODUCTIONS[scene_name]
+    stored = json.loads((entry / "run.json").read_text())
     return {"scene": scene_name, "solver": "sph", "bound": "reproduces a failure", "worst": record.status,
-            "limit": f"failed ({words})", "ok": record.status == "failed" and words in record.reason,
-            "why": "the study's scheme failed here in the paper campaign", "reason": record.reason}
+            "limit": f"failed as {entry.relative_to(results)}", "why": "the study's scheme failed here in the paper "
+            "campaign: the same particle, place, value, step and time",
+            "ok": stored["status"] == "failed" and (record.status, record.reason) == ("failed", stored["reason"]),
+            "reason": record.reason}
 
 
 def variants(solver: str, walls: tuple[str, ...] = SPH_WALLS) -> list[tuple[str, dict]]:

@@ -1,11 +1,21 @@
 """Hard scenes stay numerically stable: every bound holds over the whole run (scenes/stability/)."""
+import json
+import re
 import shutil
+from dataclasses import asdict
+from pathlib import Path
+from types import SimpleNamespace
 
+import numpy as np
+import pandas as pd
 import pytest
 
 from comparisons.runs import run_scene
 from comparisons.scene import load_scene
-from comparisons.stability import CI_SCENES, REPRODUCTIONS, SPH_WALLS, STABILITY_SCENES, run_suite
+from comparisons.stability import (CI_SCENES, REPRODUCTIONS, RESULTS, SPH_WALLS, STABILITY_SCENES, reproduction_row,
+                                   run_suite, write_table)
+
+SCENES = STABILITY_SCENES.parent
 
 CI_SPH = list(CI_SCENES)
 CI_VOF = ["very_coarse", "tall_column"]
@@ -72,11 +82,57 @@ def test_a_run_degraded_on_purpose_fails_the_bounds_it_should(tmp_path):
     assert table.loc["max |rho/rho0 - 1| (bulk)", "ok"] and table.loc["min dt / first dt", "ok"]
 
 
+def _reproduction_file(name: str):
+    [path] = [p for p in STABILITY_SCENES.glob("*.toml") if load_scene(p).name == name]
+    return path
+
+
+@pytest.mark.parametrize("name", sorted(REPRODUCTIONS))
+def test_a_reproduction_repeats_the_steps_of_its_stored_failure(name):
+    """A reproduction is its stored entry's run cut short: the same SPH settings, its front samples the entry's
+    first ones bit for bit, its output times the entry's up to its end, its end the first sample after the entry's
+    failure."""
+    stored = json.loads((RESULTS / REPRODUCTIONS[name] / "run.json").read_text())
+    assert stored["status"] == "failed"
+    scene = load_scene(_reproduction_file(name))
+    entry = load_scene(SCENES / Path(stored["scene_file"]).name)
+    assert asdict(scene.settings["sph"]) == stored["parameters"]
+    samples = np.linspace(0.0, scene.end_time, scene.front_samples)
+    assert np.array_equal(samples, np.linspace(0.0, entry.end_time, entry.front_samples)[:scene.front_samples])
+    assert scene.times == tuple(t for t in entry.times if t <= scene.end_time)
+    failed_at = float(re.search(r"t = ([0-9.]+) s", stored["reason"]).group(1))
+    assert float(f"{samples[-2]:.6g}") <= failed_at < scene.end_time  # the first sample after it; t has 6 digits
+
+
+def test_a_reproduction_holds_only_for_its_stored_failure_word_for_word(tmp_path):
+    """The row holds for the stored reason; one step later, another particle, or a run that ends ok, it fails."""
+    name = sorted(REPRODUCTIONS)[0]
+    reason = json.loads((RESULTS / REPRODUCTIONS[name] / "run.json").read_text())["reason"]
+    step = re.search(r"at step (\d+)", reason).group(1)
+    assert reproduction_row(name, SimpleNamespace(status="failed", reason=reason))["ok"]
+    for status, other in (("failed", reason.replace(f"step {step}", f"step {int(step) + 1}")),
+                          ("failed", reason.replace("particle ", "particle 1", 1)), ("ok", "")):
+        assert not reproduction_row(name, SimpleNamespace(status=status, reason=other))["ok"]
+
+
 @pytest.mark.slow
-def test_the_failure_of_the_study_scheme_at_its_resolution_reproduces(tmp_path):
-    """Section 5 at h1 = 4 m with the study's scheme fails by density at 4.9 s, as the paper campaign's run did; the
-    suite runs it once (the study's SPH only) and its one row holds because it fails."""
-    table = run_suite([STABILITY_SCENES / "plunging_jet_study_scheme.toml"], out=tmp_path)
+@pytest.mark.parametrize("name", sorted(REPRODUCTIONS))
+def test_the_failure_of_the_study_scheme_at_its_resolution_reproduces(tmp_path, name):
+    """Each failure of the study's scheme that the paper campaign stored reproduces in its hard scene: the suite
+    runs it once (the study's SPH only) and its one row holds because it fails with the stored reason."""
+    table = run_suite([_reproduction_file(name)], out=tmp_path)
     [row] = table.itertuples()
-    assert (row.bound, row.worst, row.ok) == ("reproduces a failure", "failed", True)
-    assert REPRODUCTIONS[row.scene] in row.reason and "t = 4.89" in row.reason
+    assert (row.bound, row.worst) == ("reproduces a failure", "failed")
+    assert row.ok, row.reason
+
+
+def test_the_table_keeps_the_rows_of_the_suites_other_scenes_and_drops_those_it_no_longer_holds(tmp_path):
+    """Rerunning one scene replaces its rows, keeps the rows of the suite's other scenes and drops the rows of a
+    scene no longer in scenes/stability/ (renamed or removed)."""
+    row = {"solver": "sph", "bound": "run finished", "worst": "ok", "limit": "ok", "ok": True, "why": "", "reason": ""}
+    kept, rerun = (load_scene(STABILITY_SCENES / f"{n}.toml").name for n in CI_SCENES[:2])
+    write_table(pd.DataFrame([{**row, "scene": s} for s in (kept, rerun, "stab_renamed_away")]), tmp_path)
+    write_table(pd.DataFrame([{**row, "scene": rerun, "worst": "failed", "ok": False}]), tmp_path)
+    table = pd.read_csv(tmp_path / "stability.csv")
+    assert sorted(table.scene) == sorted([kept, rerun])
+    assert table.set_index("scene").loc[rerun, "worst"] == "failed"
