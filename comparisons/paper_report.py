@@ -12,9 +12,11 @@ would need (NOT_MEASURABLE).
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from functools import cached_property
 from importlib.resources import files
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -27,6 +29,7 @@ from comparisons.extract import front_from_profile
 from comparisons.interfaces import Mushroom, Overhang, mushroom, overhang, share_at, uniform_state_window
 from comparisons.report import DEFAULTS, _flat, caption, error_rows, table1
 from comparisons.results import RunResult
+from comparisons.stability import REPRODUCTIONS
 
 NUMBERS = "jian2015_numbers.csv"
 STUDY_PREFIXES = ("sec3_", "sec4_", "sec5_")  # the scenes of the study
@@ -641,3 +644,59 @@ def paper_section(doc, results: list[RunResult], version: str) -> None:
     scenes = {c for case in rows.case for c in case.split(";")}
     doc.table(rows, "study_against_here", "The study against here. " + caption(_flat(results, scenes), version),
               show=["id", "case", "study", "study_value", "unit", "ours", "runs", "scheme", "verdict", "note"])
+
+
+# --- where the study's scheme fails (issue 22, item 4) ---------------------------------------------------------
+CAUSES = (("density", "density beyond the bound"), ("clump", "particles clump"), ("left the tank", "left the tank"),
+          ("non-finite", "a non-finite value"), ("closed gate", "through the closed gate"))
+_PLACE = re.compile(r"at \(([-+0-9.e]+), ([-+0-9.e]+)\) m")
+_WHEN = re.compile(r"at step (\d+), t = ([-+0-9.e]+) s")
+
+
+def failure_rows(results: list[RunResult], stability: pd.DataFrame | None) -> pd.DataFrame:
+    """One row per current failed SPH entry: its scheme, the time, place (x, y) and cause its guard named, the
+    hard scene of the stability suite that reproduces it (`stability.REPRODUCTIONS`) with that scene's last
+    result, and the runs of the same case and spacing beside it (the fallbacks that stand in for it)."""
+    by_entry = {entry: scene for scene, entry in REPRODUCTIONS.items()}
+    out = []
+    for r in results:
+        if r.run.solver != "sph" or r.status != "failed":
+            continue
+        reason = r.record.reason
+        place, when = _PLACE.search(reason), _WHEN.search(reason)
+        scene = by_entry.get(f"{r.run.campaign}/{r.run.label}", "")
+        rows = stability[(stability.scene == scene) & (stability.bound == "reproduces a failure")] \
+            if scene and stability is not None else pd.DataFrame()
+        shown = "not run yet (`dambreak stability`)" if rows.empty else (
+            "reproduced" if bool(rows.ok.iloc[0]) else f"not reproduced ({rows.worst.iloc[0]})")
+        beside = [f"{o.run.tier}: {o.status}" for o in results if o is not r and o.run.solver == "sph"
+                  and o.run.scene.name == r.run.scene.name and math.isclose(o.resolution, r.resolution)]
+        out.append({
+            "case": r.run.scene.name, "tier": r.run.tier, "spacing_m": r.resolution, "scheme": scheme(r),
+            "t_s": float(when.group(2)) if when else math.nan, "step": int(when.group(1)) if when else -1,
+            "x_m": float(place.group(1)) if place else math.nan, "y_m": float(place.group(2)) if place else math.nan,
+            "cause": next((c for key, c in CAUSES if key in reason), reason.split(":")[0]),
+            "end_time_s": r.run.scene.end_time, "reproduction": scene or "none", "reproduced": shown if scene else "–",
+            "beside": "; ".join(beside) or "none", "reason": reason})
+    return pd.DataFrame(out)
+
+
+def failures_section(doc, results: list[RunResult], stability_csv: Path) -> None:
+    """The section "Where the study's scheme fails": the failure rows, where the campaign has a scene of the
+    study and a failed SPH run."""
+    if not any(r.run.scene.name.startswith(STUDY_PREFIXES) for r in results):
+        return
+    stability = pd.read_csv(stability_csv) if stability_csv.exists() else None
+    rows = failure_rows(results, stability)
+    if rows.empty:
+        return
+    doc.heading("Where the study's scheme fails")
+    doc.text("Every SPH run of this campaign that a stability guard stopped (a result: the run is stored as failed, "
+             "not rerun): when (t, step), where (x, y: the particle the guard named) and why, and the hard scene of "
+             "the stability suite that repeats the run up to its failure (scenes/stability/, `dambreak stability "
+             "NAME`: its row holds only while the run fails with this reason word for word). `beside` lists the "
+             "runs of the same case and spacing with another scheme: the fallback tiers that stand in for it.")
+    doc.table(rows, "failures", "Failed SPH runs of the campaign (comparisons.paper_report.failure_rows); the "
+              "reason is the guard's message (sph.guards).", show=["case", "tier", "spacing_m", "scheme", "t_s",
+                                                                  "end_time_s", "x_m", "y_m", "cause",
+                                                                  "reproduction", "reproduced", "beside"])

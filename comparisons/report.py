@@ -557,8 +557,9 @@ def write_report(campaign: Campaign, store: str | Path = "results", reports: str
                         "vof_cpu_h_high", "sph_extrapolation", "vof_extrapolation", "study_sph_cpu_h",
                         "study_vof_cpu_h", "vof_over_sph_cpu", "study_vof_over_sph", "note"])
 
-    from comparisons.paper_report import paper_section
+    from comparisons.paper_report import failures_section, paper_section
     paper_section(doc, results, version)
+    failures_section(doc, results, Path(reports) / "stability" / "stability.csv")
 
     groups = _group(results)
     read = {k: runs for k, runs in groups.items() if any(_ok(r) for r in runs.values())}

@@ -11,8 +11,8 @@ from comparisons.campaign import load_campaign
 from comparisons.contract import RunRecord, code_version
 from comparisons.interface_report import STUDY_C
 from comparisons.adapters.swe import solution
-from comparisons.paper_report import (MEASURES, NOT_MEASURABLE, NOT_RUN_HERE, Ours, bore_oscillation, numbers, study_rows,
-                                       verdict)
+from comparisons.paper_report import (MEASURES, NOT_MEASURABLE, NOT_RUN_HERE, Ours, bore_oscillation, failure_rows,
+                                       numbers, study_rows, verdict)
 from comparisons.report import STUDY_TABLE1, write_report
 from comparisons.results import RunResult, load_results
 
@@ -146,6 +146,28 @@ def test_a_failed_run_whose_fallback_has_not_run_yet_leaves_the_row_not_run_yet(
                            "sec5_channel_h1_3/sph at 0.2 m); paper/sec5/sec5_channel_h1_3/sph stands in for it and "
                            "has no entry; `dambreak validate paper`)")
     assert row.runs == "paper/sec5_study/sec5_channel_h1_3/sph at 0.2 m"
+
+
+def test_a_failure_row_gives_the_guards_time_place_and_cause_and_its_reproduction():
+    """A failed SPH entry becomes one row: t, step, x, y and the cause read off the guard's message, the hard scene
+    that reproduces it with that scene's last result, and the fallback beside it; an ok run gives no row."""
+    reason = ("particle 12 at (1031.84, 4.1) m: density 749.983 kg/m3 is beyond rho0 (1 +/- 0.25) at step 11378, "
+              "t = 4.54945 s")
+    failed = _result("sec5_study", "sec5_channel_h1_2", "sph", "failed", reason=reason, dt=0.0004, **STUDY)
+    fallback = _result("sec5", "sec5_channel_h1_2", "sph", dt=0.0004, alpha=0.1, density_diffusion=0.1)
+    stability = pd.DataFrame([{"scene": "stab_plunging_jet_h1_2_study_scheme", "bound": "reproduces a failure",
+                               "worst": "ok", "ok": False}])
+    [row] = failure_rows([failed, fallback], stability).itertuples()
+    assert (row.t_s, row.step, row.x_m, row.y_m) == (4.54945, 11378, 1031.84, 4.1)
+    assert row.cause == "density beyond the bound" and row.scheme == "study's scheme" and row.spacing_m == 0.2
+    assert (row.reproduction, row.reproduced) == ("stab_plunging_jet_h1_2_study_scheme", "not reproduced (ok)")
+    assert row.beside == "sec5: ok"
+    clump = _result("sec4", "sec4_mixing_h1_0.030", "sph", "failed", dt=2e-5, **STUDY, reason=(
+        "particles clump: particle 27508 at (0.8686, 0.05549) m has a neighbour 0.00886 dr away (bound 0.01 dr) "
+        "at step 22192, t = 0.442424 s"))
+    [row] = failure_rows([clump], None).itertuples()
+    assert (row.cause, row.x_m, row.y_m, row.t_s) == ("particles clump", 0.8686, 0.05549, 0.442424)
+    assert row.reproduced == "not run yet (`dambreak stability`)" and row.beside == "none"
 
 
 def test_report_writes_the_section_and_its_csv(tmp_path):
