@@ -59,7 +59,7 @@ validate: $(STAMP) openfoam
 report: $(STAMP)
 	$(DAMBREAK) report $(CAMPAIGN)
 
-# The study's section 3 at the study's resolution: hours per VOF run, so it fills results/ over several calls of
+# The study at its resolution (sections 3, 4 and 5; hours per run), so it fills results/ over several calls of
 # BUDGET each (default 150m); the report is written from the store after each.
 paper: $(STAMP) openfoam
 	$(DAMBREAK) validate paper --jobs $(JOBS) --budget $(BUDGET)
