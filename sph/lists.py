@@ -38,7 +38,7 @@ class NeighbourLists:
     def __init__(self, state: State, geometry: Geometry, h: float, tracking: bool):
         self.state, self.h, self.tracking = state, h, tracking
         self.radius = (2.0 + SKIN) * h
-        # the grid reaches twice the tank height so splashes above the tank top stay binned
+        # the grid reaches twice the tank height; a splash above that is binned in its top row
         self.grid = g = CellGrid.covering(geometry.length, 2.0 * geometry.height, self.radius)
         n = state.size
         self._cell = np.empty(n, np.int64)

@@ -33,16 +33,18 @@ class CellGrid:
 
 @njit(parallel=True, cache=True)
 def bin_particles(x, y, x0, y0, inv_size, ncx, ncy, cell, start, order):
-    """Counting sort: fill cell[i], start (ncells + 1) and order. A particle outside the grid gets cell -1
-    and is left out of `order` (callers treat it as having left the domain). Returns the count binned. The
-    cells are found in parallel, counted and filled in one thread (in particle order, so that each cell's
-    particles keep their order)."""
+    """Counting sort: fill cell[i], start (ncells + 1) and order. A particle above the grid is binned in its
+    top row (the tank is open above: a splash may fly higher than any grid; binning stays monotone in y, so
+    particles within a cell of each other stay in neighbouring cells and every pair is still found); one beside
+    or below the grid gets cell -1 and is left out of `order` (callers treat it as having left the domain).
+    Returns the count binned. The cells are found in parallel, counted and filled in one thread (in particle
+    order, so that each cell's particles keep their order)."""
     ncells = ncx * ncy
     n = x.shape[0]
     for i in prange(n):
         cx = int(np.floor((x[i] - x0) * inv_size))
-        cy = int(np.floor((y[i] - y0) * inv_size))
-        inside = 1 <= cx <= ncx - 2 and 1 <= cy <= ncy - 2
+        cy = min(int(np.floor((y[i] - y0) * inv_size)), ncy - 2)
+        inside = 1 <= cx <= ncx - 2 and 1 <= cy
         cell[i] = cy * ncx + cx if inside else -1
     start[:] = 0
     for i in range(n):

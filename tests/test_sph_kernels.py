@@ -42,6 +42,25 @@ def test_cell_list_finds_exactly_the_brute_force_pairs(layout):
     assert pairs_cell_list(x, y, radius, grid) == pairs_brute_force(x, y, radius)
 
 
+def test_a_splash_above_the_grid_is_binned_in_its_top_row_and_keeps_its_pairs():
+    """The tank is open above: particles flown higher than the grid (up to three times its height) are binned in
+    its top row, none is lost, and the cell list still finds exactly the brute-force pairs; one beside or below
+    the grid is left out (the caller's 'left the tank')."""
+    rng = np.random.default_rng(4)
+    x, y = rng.uniform(0, 2.0, 1500), np.concatenate([rng.uniform(0, 1.0, 1000), rng.uniform(1.0, 3.0, 500)])
+    radius = 0.13
+    grid = CellGrid.covering(2.0, 1.0, radius)
+    cell, start, order = np.empty(x.size, np.int64), np.empty(grid.ncells + 1, np.int64), np.empty(x.size, np.int64)
+    assert bin_particles(x, y, grid.x0, grid.y0, 1.0 / grid.size, grid.ncx, grid.ncy, cell, start, order) == x.size
+    assert np.all(cell[y > grid.y0 + (grid.ncy - 1) * grid.size] // grid.ncx == grid.ncy - 2)
+    assert pairs_cell_list(x, y, radius, grid) == pairs_brute_force(x, y, radius)
+    for bad in ((-0.2, 0.5), (2.2, 0.5), (1.0, -0.2)):
+        xb, yb = np.append(x, bad[0]), np.append(y, bad[1])
+        cb, ob = np.empty(xb.size, np.int64), np.empty(xb.size, np.int64)
+        assert bin_particles(xb, yb, grid.x0, grid.y0, 1.0 / grid.size, grid.ncx, grid.ncy, cb, start, ob) == x.size
+        assert cb[-1] == -1
+
+
 @pytest.mark.parametrize("lanes", [1, 4])
 def test_verlet_lists_hold_exactly_the_pairs_within_the_radius_plus_far_padding(lanes):
     """Each list holds every particle within the radius once, and its padding (to a multiple of `lanes`) only

@@ -97,12 +97,13 @@ def reset(red, redi, n):
 @cuda.jit
 def bin_cells(x, y, x0, y0, inv_size, ncx, ncy, cell, count, redi):
     """cell[i] = cy ncx + cx of each particle (as `sph.neighbours.bin_particles`), counted in count (zeroed by the
-    caller); a particle outside the grid gets -1, and the smallest such index goes to redi[I_OUT]."""
+    caller; one above the grid in its top row); a particle beside or below the grid gets -1, and the smallest
+    such index goes to redi[I_OUT]."""
     i = cuda.grid(1)
     if i < x.shape[0]:
         cx = int(math.floor((x[i] - x0) * inv_size))
-        cy = int(math.floor((y[i] - y0) * inv_size))
-        if 1 <= cx <= ncx - 2 and 1 <= cy <= ncy - 2:
+        cy = min(int(math.floor((y[i] - y0) * inv_size)), ncy - 2)
+        if 1 <= cx <= ncx - 2 and 1 <= cy:
             c = cy * ncx + cx
             cell[i] = c
             cuda.atomic.add(count, c, 1)
