@@ -45,6 +45,7 @@ CI_SCENES = ("very_coarse", "terms_off", "tall_column", "gate_full_reservoir", "
 REPRODUCTIONS = {"stab_plunging_jet_h1_2_study_scheme": "paper/sec5_study/sec5_channel_h1_2/sph",
                  "stab_plunging_jet_h1_3_study_scheme": "paper/sec5_study/sec5_channel_h1_3/sph",
                  "stab_plunging_jet_h1_4_study_scheme": "paper/sec5_study/sec5_channel_h1_4/sph",
+                 "stab_near_field_h1_0.015_study_scheme": "paper/sec4/sec4_mixing_h1_0.015/sph",
                  "stab_near_field_h1_0.030_study_scheme": "paper/sec4/sec4_mixing_h1_0.030/sph",
                  "stab_dry_bed_far_wall_study_scheme": "paper/study/sec3_dry_bed/sph"}
 RESULTS = Path(__file__).resolve().parent.parent / "results"
