@@ -46,9 +46,10 @@ test: $(STAMP) openfoam
 
 # Long validation: the tests marked slow, the whole stability suite (reports/stability/), then as much of the
 # convergence campaign as fits BUDGET (default 150m) into results/, its check and its report from the store.
+# The reproductions of the study's failures (about 70 min on one core) run once, in the suite, not also as tests.
 # Call it again in later sittings until `dambreak status convergence` shows every entry current.
 validate: $(STAMP) openfoam
-	NUMBA_NUM_THREADS=$(THREADS) $(PY) -m pytest -q -m slow
+	NUMBA_NUM_THREADS=$(THREADS) $(PY) -m pytest -q -m slow -k "not failure_of_the_study_scheme"
 	NUMBA_NUM_THREADS=$(THREADS) $(DAMBREAK) stability --all
 	$(DAMBREAK) validate convergence --jobs $(JOBS) --budget $(BUDGET)
 	$(DAMBREAK) status convergence
