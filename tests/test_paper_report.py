@@ -158,7 +158,7 @@ def test_a_failure_row_gives_the_guards_time_place_and_cause_and_its_reproductio
     stability = pd.DataFrame([{"scene": "stab_plunging_jet_h1_2_study_scheme", "bound": "reproduces a failure",
                                "worst": "ok", "ok": False}])
     [row] = failure_rows([failed, fallback], stability).itertuples()
-    assert (row.t_s, row.step, row.x_m, row.y_m) == (4.54945, 11378, 1031.84, 4.1)
+    assert (row.t_s, row.step, row.x_m, row.y_m, row.place_m) == (4.54945, 11378, 1031.84, 4.1, "(1031.84, 4.1)")
     assert row.cause == "density beyond the bound" and row.scheme == "study's scheme" and row.spacing_m == 0.2
     assert (row.reproduction, row.reproduced) == ("stab_plunging_jet_h1_2_study_scheme", "not reproduced (ok)")
     assert row.beside == "sec5: ok"
