@@ -677,7 +677,8 @@ def failure_rows(results: list[RunResult], stability: pd.DataFrame | None) -> pd
             "x_m": float(place.group(1)) if place else math.nan, "y_m": float(place.group(2)) if place else math.nan,
             "place_m": f"({place.group(1)}, {place.group(2)})" if place else "not named (an older message)",
             "cause": next((c for key, c in CAUSES if key in reason), reason.split(":")[0]),
-            "end_time_s": r.run.scene.end_time, "reproduction": scene or "none", "reproduced": shown if scene else "–",
+            "end_time_s": r.run.scene.end_time, "reproduction": scene or "none",
+            "reproduced": shown if scene else "–",
             "beside": "; ".join(beside) or "none", "reason": reason})
     return pd.DataFrame(out)
 
@@ -693,10 +694,11 @@ def failures_section(doc, results: list[RunResult], stability_csv: Path) -> None
         return
     doc.heading("Where the study's scheme fails")
     doc.text("Every SPH run of this campaign that a stability guard stopped (a result: the run is stored as failed, "
-             "not rerun): when (t, step), where (x, y in m, as the guard printed them: the particle it named) and why, and the hard scene of "
-             "the stability suite that repeats the run up to its failure (scenes/stability/, `dambreak stability "
-             "NAME`: its row holds only while the run fails with this reason word for word). `beside` lists the "
-             "runs of the same case and spacing with another scheme: the fallback tiers that stand in for it.")
+             "not rerun): when (t, step), where (x, y in m, as the guard printed them: the particle it named) and "
+             "why, and the hard scene of the stability suite that repeats the run up to its failure "
+             "(scenes/stability/, `dambreak stability NAME`: its row holds only while the run fails with this "
+             "reason word for word). `beside` lists the runs of the same case and spacing with another scheme: the "
+             "fallback tiers that stand in for it.")
     doc.table(rows, "failures", "Failed SPH runs of the campaign (comparisons.paper_report.failure_rows); the "
               "reason is the guard's message (sph.guards).", show=["case", "tier", "spacing_m", "scheme", "t_s",
                                                                   "end_time_s", "place_m", "cause",
