@@ -280,8 +280,14 @@ def _near(store: Store, r: RunResult, t: float) -> pd.DataFrame:
 
 def near_column(column: str):
     """A near-field quantity (interface_report.near_field_rows) at the row's time."""
+    def value(store: Store, r: RunResult, t: float) -> float:
+        got = float(_near(store, r, t)[column].iloc[0])
+        if not math.isfinite(got):
+            raise NoValue(f"not measurable here ({where(r)}: its share field at {t:g} s gives no {column})")
+        return got
+
     def measure(store: Store, row) -> Ours:
-        return _per_case(store, row, lambda s, r: float(_near(s, r, row.time_s)[column].iloc[0]))
+        return _per_case(store, row, lambda s, r: value(s, r, row.time_s))
     return measure
 
 

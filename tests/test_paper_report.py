@@ -57,13 +57,15 @@ def test_section5_numbers_match_the_case_c_table_of_interface_report():
         assert rows.loc[f"s5_{tag}"].study_value == pytest.approx(STUDY_C[h1][key])
 
 
-@pytest.mark.parametrize("name", ["interfaces", "interface_convergence", "demo"])
+@pytest.mark.parametrize("name", ["interfaces", "interface_convergence", "demo", "paper"])
 def test_every_row_gets_a_verdict_on_the_committed_store(name):
+    """Every row has a verdict of the five kinds, none built on a missing number ('nan')."""
     results = load_results(load_campaign(name), STORE)
     rows = study_rows(results, code_version())
     assert len(rows) == len(numbers())
     starts = ("reproduced (", "differs (", "not measurable here (", "not run yet (", NOT_RUN_HERE)
     assert all(v.startswith(starts) for v in rows.verdict), rows.verdict.tolist()
+    assert not [v for v in rows.verdict if "nan" in v.split()[-1] or "+nan" in v or "(nan" in v], rows.verdict
     here = {r.run.scene.name for r in results}
     for row in rows.itertuples():
         if not set(row.case.split(";")) <= here:
