@@ -72,7 +72,7 @@ def test_a_run_on_the_simulator_agrees_with_the_cpu_backend_to_rounding(sim, cas
 
 @needs_numba_cuda
 def test_a_failed_guard_reads_the_same_on_both_backends(sim):
-    assert sim["guard"]["cpu"].startswith("particle 1 density")
+    assert sim["guard"]["cpu"].startswith("particle 1 at (") and ": density " in sim["guard"]["cpu"]
     assert sim["guard"]["cuda"] == sim["guard"]["cpu"]
 
 
