@@ -671,10 +671,6 @@ def failure_rows(results: list[RunResult], stability: pd.DataFrame | None) -> pd
         reason = r.record.reason
         place, when = _PLACE.search(reason), _WHEN.search(reason)
         scene = by_entry.get(f"{r.run.campaign}/{r.run.label}", "")
-        rows = stability[(stability.scene == scene) & (stability.bound == "reproduces a failure")] \
-            if scene and stability is not None else pd.DataFrame()
-        shown = "not run yet (`dambreak stability`)" if rows.empty else (
-            "reproduced" if bool(rows.ok.iloc[0]) else f"not reproduced ({rows.worst.iloc[0]})")
         beside = [f"{o.run.tier}: {o.status}" for o in results if o is not r and o.run.solver == "sph"
                   and o.run.scene.name == r.run.scene.name and math.isclose(o.resolution, r.resolution)]
         out.append({
@@ -684,9 +680,20 @@ def failure_rows(results: list[RunResult], stability: pd.DataFrame | None) -> pd
             "place_m": f"({place.group(1)}, {place.group(2)})" if place else "not named (an older message)",
             "cause": next((c for key, c in CAUSES if key in reason), reason.split(":")[0]),
             "end_time_s": r.run.scene.end_time, "reproduction": scene or "none",
-            "reproduced": shown if scene else "–",
+            "reproduced": _reproduced(scene, stability),
             "beside": "; ".join(beside) or "none", "reason": reason})
     return pd.DataFrame(out)
+
+
+def _reproduced(scene: str, stability: pd.DataFrame | None) -> str:
+    """The stability suite's last result for the reproduction `scene` ("–" when the failure has none)."""
+    if not scene:
+        return "–"
+    rows = pd.DataFrame() if stability is None else stability[(stability.scene == scene)
+                                                              & (stability.bound == "reproduces a failure")]
+    if rows.empty:
+        return "not run yet (`dambreak stability`)"
+    return "reproduced" if bool(rows.ok.iloc[0]) else f"not reproduced ({rows.worst.iloc[0]})"
 
 
 def failures_section(doc, results: list[RunResult], stability_csv: Path) -> None:

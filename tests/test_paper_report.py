@@ -65,7 +65,7 @@ def test_every_row_gets_a_verdict_on_the_committed_store(name):
     assert len(rows) == len(numbers())
     starts = ("reproduced (", "differs (", "not measurable here (", "not run yet (", NOT_RUN_HERE)
     assert all(v.startswith(starts) for v in rows.verdict), rows.verdict.tolist()
-    assert not [v for v in rows.verdict if "nan" in v.split()[-1] or "+nan" in v or "(nan" in v], rows.verdict
+    assert not rows.verdict.str.contains(r"\bnan\b").any(), rows.verdict.tolist()
     here = {r.run.scene.name for r in results}
     for row in rows.itertuples():
         if not set(row.case.split(";")) <= here:
