@@ -9,8 +9,8 @@ runs: a second campaign on the same folders waits and then reuses the stored ent
 
 A run that another campaign of the store already made, current (the same solver, scene digest and code
 version), is copied from that entry, not run again. With a budget, the runs are chosen (those that resume where
-they stopped first, least left first; then longest first) so that,
-by the cost model (`CostModel`, fitted to the store's entries in calibrated units), they fit the budget on the
+they stopped first, least left first; then shortest first, so that a cost model that runs low cannot let one long
+run crowd out the short ones) so that, by the cost model (`CostModel`, fitted to the store's entries in calibrated units), they fit the budget on the
 workers; a run that can resume (SPH, VOF) but cannot end within the budget is still started on a worker with
 time left (`plan`), and the others are deferred to a later call. At the budget's end whatever still runs is
 stopped (the local cluster's workers are closed): it leaves no entry, and an SPH or VOF run continues from its
@@ -436,14 +436,18 @@ def plan(runs: list[Run], seconds: dict[str, float], workers: int, budget_s: flo
          resumed: frozenset[str] = frozenset(), segments: bool = True) -> list[Run]:
     """The runs to start, in order: the analytical ones first (the references of every other run, seconds),
     then the runs that continue where they stopped (`resumed`, by label), least left first, so that a sitting
-    stores them before anything else, then the longest first; with a budget, only those that by `seconds`
-    (expected wall seconds per run label) end within it when each starts on the first free worker, and then, on
-    each worker left with at least MIN_SEGMENT_S, the longest run that does not fit and can resume (SPH, VOF): it
-    runs to the budget's end and continues where it stopped in a later call, so that a run longer than any sitting
-    is built up over sittings. Without `segments` only runs that end within the budget are started (a machine's last
-    sitting: the runs folder that a stopped run would resume from does not outlive the machine)."""
+    stores them before anything else, then, without a budget, the longest first (the last to start are the
+    shortest: the workers end together). With a budget, the shortest first, and only those that by `seconds`
+    (expected wall seconds per run label) end within it when each starts on the first free worker: the most runs
+    a sitting can store, and a run whose estimate is low delays only the longer ones (a longest-first choice let
+    one underestimated run use up a sitting that would have held every short one). Then, on each worker left with
+    at least MIN_SEGMENT_S, the longest run that does not fit and can resume (SPH, VOF): it runs to the budget's
+    end and continues where it stopped in a later call, so that a run longer than any sitting is built up over
+    sittings. Without `segments` only runs that end within the budget are started (a machine's last sitting: the
+    runs folder that a stopped run would resume from does not outlive the machine)."""
+    sign = -1.0 if budget_s is None else 1.0
     order = sorted(runs, key=lambda r: (not REGISTRY[r.solver].reference, r.label not in resumed,
-                                        seconds[r.label] if r.label in resumed else -seconds[r.label]))
+                                        seconds[r.label] if r.label in resumed else sign * seconds[r.label]))
     if budget_s is None:
         return order
     free = [0.0] * max(workers, 1)
@@ -455,7 +459,7 @@ def plan(runs: list[Run], seconds: dict[str, float], workers: int, budget_s: flo
             chosen.append(run)
         elif segments and REGISTRY[run.solver].resumable:
             too_long.append(run)
-    for run in too_long:
+    for run in sorted(too_long, key=lambda r: (r.label not in resumed, -seconds[r.label])):  # the longest first
         i = int(np.argmin(free))
         if budget_s - free[i] >= MIN_SEGMENT_S:
             free[i] = budget_s

@@ -124,26 +124,29 @@ def test_a_tier_runs_only_its_solvers(tmp_path):
 
 
 def test_a_budget_starts_a_resumable_run_longer_than_itself_and_defers_what_cannot_resume(tmp_path):
-    """An hour on two workers: the runs that fit, longest first on the first free worker; then the SPH run of
+    """An hour on two workers: the runs that fit, shortest first on the first free worker; then the SPH run of
     10 h on the worker left with MIN_SEGMENT_S (it continues in a later call), but not on one left with less;
-    never the SWE run longer than the budget (it cannot resume). A run that resumes goes before the others."""
+    never the SWE run longer than the budget (it cannot resume). A run that resumes goes before the others; without
+    a budget every run starts, the longest first."""
     path = write_campaign(tmp_path, 'scenes = ["TINY"]\n[tiers.a]\nper_h0 = 20\n[tiers.b]\nper_h0 = 40\n')
     runs = {(r.tier, r.solver): r for r in load_campaign(path).runs}
     budget = 3600.0
     seconds = {runs["a", "swe"].label: 1.0, runs["b", "swe"].label: 2 * budget, runs["a", "sph"].label: 10 * budget,
                runs["b", "sph"].label: 600.0, runs["a", "openfoam"].label: budget - MIN_SEGMENT_S,
                runs["b", "openfoam"].label: 2500.0}
-    chosen = [(r.tier, r.solver) for r in plan(list(runs.values()), seconds, 2, budget)]
-    assert chosen == [("a", "swe"), ("a", "openfoam"), ("b", "openfoam"), ("b", "sph"), ("a", "sph")]
-    seconds[runs["a", "openfoam"].label] = budget - MIN_SEGMENT_S / 2  # both workers left with less
-    chosen = [(r.tier, r.solver) for r in plan(list(runs.values()), seconds, 2, budget)]
-    assert chosen == [("a", "swe"), ("a", "openfoam"), ("b", "openfoam"), ("b", "sph")]
-    seconds[runs["a", "openfoam"].label] = budget - MIN_SEGMENT_S
-    chosen = [(r.tier, r.solver) for r in plan(list(runs.values()), seconds, 2, budget,
-                                               frozenset({runs["b", "sph"].label}))]
-    assert chosen == [("a", "swe"), ("b", "sph"), ("a", "openfoam"), ("b", "openfoam")]  # resumed: first
-    chosen = [(r.tier, r.solver) for r in plan(list(runs.values()), seconds, 2, budget, segments=False)]
-    assert chosen == [("a", "swe"), ("a", "openfoam"), ("b", "openfoam"), ("b", "sph")]  # no segment of a, sph
+
+    def chosen(*args, **kwargs):
+        return [(r.tier, r.solver) for r in plan(list(runs.values()), seconds, 2, *args, **kwargs)]
+    assert chosen(budget) == [("a", "swe"), ("b", "sph"), ("b", "openfoam"), ("a", "openfoam"), ("a", "sph")]
+    assert chosen(None) == [("b", "swe"), ("a", "swe"), ("a", "sph"), ("a", "openfoam"), ("b", "openfoam"),
+                            ("b", "sph")]
+    assert chosen(budget, segments=False) == [("a", "swe"), ("b", "sph"), ("b", "openfoam"), ("a", "openfoam")]
+    assert chosen(budget, frozenset({runs["a", "openfoam"].label})) == [  # resumed: first
+        ("a", "swe"), ("a", "openfoam"), ("b", "sph"), ("b", "openfoam"), ("a", "sph")]
+    seconds[runs["a", "openfoam"].label], seconds[runs["b", "openfoam"].label] = budget - 150.0, budget - 200.0
+    # b, openfoam fits beside a, swe; a, openfoam does not fit: the 10 h SPH run takes the worker left with 3000 s,
+    # and the 199 s left on the other are too few for a segment of a, openfoam
+    assert chosen(budget) == [("a", "swe"), ("b", "sph"), ("b", "openfoam"), ("a", "sph")]
 
 
 def test_overrides_pass_the_scene_checks_and_enter_the_digest():
