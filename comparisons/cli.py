@@ -248,7 +248,7 @@ def main(argv=None) -> int:
     _campaign_run_options(p, jobs)
     p.add_argument("--scheduler", help="address of a Dask scheduler to run on instead (e.g. tcp://host:8786)")
     p.add_argument("--budget", type=_duration, help="wall time to stay within, e.g. 150m, 2h, 90s: the runs that "
-                   "fit it, longest first; the rest are left for a later call")
+                   "fit it, shortest first; the rest are left for a later call")
     p.add_argument("--whole-runs", action="store_true", help="with --budget: start only the runs expected to end "
                    "within it, not a segment of a longer one (a machine's last sitting: a stopped run resumes only "
                    "from the runs folder on the machine that ran it)")
