@@ -90,9 +90,10 @@ class CostModel:
     of their cost). `scaled` corrects each (scene, solver) of a campaign by the stored runs of that scene and
     solver in any campaign of the store (the run's own earlier entry, stale or not, where there is one): cost =
     fit x r, r = measured / fit of the stored run nearest in estimated work, carried to the run's work along the
-    scene's own cost law (cost ~ work^e fitted over its stored runs; with one stored run, the median e of the
-    solver's scenes that have more, those with a run of LAW_MIN_CPU_S or longer where there are any;
-    `COST_EXPONENT` bounds e)."""
+    scene's own cost law (cost ~ work^e fitted over its stored runs of LAW_MIN_CPU_S or longer: below that, fixed
+    costs flatten the law, and extrapolated it put VOF's finer runs at 0.3-0.5 of their cost; with fewer than two
+    such runs, the median e of the solver's scenes that have two, or failing those the median of the laws fitted
+    over all of each scene's runs; `COST_EXPONENT` bounds e)."""
     fits: dict[str, tuple[float, float, int]]  # solver -> (c, b, entries)
     calibration_s: float
     scale: dict[str, tuple[float, str]] = field(default_factory=dict)  # run label -> (factor, the run it is from)
@@ -119,7 +120,7 @@ class CostModel:
         """This model with each of the campaign's runs scaled by its nearest measured sibling (class docstring),
         found among the stored runs of every campaign in the store whose file still loads."""
         measured: dict[tuple[str, str], list[tuple[float, float, str]]] = {}
-        largest: dict[tuple[str, str], float] = {}  # the scene's costliest stored run, CPU seconds
+        costly: dict[tuple[str, str], list[tuple[float, float, str]]] = {}  # those of LAW_MIN_CPU_S or more
         seen = set()  # a run copied into another campaign's entry counts once
         for run in _stored_campaign_runs(campaign, store):
             record = _stored_record(run.folder(store) / "run.json")
@@ -128,21 +129,24 @@ class CostModel:
                 seen.add(record.digest)
                 work, key = self._estimated_work(run), (run.scene.name, run.solver)
                 ratio = cost * self.calibration_s / self._fit_seconds(run.solver, work)
-                measured.setdefault(key, []).append((math.log(work), math.log(ratio), run.label))
-                largest[key] = max(largest.get(key, 0.0), record.cpu_s)
-        exponents = {key: e for key, near in measured.items() if (e := self._scene_exponent(key[1], near)) is not None}
+                point = (math.log(work), math.log(ratio), run.label)
+                measured.setdefault(key, []).append(point)
+                if record.cpu_s >= LAW_MIN_CPU_S:
+                    costly.setdefault(key, []).append(point)
+        laws = {key: e for key, near in measured.items() if (e := self._scene_exponent(key[1], near)) is not None}
+        own = {key: e for key, near in costly.items() if (e := self._scene_exponent(key[1], near)) is not None}
         typical = {}
         for solver in self.fits:
-            laws = [e for key, e in exponents.items() if key[1] == solver]
-            costly = [e for key, e in exponents.items() if key[1] == solver and largest[key] >= LAW_MIN_CPU_S]
-            if laws:
-                typical[solver] = float(np.median(costly or laws))
+            exponents = [e for key, e in own.items() if key[1] == solver] or [
+                e for key, e in laws.items() if key[1] == solver]
+            if exponents:
+                typical[solver] = float(np.median(exponents))
         scale = {}
         for run in campaign.runs:
             key = (run.scene.name, run.solver)
             if key in measured:
                 scale[run.label] = self._scene_factor(run.solver, math.log(self._estimated_work(run)), measured[key],
-                                                      exponents.get(key), typical.get(run.solver))
+                                                      own.get(key), typical.get(run.solver))
         return replace(self, scale=scale)
 
     def _scene_exponent(self, solver: str, near: list[tuple[float, float, str]]) -> float | None:

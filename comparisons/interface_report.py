@@ -47,7 +47,8 @@ def has_tables(r: RunResult, *tables: str) -> bool:
 
 
 def near_field_rows(results: list[RunResult]) -> pd.DataFrame:
-    """Section 4 at each field time: interface inclination, front, tail share of the front, surface layer."""
+    """Section 4 at each field time: interface inclination, the bore and the plunging front, the tail share of the
+    plunging front, the surface layer."""
     rows = []
     for r in results:
         s = r.run.scene
@@ -63,7 +64,8 @@ def near_field_rows(results: list[RunResult]) -> pd.DataFrame:
                          "spacing_m": r.resolution, "smoothing_m": g.smoothing,
                          "inclination_deg": nf.inclination_deg,
                          "lean": "downstream" if nf.inclination_deg < 90 else "upstream",
-                         "front_x_m": nf.front_x, "tail_share_of_front": nf.tail_share_front,
+                         "front_x_m": nf.front_x, "plunging_front_x_m": nf.plunging_front_x,
+                         "tail_share_of_front": nf.tail_share_front,
                          "surface_layer_length_m": nf.layer_length, "surface_layer_thickness_m": nf.layer_thickness})
     return pd.DataFrame(rows)
 
@@ -101,8 +103,9 @@ def near_field_figure(scene, runs: dict[str, RunResult], rows: pd.DataFrame, fra
             if not m.empty:
                 m = m.iloc[0]
                 ax.axvline(m.front_x_m, color="0.4", lw=0.6, ls=":")
+                ax.axvline(m.plunging_front_x_m, color="k", lw=0.6, ls="--")
                 ax.set_title(f"{REGISTRY[solver].label} t = {t:g} s: interface {m.inclination_deg:.0f}° ({m.lean}), "
-                             f"tail share of the front {m.tail_share_of_front:.2f}, surface layer "
+                             f"tail share of the plunging front {m.tail_share_of_front:.2f}, surface layer "
                              f"{m.surface_layer_length_m * 100:.1f} cm long, "
                              f"{m.surface_layer_thickness_m * 1000:.1f} mm thick", fontsize=8, loc="left")
             ax.set_xlim(scene.gate_x - 0.15, x_hi)
@@ -111,7 +114,7 @@ def near_field_figure(scene, runs: dict[str, RunResult], rows: pd.DataFrame, fra
             ax.set_ylabel("y (m)")
         axes[-1, c].set_xlabel("x (m)")
     fig.suptitle(f"{scene.name}: reservoir water (blue) and tail water (orange); black: the psi = 0.5 line of the "
-                 "share field the numbers are measured on", fontsize=10)
+                 "share field the numbers are measured on; dashed: the plunging front, dotted: the bore", fontsize=10)
     fig.tight_layout()
     return fig
 

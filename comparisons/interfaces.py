@@ -47,10 +47,15 @@ Long channel (section 5, Figures 12-17), at each output time:
 - velocity deficit: 1 - U / u2, with U the mean depth-averaged velocity over the middle half of the SWE
   uniform state (between the fan's downstream edge and the bore), where SWE gives exactly u2.
 Near field (section 4, Figures 5-7), at each snapshot, on the same field:
+- plunging front: the leading edge of the reservoir water, the furthest downstream point of the largest
+  connected region of it (wet, psi >= 0.5). Not the bore: on a deep tail layer the bore runs ahead of the
+  reservoir water (at h1 = 0.058 m, 0.6 s: the bore at 0.99 m, the reservoir water's edge at 0.69 m), and the study
+  places the layer of tail water carried onto the surface "upstream of the plunging front";
 - inclination of the line between 10 and 90 % of its depth (same fit);
-- tail share of the plunging front: the tail-water share of the water above h1 within h0 behind the front;
-- surface layer: the longest run of columns upstream of the front whose top is tail water (psi < 0.5) lying on
-  reservoir water, its length and its mean thickness (from the surface down to the highest reservoir point).
+- tail share of the plunging front: the tail-water share of the water above h1 within h0 behind it;
+- surface layer: the longest run of columns upstream of the plunging front whose top is tail water (psi < 0.5)
+  lying on reservoir water, its length and its mean thickness (from the surface down to the highest reservoir
+  point).
 Overturning (sections 3 and 4: a front that breaks, a plunging wave that forms), on the same field's water
 (phi >= 0.5): the surface overhangs where, in one column, air lies below water of the main body (the largest
 connected wet region, so that a detached splash does not count), by at least the smoothing length L (two grid
@@ -406,7 +411,8 @@ class NearField:
     """Section-4 measurements at one time (module docstring)."""
     t: float
     inclination_deg: float
-    front_x: float
+    front_x: float  # the bore's (the run's front)
+    plunging_front_x: float
     tail_share_front: float
     layer_length: float
     layer_thickness: float
@@ -432,8 +438,14 @@ def surface_layer(g: ShareGrid, x_max: float) -> tuple[float, float]:
     return best * g.spacing, (best_sum / best if best else 0.0)
 
 
+def plunging_front(g: ShareGrid) -> float:
+    """x of the reservoir water's leading edge (module docstring); NaN where the field holds none."""
+    region = _largest_region(g.wet & (np.nan_to_num(g.psi) >= 0.5))
+    return float("nan") if region is None else float(g.x[np.nonzero(region.any(axis=0))[0][-1]])
+
+
 def tail_share_front(g: ShareGrid, x_front: float, h0: float, h1: float) -> float:
-    """Tail-water share of the water above h1 within h0 behind the front."""
+    """Tail-water share of the water above h1 within h0 behind x_front (the plunging front)."""
     cols = (g.x >= x_front - h0) & (g.x <= x_front)
     rows = g.y > h1
     phi, psi = g.phi[np.ix_(rows, cols)], g.psi[np.ix_(rows, cols)]
@@ -443,15 +455,17 @@ def tail_share_front(g: ShareGrid, x_front: float, h0: float, h1: float) -> floa
 
 
 def near_field(t: float, g: ShareGrid, x_front: float, h0: float, h1: float) -> NearField:
+    """The near-field measurements at time t (module docstring); x_front is the bore's, kept beside them."""
     line = interface_line(g)
     incl = float("nan")
     if line is not None:
         x, y = resample(*line, 0.25 * g.spacing)
         incl = band_slope(x, y, float(y.min()), float(np.ptp(y)), BANDS["whole"])
-    length, thickness = surface_layer(g, x_front)
-    return NearField(t=float(t), inclination_deg=incl, front_x=float(x_front),
-                     tail_share_front=tail_share_front(g, x_front, h0, h1), layer_length=length,
-                     layer_thickness=thickness)
+    plunging = plunging_front(g)
+    length, thickness = surface_layer(g, plunging) if math.isfinite(plunging) else (0.0, 0.0)
+    share = tail_share_front(g, plunging, h0, h1) if math.isfinite(plunging) else float("nan")
+    return NearField(t=float(t), inclination_deg=incl, front_x=float(x_front), plunging_front_x=plunging,
+                     tail_share_front=share, layer_length=length, layer_thickness=thickness)
 
 
 # --- overturning (sections 3 and 4) -----------------------------------------------------------------------------

@@ -786,9 +786,11 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
         doc.heading("Near-field mixing (the study's section 4)")
         doc.text("At each snapshot: the inclination from the horizontal of the interface line between "
                  f"{BANDS['whole'][0]:.0%} and {BANDS['whole'][1]:.0%} of its height (90° = vertical), the "
-                 "tail-water share of the water above h1 within h0 behind the front, and the thin layer of tail "
-                 "water carried onto the surface of the reservoir water upstream of the front (the longest run of "
-                 "columns whose top is tail water over reservoir water: its length and mean thickness). The study "
+                 "tail-water share of the water above h1 within h0 behind the plunging front (the leading edge of "
+                 "the reservoir water, which on a deep tail layer the bore runs ahead of), and the thin layer of "
+                 "tail water carried onto the surface of the reservoir water upstream of the plunging front (the "
+                 "longest run of columns whose top is tail water over reservoir water: its length and mean "
+                 "thickness). The study "
                  "(Figures 5-7) describes a mushroom jet, a thin tail-water layer on the surface upstream of the "
                  "plunging front, and by 0.6 s an interface that leans slightly upstream near the surface.")
         for (tier, name), runs in read.items():

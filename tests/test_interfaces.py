@@ -11,7 +11,8 @@ import pytest
 from comparisons.interfaces import (behind_bore_velocity, contact_speed, equilibrium_time, equivalent_line,
                                     equivalent_shape, interface_line, mean_equivalent_shape, mushroom, near_field,
                                     overhang,
-                                    resample, shape, shape_of_line, share_at, shapes, surface_layer, tail_share_front, uniform_state_window)
+                                    plunging_front, resample, shape, shape_of_line, share_at, shapes, surface_layer, tail_share_front,
+                                    uniform_state_window)
 from comparisons.share import cell_samples, share_field, share_table
 from swe.dambreak import DamBreak
 
@@ -178,8 +179,30 @@ def test_surface_layer_and_front_share_of_a_known_field():
     assert abs(length - 0.2) < 2 * small and abs(thickness - 0.006) < small
     share_front = tail_share_front(g, 1.0, h0, h1)
     assert share_front == pytest.approx(h0 * 0.006 / (h0 * (h0 - h1)), abs=0.005)  # the layer over the last h0
+    nf = near_field(0.0, g, 1.0, h0, h1)  # the reservoir water reaches the front: the plunging front is there too
+    assert abs(nf.plunging_front_x - 1.0) < small and math.isfinite(nf.inclination_deg)
+    assert nf.layer_length == surface_layer(g, nf.plunging_front_x)[0] and abs(nf.layer_length - length) < small
+
+
+def test_on_a_deep_tail_layer_the_near_field_is_measured_behind_the_plunging_front_not_the_bore():
+    """Section-4 scales on a deep tail layer: water 0.12 m deep up to a bore at x = 1.0 m, h1 = 0.06 m beyond; the
+    reservoir water full depth behind x = 0.7 m with a tail layer 6 mm thick on it over 0.5-0.7 m (smoothed at 2
+    mm). The plunging front is found at 0.7 m (within L), not at the bore; the tail share of the water above h1
+    within h0 behind it is the layer's (0.1), where a window behind the bore would hold only tail water (1), and
+    the surface layer is 0.2 m long and 6 mm thick."""
+    h0, h1, depth, small = 0.15, 0.06, 0.12, 0.002
+
+    def reservoir(x, y):
+        return (x < 0.7) & ~((x > 0.5) & (y > depth - 0.006))
+    x, y, vol, share = lattice(0.0005, reservoir, length=1.2, depth=depth)
+    water = (x < 1.0) | (y < h1)
+    f = share_field(x[water], y[water], vol[water], share[water], small, 1.2)
+    g = share_at(pd.DataFrame(share_table(0.0, f)), 0.0)
+    assert abs(plunging_front(g) - 0.7) < small
     nf = near_field(0.0, g, 1.0, h0, h1)
-    assert nf.layer_length == length and math.isfinite(nf.inclination_deg)
+    assert nf.front_x == 1.0 and nf.plunging_front_x == plunging_front(g)
+    assert nf.tail_share_front == pytest.approx(0.006 / (depth - h1), abs=0.02)
+    assert abs(nf.layer_length - 0.2) < 2 * small and abs(nf.layer_thickness - 0.006) < small
 
 
 @pytest.mark.parametrize("jet, splash, air", [(True, False, 1.5), (False, True, None), (False, False, None)])

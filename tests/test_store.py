@@ -236,9 +236,10 @@ def test_the_cost_model_takes_a_scene_s_measured_bias_from_its_stored_runs(tmp_p
 
 def test_the_cost_model_follows_a_scene_s_own_cost_law_and_lends_it_to_a_scene_with_one_run(tmp_path):
     """The store-wide fit mixes scenes of every size (measured: SPH cost ~ work^0.39 across the store, section 5's
-    own runs ~ work^0.89): a scene stored at two spacings has its third predicted on its own law (here cost ~
-    work^1.5), and a scene stored at one spacing borrows that exponent (its law comes from a run longer than
-    LAW_MIN_CPU_S)."""
+    own runs ~ work^0.89): a scene stored at two spacings of LAW_MIN_CPU_S or more has its third predicted on its
+    own law (here cost ~ work^1.5); a scene whose stored runs are all shorter borrows that exponent, not the flat
+    law of its own fixed costs (here 1.2 times the cost for 8 times the work: VOF's small runs put their finer
+    levels at 0.3-0.5 of their cost so)."""
     from comparisons.adapters import REGISTRY
     from comparisons.execution import LAW_MIN_CPU_S
     from test_campaign import TINY
@@ -250,7 +251,7 @@ def test_the_cost_model_follows_a_scene_s_own_cost_law_and_lends_it_to_a_scene_w
     w = {key: e.dof * e.steps for key, e in work.items()}
     first = 2 * LAW_MIN_CPU_S
     stored = {("tiny", "a"): first, ("tiny", "b"): first * (w["tiny", "b"] / w["tiny", "a"]) ** 1.5,
-              ("twin", "a"): first / 10}
+              ("twin", "a"): first / 10, ("twin", "b"): first / 10 * 1.2}
     results = tmp_path / "store"
     for key, cpu in stored.items():
         record = _record(runs[key], "v0")
@@ -264,10 +265,10 @@ def test_the_cost_model_follows_a_scene_s_own_cost_law_and_lends_it_to_a_scene_w
         assert scaled.cpu_seconds(runs[key]) == pytest.approx(cpu, rel=1e-9)
     assert scaled.cpu_seconds(runs["tiny", "c"]) == pytest.approx(
         stored["tiny", "b"] * (w["tiny", "c"] / w["tiny", "b"]) ** 1.5, rel=1e-9)
-    assert scaled.cpu_seconds(runs["twin", "b"]) == pytest.approx(
-        stored["twin", "a"] * (w["twin", "b"] / w["twin", "a"]) ** 1.5, rel=1e-9)
+    assert scaled.cpu_seconds(runs["twin", "c"]) == pytest.approx(
+        stored["twin", "b"] * (w["twin", "c"] / w["twin", "b"]) ** 1.5, rel=1e-9)
     assert "the scene's exponent 1.50" in scaled.scale[runs["tiny", "c"].label][1]
-    assert "the median scene's exponent 1.50" in scaled.scale[runs["twin", "b"].label][1]
+    assert "the median scene's exponent 1.50" in scaled.scale[runs["twin", "c"].label][1]
 
 
 def test_the_store_wide_exponent_is_fitted_only_over_runs_apart_in_work_and_stays_bounded(tmp_path):
