@@ -10,12 +10,12 @@ runs: a second campaign on the same folders waits and then reuses the stored ent
 A run that another campaign of the store already made, current (the same solver, scene digest and code
 version), is copied from that entry, not run again. With a budget, the runs are chosen (those that resume where
 they stopped first, least left first; then shortest first, so that a cost model that runs low cannot let one long
-run crowd out the short ones) so that, by the cost model (`CostModel`, fitted to the store's entries in calibrated units), they fit the budget on the
-workers; a run that can resume (SPH, VOF) but cannot end within the budget is still started on a worker with
-time left (`plan`), and the others are deferred to a later call. At the budget's end whatever still runs is
-stopped (the local cluster's workers are closed): it leaves no entry, and an SPH or VOF run continues from its
-checkpoint or last write when the same machine calls again. An entry made by a code version the store declares
-equivalent to the working tree's (`comparisons.equivalence`) counts as current.
+run crowd out the short ones) so that, by the cost model (`CostModel`, fitted to the store's entries in calibrated
+units), they fit the budget on the workers; a run that can resume (SPH, VOF) but cannot end within the budget is
+still started on a worker with time left (`plan`), and the others are deferred to a later call. At the budget's
+end whatever still runs is stopped (the local cluster's workers are closed): it leaves no entry, and an SPH or
+VOF run continues from its checkpoint or last write when the same machine calls again. An entry made by a code
+version the store declares equivalent to the working tree's (`comparisons.equivalence`) counts as current.
 
 A fallback tier's run (`campaign`: `fallback_for`) is run only once the run it stands in for has failed on its
 own (`fallback_waits`); when that happens within a call, the fallback runs in the same call while the budget lasts.

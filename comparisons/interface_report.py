@@ -12,10 +12,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from comparisons.interfaces import (EQUILIBRIUM_TOLERANCE, MEAN_FROM, NORMALISED_TOP, behind_bore_velocity,
+from comparisons.interfaces import (BANDS, EQUILIBRIUM_TOLERANCE, MEAN_FROM, NORMALISED_TOP, behind_bore_velocity,
                                     contact_speed, equilibrium_time, equivalent_line, equivalent_shape, grid_at,
                                     interface_line, interface_speed, mean_equivalent_shape, near_field, share_at,
-                                    smoothed, uniform_state_window)
+                                    shear_layer, smoothed, uniform_state_window)
 from comparisons.adapters import REGISTRY
 from comparisons.adapters.swe import solution
 from comparisons.results import RunResult
@@ -39,7 +39,7 @@ CONVERGED_ABS = {"velocity_deficit": (0.01, "a third of the study's smallest def
 # Lengths measured on the field: a change below its smoothing length L is below what the field resolves, so their
 # bound is CONVERGED_REL of the value or L, whichever is larger.
 FIELD_LENGTHS = {"span_m", "equivalent_span_m", "mean_span_m", "mixing_depth_m", "surface_layer_length_m",
-                 "surface_layer_thickness_m"}
+                 "surface_layer_thickness_m", "shear_span_m", "shear_centre_m", "shear_thickness_m"}
 
 
 def has_tables(r: RunResult, *tables: str) -> bool:
@@ -135,6 +135,7 @@ def channel_rows(results: list[RunResult]) -> pd.DataFrame:
         last = found[-1]
         eq = equivalent_shape(last.t, share_at(r.tables["share"], last.t), s.interface_bed_height)
         mean = mean_equivalent_shape(r.tables["share"], s.interface_bed_height, MEAN_FROM * last.t)
+        layer = shear_layer(mean) if mean else None
         u = behind_bore_velocity(r.tables["velocity"], swe, s.end_time) if "velocity" in r.tables else math.nan
         study = STUDY_C.get(s.h1, {})
         rows.append({
@@ -152,6 +153,7 @@ def channel_rows(results: list[RunResult]) -> pd.DataFrame:
             "normalised_slope_deg": last.normalised_slope_deg, "normalised_top_slope_deg": last.normalised_top_slope_deg,
             **{f"equivalent_{c}": getattr(eq, a) if eq else math.nan for c, a in EQUIVALENT.items()},
             **{f"mean_{c}": getattr(mean, a) if mean else math.nan for c, a in MEAN.items()},
+            **{f"shear_{c}": getattr(layer, a) if layer else math.nan for c, a in SHEAR.items()},
             "contact_minus_swe_m": last.contact_x - float(swe.contact(last.t)),
             "contact_travel_m": swe.u2 * last.t, "t_s": last.t,
             "end_walls_change_m": end_walls_change(r.tables["profiles"], s) if "profiles" in r.tables else math.nan,
@@ -181,7 +183,12 @@ CONVERGENCE = ("slope_below_deg", "slope_above_deg", "normalised_slope_deg", "no
                "mixing_depth_m", "equilibrium_time_s", "interface_speed_m_s", "contact_speed_m_s", "velocity_deficit",
                "inclination_deg", "tail_share_of_front", "surface_layer_length_m", "surface_layer_thickness_m")
 MEAN = {**EQUIVALENT, "slope_whole_deg": "slope_whole_deg", "normalised_top_slope_deg": "normalised_top_slope_deg"}
-CONVERGENCE += tuple(f"equivalent_{c}" for c in EQUIVALENT) + tuple(f"mean_{c}" for c in MEAN)
+# The mean interface's shear-layer fit (interfaces.shear_layer), in columns shear_<column>; its residual is shown,
+# not checked for convergence.
+SHEAR = {"span_m": "span", "centre_m": "centre_y", "thickness_m": "thickness", "slope_deg": "slope_deg",
+         "rms_m": "rms"}
+CONVERGENCE += (tuple(f"equivalent_{c}" for c in EQUIVALENT) + tuple(f"mean_{c}" for c in MEAN)
+                + tuple(f"shear_{c}" for c in SHEAR if c != "rms_m"))
 
 
 def converged_bound(quantity: str, value: float, smoothing: float = 0.0) -> float:
@@ -272,6 +279,52 @@ def interface_history_figure(scene, runs: dict[str, RunResult]):
         ax_s.set_ylabel("m")
         ax_s.legend(fontsize=7)
     fig.suptitle(f"{scene.name}: the interface over time", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def mean_interfaces_figure(results: list[RunResult]):
+    """The mean interface (interfaces.mean_equivalent_shape) of every section-5 run in the contact's frame, one panel
+    per scene and solver, every spacing in one panel with its shear-layer fit dashed: where the spacings' lines lie
+    on one another, the shape has converged; None without such a run."""
+    panels: dict[tuple[str, str], list[tuple[RunResult, object, object]]] = {}
+    for r in results:
+        s = r.run.scene
+        if not s.name.startswith("sec5_") or r.run.solver not in SIMULATED or not has_tables(r, "share"):
+            continue
+        found = r.interface_shapes
+        if len(found) < 2:
+            continue
+        mean = mean_equivalent_shape(r.tables["share"], s.interface_bed_height, MEAN_FROM * found[-1].t)
+        if mean is not None:
+            panels.setdefault((s.name, r.run.solver), []).append((r, mean, shear_layer(mean)))
+    if not panels:
+        return None
+    keys = sorted(panels, key=lambda k: (k[0], SIMULATED.index(k[1])))
+    scenes = sorted({k[0] for k in keys})
+    solvers = [s for s in SIMULATED if any(k[1] == s for k in keys)]
+    fig, axes = plt.subplots(len(scenes), len(solvers), figsize=(5.5 * len(solvers), 3.6 * len(scenes)),
+                             squeeze=False)
+    cmap = plt.get_cmap("viridis")
+    for (name, solver), found in panels.items():
+        ax = axes[scenes.index(name), solvers.index(solver)]
+        found.sort(key=lambda f: f[0].resolution)
+        for i, (r, mean, layer) in enumerate(found):
+            colour = cmap(i / max(len(found) - 1, 1))
+            label = f"{r.resolution:g} m"
+            if layer is not None:
+                label += f": S = {layer.span:.3g} m, centre {layer.centre_y:.3g} m, {layer.slope_deg:.3g}°"
+            ax.plot(mean.line_x - mean.contact_x, mean.line_y, color=colour, lw=1.2, label=label)
+            if layer is not None:
+                lo, hi = (mean.y_bed + share * mean.depth for share in BANDS["whole"])
+                y = mean.line_y[(mean.line_y >= lo) & (mean.line_y <= hi)]
+                ax.plot(layer.x(y) - mean.contact_x, y, color=colour, lw=0.8, ls="--")
+        ax.axvline(0.0, color="0.6", lw=0.6)
+        ax.set_xlabel("x − contact (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_title(f"{name}, {REGISTRY[solver].label}: the mean interface (from {MEAN_FROM:.0%} of the run on)",
+                     fontsize=9, loc="left")
+        ax.legend(fontsize=7)
     fig.tight_layout()
     return fig
 

@@ -35,6 +35,15 @@ Long channel (section 5, Figures 12-17), at each output time:
   into billows that change from one output to the next and with the spacing); a fit through one instant measures
   the billows, the mean over the settled times measures the shape they fluctuate about, as the mean profile of a
   turbulent mixing layer is what converges;
+- the shear layer: the mean interface between 10 and 90 % of the depth fitted by least squares with the mean
+  profile of a mixing layer, x = x_c + (S/2) tanh((y - y_c)/delta) (the hyperbolic-tangent layer of Michalke
+  1964): the upper water stands S downstream of the lower (S < 0: upstream), across a layer of thickness 2 delta
+  centred at y_c, whose slope at the centre is atan2(1, S / (2 delta)). The mean interface of a run is S-shaped (at
+  h1 = 3 m, SPH: the water below about 0.6 of the depth 8 m behind the contact, above it 9 m ahead, the change
+  across 1-2 m); band fits split at mid-depth measure where that steep middle falls against the split (SPH's mean
+  slope below mid-depth moved 12 deg between 0.2 and 0.25 m while the middle rose 0.2 m), the fit follows the
+  middle wherever it lies. None when the fitted centre sits on the band's edge (no layer within the band) or the
+  fit does not converge; delta is held between L/4 and the depth (a thicker layer is a straight interface);
 - contact: the volume-equivalent position x_lo + integral of sigma(x) dx over the mixing zone, with sigma the
   reservoir share of a column's water: the vertical line that leaves as much tail water upstream of it as
   reservoir water downstream. It is where SWE's contact discontinuity x0 + u2 t is, whatever the interface's
@@ -299,6 +308,46 @@ def mean_equivalent_shape(table: pd.DataFrame, bed_height: float, t_from: float)
     t, _, y, contact, smoothing = lines[-1]
     offset = np.mean([line[1][:rows] for line in lines], axis=0)
     return shape_of_line(t, contact + offset, y[:rows], bed_height, smoothing, contact)
+
+
+@dataclass(frozen=True)
+class ShearLayer:
+    """The mean interface as a shear layer (module docstring): x = x_c + (S/2) tanh((y - y_c)/delta)."""
+    span: float  # S (m): the upper water's position downstream of the lower's
+    centre_x: float  # x_c (m)
+    centre_y: float  # y_c (m)
+    thickness: float  # 2 delta (m)
+    slope_deg: float  # inclination at the centre, atan2(1, S / (2 delta)): 90 = vertical, below 90 leaning downstream
+    rms: float  # m: the fit's residual
+
+    def x(self, y: np.ndarray) -> np.ndarray:
+        """The fitted interface's x at heights y."""
+        return _tanh_layer(np.asarray(y, float), self.centre_x, self.span, self.centre_y, 0.5 * self.thickness)
+
+
+def _tanh_layer(y, x_c, span, y_c, delta):
+    return x_c + 0.5 * span * np.tanh((y - y_c) / delta)
+
+
+def shear_layer(s: Shape) -> ShearLayer | None:
+    """The shear-layer fit of an interface line (module docstring), over BANDS["whole"] of its depth."""
+    from scipy.optimize import curve_fit
+    lo, hi = (s.y_bed + share * s.depth for share in BANDS["whole"])
+    sel = (s.line_y >= lo) & (s.line_y <= hi)
+    y, x = s.line_y[sel], s.line_x[sel]
+    if y.size < 5:
+        return None
+    guess = [float(np.median(x)), float(x[-1] - x[0]), 0.5 * (lo + hi), 0.25 * s.depth]
+    bounds = ([-np.inf, -np.inf, lo, 0.25 * s.smoothing], [np.inf, np.inf, hi, s.depth])
+    try:
+        (x_c, span, y_c, delta), _ = curve_fit(_tanh_layer, y, x, p0=guess, bounds=bounds, maxfev=20000)
+    except (RuntimeError, ValueError):
+        return None
+    if min(y_c - lo, hi - y_c) < 0.01 * s.depth:
+        return None
+    rms = float(np.sqrt(np.mean((x - _tanh_layer(y, x_c, span, y_c, delta)) ** 2)))
+    return ShearLayer(span=float(span), centre_x=float(x_c), centre_y=float(y_c), thickness=2.0 * float(delta),
+                      slope_deg=math.degrees(math.atan2(1.0, span / (2.0 * delta))), rms=rms)
 
 
 def shapes(table: pd.DataFrame, bed_height: float) -> list[Shape]:

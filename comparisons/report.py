@@ -817,7 +817,12 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                  "then on (over the last half when it has not settled); contact: the volume-equivalent position "
                  "(as much tail water upstream of it as reservoir water downstream), against Stoker's x0 + u2 t; "
                  "velocity deficit: 1 − U/u2 with U the mean depth-averaged velocity over the middle half of "
-                 "Stoker's uniform state at the end. The study's columns are its published numbers (Jian et al. "
+                 "Stoker's uniform state at the end. Mean interface (columns mean_*): per row of the field, the "
+                 "row's reservoir water laid out from the zone's upstream edge, averaged over the output times from "
+                 f"{MEAN_FROM:.0%} of the run on in the contact's frame; its shear-layer fit (columns shear_*): "
+                 "x = x_c + (S/2) tanh((y − y_c)/δ) over 10-90 % of the depth, the mean profile of a mixing layer: "
+                 "S the upper water's lead over the lower, centre height y_c, thickness 2δ, the slope at the centre "
+                 "atan(2δ/S), and the fit's residual. The study's columns are its published numbers (Jian et al. "
                  "2015, section 5, case C); its equilibrium time is about 20 s for every h1.")
         for (tier, name), runs in read.items():
             if name.startswith("sec5_") and any(ir.has_tables(r, "share") for r in runs.values()):
@@ -830,6 +835,11 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
         doc.figure(ir.final_interfaces_figure(subset), "interfaces_final", "Final interfaces of every h1 and their "
                    "normalised shapes (the study's Figures 15 and 17), the finest run of each; dotted: the equivalent "
                    f"interface of the same field. {cap}", cap)
+        fig = ir.mean_interfaces_figure(subset)
+        if fig is not None:
+            doc.figure(fig, "mean_interfaces", "The mean interface of every run in the contact's frame, every "
+                       "spacing in one panel, dashed: its shear-layer fit; lines that lie on one another are a "
+                       f"shape that has converged. {cap}", cap)
         for fig, name, what in ((ir.velocity_depth_figure(subset), "velocity_over_depth", "Horizontal velocity "
                                  "over the depth in the middle of the uniform state at the last field time, "
                                  "against Stoker's u2 (the study's Figure 11)"),
@@ -845,6 +855,7 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                         "study_slope_above_deg", "equilibrium_time_s", "study_equilibrium_time_s", "span_m",
                         "span_per_h1", "normalised_slope_deg", "normalised_top_slope_deg",
                         *[f"equivalent_{c}" for c in ir.EQUIVALENT], *[f"mean_{c}" for c in ir.MEAN],
+                        *[f"shear_{c}" for c in ir.SHEAR],
                         "contact_minus_swe_m", "contact_travel_m",
                         "end_walls_change_m"])
     conv = ir.convergence_rows(channel, near)
@@ -862,8 +873,11 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                  "laid out from the upstream edge: single-valued where the psi = 0.5 line folds), the mean_ ones "
                  f"those of the mean interface (the equivalent interface averaged, in the contact's frame, over the "
                  f"output times of the last {1 - MEAN_FROM:.0%} of the run: the shape the settled interface's "
-                 "billows fluctuate about), the others of the traced line; where they part, the traced line folds "
-                 "or the instant's billows differ from the mean.")
+                 "billows fluctuate about), the shear_ ones those of the mean interface's shear-layer fit (span, "
+                 "centre height, thickness and centre slope of x = x_c + (S/2) tanh((y − y_c)/δ): they follow the "
+                 "steep middle of an S-shaped mean interface wherever it lies, where band fits split at mid-depth "
+                 "measure where it falls against the split), the others of the traced line; where they part, the "
+                 "traced line folds or the instant's billows differ from the mean.")
         doc.table(conv, "interface_convergence", "Spread of every interface quantity across spacings. "
                   + caption(_flat(results, conv.scene), version))
     from comparisons.convergence_report import arbiter_section

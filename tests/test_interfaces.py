@@ -10,9 +10,8 @@ import pytest
 
 from comparisons.interfaces import (behind_bore_velocity, contact_speed, equilibrium_time, equivalent_line,
                                     equivalent_shape, interface_line, mean_equivalent_shape, mushroom, near_field,
-                                    overhang,
-                                    plunging_front, resample, shape, shape_of_line, share_at, shapes, surface_layer, tail_share_front,
-                                    uniform_state_window)
+                                    overhang, plunging_front, resample, shape, shape_of_line, share_at, shapes,
+                                    shear_layer, surface_layer, tail_share_front, uniform_state_window)
 from comparisons.share import cell_samples, share_field, share_table
 from swe.dambreak import DamBreak
 
@@ -299,3 +298,44 @@ def test_mean_interface_of_a_billowed_moving_interface_is_the_shape_it_fluctuate
         assert abs(slope - 40.0) < 2.0
     assert mean.t == 8.0 and mean.contact_x == pytest.approx(44.0, abs=0.5)
     assert mean_equivalent_shape(table, BED, 8.0) is None  # one time: no mean
+
+
+def layered(span: float, centre: float, delta: float, x0: float = 30.0):
+    """Reservoir behind x = x0 + (span / 2) tanh((y - centre) / delta): a shear layer of known span, centre and
+    thickness 2 delta."""
+    return lambda x, y: x < x0 + 0.5 * span * np.tanh((y - centre) / delta)
+
+
+@pytest.mark.parametrize("dr", [0.5, 0.25, 0.125])
+def test_shear_layer_fit_recovers_a_known_layer_where_band_fits_follow_its_middle(dr):
+    """An S-shaped interface, the upper water 8 m ahead of the lower across 2 m (delta = 1) centred at mid-depth (5 m),
+    particles jittered by 0.2 dr at three spacings, the mean over two times: the fit gives the span within 5 %, the
+    centre and thickness within L, the centre slope within 4 deg of atan(2/8) = 14 deg (the field's smoothing at L
+    thickens the layer a little), at every spacing. The band fits split at mid-depth do not measure it: moving the
+    layer's centre up by 0.3 m moves the slopes below and above mid-depth by more than 5 deg each, the fit's centre
+    slope by under 2 deg."""
+    def measure(centre):
+        frames = []
+        for t in (0.0, 1.0):
+            x, y, vol, share = lattice(dr, layered(8.0, centre, 1.0), jitter=0.2, seed=int(t))
+            frames.append(pd.DataFrame(share_table(t, share_field(x, y, vol, share, L, LENGTH))))
+        mean = mean_equivalent_shape(pd.concat(frames), BED, 0.0)
+        return mean, shear_layer(mean)
+    mean, fit = measure(5.0)
+    assert fit.span == pytest.approx(8.0, rel=0.05)
+    assert abs(fit.centre_y - 5.0) < L and abs(fit.thickness - 2.0) < L
+    assert abs(fit.slope_deg - math.degrees(math.atan2(2.0, 8.0))) < 4.0
+    moved, moved_fit = measure(5.3)
+    assert min(abs(moved.slope_below_deg - mean.slope_below_deg),
+               abs(moved.slope_above_deg - mean.slope_above_deg)) > 5.0
+    assert abs(moved_fit.slope_deg - fit.slope_deg) < 2.0
+
+
+def test_a_straight_interface_is_no_shear_layer_thinner_than_its_depth():
+    """A straight 40 deg interface: the fitted layer is as thick as the mixing zone or more (delta at its bound, the
+    depth), or no layer is found; where one is, its centre slope is within 5 deg of the line's."""
+    x, y, vol, share = lattice(0.25, straight(40.0), jitter=0.2)
+    table = pd.concat([pd.DataFrame(share_table(t, share_field(x, y, vol, share, L, LENGTH))) for t in (0.0, 1.0)])
+    mean = mean_equivalent_shape(table, BED, 0.0)
+    fit = shear_layer(mean)
+    assert fit is None or (fit.thickness >= 1.9 * mean.depth and abs(fit.slope_deg - 40.0) < 5.0)
