@@ -76,8 +76,9 @@ def _validate(name: str, args, store: str) -> tuple[Campaign, int]:
     unstored = sum(bool(o.store_problem) and o.record is not None for o in outcomes)  # budget stops are not errors
     print(f"\n{len(outcomes)} runs: {ran} run, {sum(o.cached for o in outcomes)} reused from the store, {failed} "
           f"failed, {left} left for a later call, {unstored} not stored"
-          + (f", {sum(bool(o.waiting) for o in outcomes)} fallbacks not needed" if any(o.waiting for o in outcomes)
-             else ""))
+          + (f", {sum(o.spared for o in outcomes)} fallbacks not needed" if any(o.spared for o in outcomes) else "")
+          + (f", {sum(bool(o.waiting) and not o.spared for o in outcomes)} fallbacks waiting for the run they stand "
+             "in for" if any(o.waiting and not o.spared for o in outcomes) else ""))
     return campaign, 1 if failed or unstored else 0
 
 

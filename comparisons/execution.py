@@ -59,7 +59,8 @@ class ValidatedRun:
     cached: bool
     store_problem: str = ""
     estimate_s: float = math.nan  # the cost model's CPU seconds, for a deferred run
-    waiting: str = ""  # why a fallback run was not needed (its tier's run did not fail on its own)
+    waiting: str = ""  # why a fallback run was not run: not needed (the run it stands in for ran) or waiting for it
+    spared: bool = False  # a fallback not needed: the runs it stands in for all ran
 
 
 # --- the cost model -------------------------------------------------------------------------------------------
@@ -535,9 +536,9 @@ def validate(campaign: Campaign, out: str | os.PathLike = "runs", store: str | o
     _run_round(campaign, _to_run(campaign.runs, waits, store, versions, fresh, outcomes), out, store, jobs,
                scheduler, progress, budget_s, fresh, outcomes, segments)
     now = fallback_waits(campaign, store, versions)
-    for label, (_, why) in now.items():  # what this call's runs decided
+    for label, (spared, why) in now.items():  # what this call's runs decided
         if label in outcomes and outcomes[label].waiting:
-            outcomes[label].waiting = why
+            outcomes[label].waiting, outcomes[label].spared = why, spared
     needed = [r for r in campaign.runs if r.label in set(waits) - set(now)]
     left = None if budget_s is None else budget_s - (time.monotonic() - started)
     if needed and (left is None or left >= MIN_SEGMENT_S):
@@ -559,7 +560,8 @@ def _to_run(runs: list[Run], waits: dict[str, tuple[bool, str]], store: Path, ve
     for run in runs:
         entry, digest = run.folder(store), run.scene.digest(run.solver)
         if run.label in waits:  # a fallback not needed is neither run nor copied
-            outcomes[run.label] = ValidatedRun(run, None, False, waiting=waits[run.label][1])
+            outcomes[run.label] = ValidatedRun(run, None, False, waiting=waits[run.label][1],
+                                               spared=waits[run.label][0])
             continue
         record = None if fresh else current_record(entry, versions[run.solver], digest)
         twin = None if fresh or record else twins.get((run.solver, digest))

@@ -245,12 +245,12 @@ def test_a_fallback_tier_runs_only_where_the_tier_it_stands_in_for_failed_on_its
     alone = replace(campaign, tiers={t: campaign.tiers[t] for t in "bd"}, scenes={t: campaign.scenes[t] for t in "bd"})
     first = validate(alone, out, jobs=1, progress=False)
     assert [o.record for o in first] == [None] * 4
-    assert all("runs only if" in o.waiting for o in first), [o.waiting for o in first]
+    assert all("runs only if" in o.waiting and not o.spared for o in first), [o.waiting for o in first]
     outcomes = {o.run.label: o for o in validate(campaign, out, jobs=1, progress=False)}
     states = {label: (o.record.status if o.record else "not run") for label, o in outcomes.items()}
     assert states == {"a/tiny/swe": "ok", "a/tiny/sph": "failed", "b/tiny/swe": "ok", "b/tiny/sph": "ok",
                       "c/tiny/swe": "ok", "c/tiny/sph": "ok", "d/tiny/swe": "not run", "d/tiny/sph": "not run"}
-    assert outcomes["d/tiny/sph"].waiting == "not needed: c/tiny/sph ran"
+    assert outcomes["d/tiny/sph"].waiting == "not needed: c/tiny/sph ran" and outcomes["d/tiny/sph"].spared
     again = {o.run.label: o for o in validate(campaign, out, jobs=1, progress=False)}  # d's SWE has a twin (c's):
     assert again["d/tiny/swe"].record is None and not (out / "store" / "d").exists()  # still neither run nor copied
     model = CostModel.fitted(out / "store", 1.0)
