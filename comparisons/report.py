@@ -34,7 +34,7 @@ from comparisons.adapters import REGISTRY, SOLVERS  # noqa: E402
 from comparisons.adapters.sph import SPHNotes  # noqa: E402
 from comparisons.effects import EFFECTS, scene_effects  # noqa: E402
 from comparisons.experiments import EXPERIMENTS, front_data  # noqa: E402
-from comparisons.metrics import observed_order, pareto  # noqa: E402
+from comparisons.metrics import observed_order, pareto, profile_l1  # noqa: E402
 from comparisons.results import RunResult, fallbacks_not_run, load_results  # noqa: E402
 from comparisons.scene import Scene  # noqa: E402
 
@@ -309,6 +309,27 @@ def _ok(r: RunResult | None) -> bool:
     return r is not None and r.status == "ok"
 
 
+def profile_pair_rows(results: list[RunResult]) -> pd.DataFrame:
+    """Per scene, each SPH run ok beside the VOF run ok of the same spacing (any tiers: a fallback tier's SPH run
+    beside the study tier's VOF), at every output time both wrote: the L1 difference of their free surfaces,
+    ∫|η_SPH − η_VOF| dx / ∫η_VOF dx on VOF's x (metrics.profile_l1 with VOF as the reference), beside each one's L1
+    against SWE at that time where the SWE solution holds (NaN where it does not)."""
+    def usable(r: RunResult) -> bool:
+        return _ok(r) and not r.stale and "profiles" in r.tables
+    rows = []
+    for sph in (r for r in results if r.run.solver == "sph" and usable(r)):
+        vof = next((r for r in results if r.run.solver == "openfoam" and usable(r)
+                    and r.run.scene.name == sph.run.scene.name and np.isclose(r.resolution, sph.resolution)), None)
+        if vof is None:
+            continue
+        swe = {s: (r.errors.profile_l1_by_time if r.errors else {}) for s, r in (("sph", sph), ("openfoam", vof))}
+        for t, l1 in profile_l1(sph.tables["profiles"], vof.tables["profiles"]).items():
+            rows.append({"scene": sph.run.scene.name, "spacing_m": sph.resolution, "sph_tier": sph.run.tier,
+                         "vof_tier": vof.run.tier, "t_s": t, "sph_vs_vof_l1": l1,
+                         "sph_vs_swe_l1": swe["sph"].get(t, np.nan), "vof_vs_swe_l1": swe["openfoam"].get(t, np.nan)})
+    return pd.DataFrame(rows)
+
+
 def table1(results: list[RunResult]) -> pd.DataFrame:
     """Table 1 of the study, measured: each section-3 case's physical time, CPU and wall seconds, steps and
     particles/cells per solver, and the CPU hours the study's resolution takes here, next to the study's hours:
@@ -571,6 +592,15 @@ def write_report(campaign: Campaign, store: str | Path = "results", reports: str
              "profile (drawn only while the solution holds: before a wave reaches an end wall) and, where the "
              "scene has an experiment, the measured front position as a marker on the bed.")
     _figure_per_scene(doc, read, unread, version, surface_figure, "surface", "free surface")
+    pairs = profile_pair_rows(results)
+    if not pairs.empty:
+        doc.text("The two free surfaces against each other at every output time both wrote: ∫|η_SPH − η_VOF| dx / "
+                 "∫η_VOF dx on VOF's columns, beside each one's L1 against SWE at that time (– where the SWE "
+                 "solution no longer holds). Where SPH and VOF agree more closely with each other than with SWE, "
+                 "what they share (the vertical accelerations right after release, the breaking front) is what "
+                 "shallow-water theory leaves out.")
+        doc.table(pairs, "profile_sph_vof", "SPH against VOF, free surface. "
+                  + caption(_flat([r for runs in read.values() for r in runs.values()], pairs.scene), version))
 
     doc.heading("Front position")
     doc.text("Front: the most downstream x where the surface is above h1 + 0.02 h0 (dry bed) or h1 + 0.1 h0 "

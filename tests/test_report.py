@@ -150,3 +150,29 @@ def test_accuracy_against_cost_of_records_with_known_errors(tmp_path):
     assert sph.pareto_front.all()
     assert not acc[acc.solver == "openfoam"].pareto_front.any()
     assert (html.parent / "accuracy_tiny.png").exists()
+
+
+def test_sph_and_vof_free_surfaces_are_compared_at_the_same_spacing_across_tiers():
+    """The paper's dry bed: SPH in tier sec3_walls, VOF in tier study, both at 0.1 m; VOF's surface 1 m high over
+    400 m, SPH's 0.1 m higher over its first 100 m at t = 1 and 2 s: L1 = 0.1 x 100.25 / 400 at both times, on
+    VOF's x (the trapezoid rule gives the step half a 0.5 m sample). An SPH run at another spacing (the convergence campaign's 0.5 m) has no partner, and the SWE
+    columns are NaN without errors."""
+    from pathlib import Path
+    from comparisons.report import profile_pair_rows
+    from comparisons.results import RunResult
+    runs = {(r.tier, r.solver): r for r in load_campaign("paper").runs if r.scene.name == "sec3_dry_bed"}
+    x = np.linspace(0.0, 400.0, 801)
+
+    def result(run, bump: float) -> RunResult:
+        record = RunRecord(scene=run.scene.name, scene_file=str(run.scene.path), solver=run.solver, status="ok",
+                           scene_digest=run.scene.digest(run.solver), code_version="test")
+        eta = np.where(x <= 100.0, 1.0 + bump, 1.0)
+        profiles = pd.DataFrame({"t": np.repeat([1.0, 2.0], x.size), "x": np.tile(x, 2), "eta": np.tile(eta, 2)})
+        return RunResult(run, Path("unused"), record, {"profiles": profiles})
+    sph, vof = result(runs["sec3_walls", "sph"], 0.1), result(runs["study", "openfoam"], 0.0)
+    coarser = next(r for r in load_campaign("convergence").runs
+                   if r.scene.name == "sec3_dry_bed" and r.solver == "sph" and r.tier == "h0_20")
+    rows = profile_pair_rows([sph, vof, result(coarser, 0.0)])
+    assert list(rows.t_s) == [1.0, 2.0] and set(rows.sph_tier) == {"sec3_walls"} and set(rows.vof_tier) == {"study"}
+    np.testing.assert_allclose(rows.sph_vs_vof_l1, 0.1 * 100.25 / 400.0, rtol=1e-12)  # + the step's half sample
+    assert rows.sph_vs_swe_l1.isna().all() and rows.vof_vs_swe_l1.isna().all()
