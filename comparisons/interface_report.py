@@ -15,7 +15,7 @@ import pandas as pd
 from comparisons.interfaces import (BANDS, EQUILIBRIUM_TOLERANCE, MEAN_FROM, NORMALISED_TOP, behind_bore_velocity,
                                     contact_speed, equilibrium_time, equivalent_line, equivalent_shape, grid_at,
                                     interface_line, interface_speed, mean_equivalent_shape, near_field, share_at,
-                                    shear_layer, smoothed, uniform_state_window)
+                                    shear_layer, smoothed, surface_lag, uniform_state_window)
 from comparisons.adapters import REGISTRY
 from comparisons.adapters.swe import solution
 from comparisons.results import RunResult
@@ -35,7 +35,9 @@ SIMULATED = tuple(name for name, a in REGISTRY.items() if not a.reference)  # th
 CONVERGED_DEG = 5.0
 CONVERGED_REL = 0.05
 # Quantities whose converged value may be near zero, where a share of it bounds nothing: an absolute bound.
-CONVERGED_ABS = {"velocity_deficit": (0.01, "a third of the study's smallest deficit, 3.3 % at h1 = 5 m")}
+CONVERGED_ABS = {"velocity_deficit": (0.01, "a third of the study's smallest deficit, 3.3 % at h1 = 5 m"),
+                 "surface_lag_m_s": (0.05, "about 1 % of u2 at h1 = 3 m: the surface water moves 2.5 m against the "
+                                     "column in 50 s, five times the field's smoothing length")}
 # Lengths measured on the field: a change below its smoothing length L is below what the field resolves, so their
 # bound is CONVERGED_REL of the value or L, whichever is larger.
 FIELD_LENGTHS = {"span_m", "equivalent_span_m", "mean_span_m", "mixing_depth_m", "surface_layer_length_m",
@@ -143,6 +145,7 @@ def channel_rows(results: list[RunResult]) -> pd.DataFrame:
             "smoothing_m": last.smoothing,
             "u2_swe_m_s": swe.u2, "u_behind_bore_m_s": u, "velocity_deficit": 1.0 - u / swe.u2,
             "study_deficit": study.get("deficit"),
+            "surface_lag_m_s": surface_lag(r.tables["field"], swe, s.end_time) if "field" in r.tables else math.nan,
             "interface_speed_m_s": interface_speed(found, t_eq), "study_u_equilibrium_m_s": study.get("u_equilibrium"),
             "contact_speed_m_s": contact_speed(found, s.window),
             "slope_below_deg": last.slope_below_deg, "slope_above_deg": last.slope_above_deg,
@@ -181,6 +184,7 @@ EQUIVALENT = {"slope_below_deg": "slope_below_deg", "slope_above_deg": "slope_ab
 # columns mean_<column>: the same, the whole-line slope and the normalised top slope) follow the traced line's.
 CONVERGENCE = ("slope_below_deg", "slope_above_deg", "normalised_slope_deg", "normalised_top_slope_deg", "span_m",
                "mixing_depth_m", "equilibrium_time_s", "interface_speed_m_s", "contact_speed_m_s", "velocity_deficit",
+               "surface_lag_m_s",
                "inclination_deg", "tail_share_of_front", "surface_layer_length_m", "surface_layer_thickness_m")
 MEAN = {**EQUIVALENT, "slope_whole_deg": "slope_whole_deg", "normalised_top_slope_deg": "normalised_top_slope_deg"}
 # The mean interface's shear-layer fit (interfaces.shear_layer), in columns shear_<column>; its residual is shown,

@@ -54,7 +54,13 @@ Long channel (section 5, Figures 12-17), at each output time:
 - interface speed: the least-squares dx_mid/dt of the mid-depth position after the equilibrium time (over the
   last half of the run when it has not settled); contact speed: the same of the contact over the scene's window;
 - velocity deficit: 1 - U / u2, with U the mean depth-averaged velocity over the middle half of the SWE
-  uniform state (between the fan's downstream edge and the bore), where SWE gives exactly u2.
+  uniform state (between the fan's downstream edge and the bore), where SWE gives exactly u2;
+- surface lag: over the same window, on the velocity field (field.csv), the mean over its columns of u at the
+  column's highest wet point less the column's mean u: zero for the uniform column SWE assumes, negative where the
+  surface water is held back (VOF's water and air share one velocity in the cells the free surface crosses, so
+  the water there is dragged by the air it sets moving: at h1 = 3 m and 0.5 m cells its surface water lags the
+  column by 0.6-0.8 m/s, and tail water drifts upstream along the surface relative to the contact, tens of metres
+  in 50 s, a layer the interface's shape then shows).
 Near field (section 4, Figures 5-7), at each snapshot, on the same field:
 - plunging front: the leading edge of the reservoir water, the furthest downstream point of the largest
   connected region of it (wet, psi >= 0.5). Not the bore: on a deep tail layer the bore runs ahead of the
@@ -452,6 +458,20 @@ def grid_at(field: pd.DataFrame, t: float) -> Grid:
         a[j, i] = d[name].to_numpy()
         arrays[name] = a
     return Grid(xs, ys, **arrays)
+
+
+def surface_lag(field: pd.DataFrame, swe: Solution, t: float) -> float:
+    """The surface lag (module docstring) at time t on field.csv; NaN when no wet column lies in the window."""
+    g = grid_at(field, t)
+    if g.x.size == 0:
+        return float("nan")
+    lo, hi = uniform_state_window(swe, t)
+    lags = []
+    for c in np.nonzero((g.x >= lo) & (g.x <= hi))[0]:
+        wet = np.nonzero((np.nan_to_num(g.phi[:, c]) >= 0.5) & np.isfinite(g.u[:, c]))[0]
+        if wet.size >= 2:
+            lags.append(g.u[wet[-1], c] - g.u[wet, c].mean())
+    return float(np.mean(lags)) if lags else float("nan")
 
 
 # --- near field (section 4) -------------------------------------------------------------------------------------

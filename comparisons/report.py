@@ -847,7 +847,10 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                  "then on (over the last half when it has not settled); contact: the volume-equivalent position "
                  "(as much tail water upstream of it as reservoir water downstream), against Stoker's x0 + u2 t; "
                  "velocity deficit: 1 − U/u2 with U the mean depth-averaged velocity over the middle half of "
-                 "Stoker's uniform state at the end. Mean interface (columns mean_*): per row of the field, the "
+                 "Stoker's uniform state at the end; surface lag: over the same stretch, the water's velocity at "
+                 "each column's highest wet point less the column's mean (0 for the uniform column of SWE; VOF's "
+                 "water and air share one velocity where the surface crosses a cell, and the air it sets moving "
+                 "holds the surface water back). Mean interface (columns mean_*): per row of the field, the "
                  "row's reservoir water laid out from the zone's upstream edge, averaged over the output times from "
                  f"{MEAN_FROM:.0%} of the run on in the contact's frame; its shear-layer fit (columns shear_*): "
                  "x = x_c + (S/2) tanh((y − y_c)/δ) over 10-90 % of the depth, the mean profile of a mixing layer: "
@@ -880,7 +883,8 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                 doc.figure(fig, name, f"{what}. {cap}", cap)
         doc.table(channel, "case_c", "The study's case C beside ours. " + cap,
                   show=["scene", "tier", "solver", "spacing_m", "smoothing_m", "u2_swe_m_s", "u_behind_bore_m_s",
-                        "velocity_deficit", "study_deficit", "interface_speed_m_s", "study_u_equilibrium_m_s",
+                        "velocity_deficit", "study_deficit", "surface_lag_m_s", "interface_speed_m_s",
+                        "study_u_equilibrium_m_s",
                         "contact_speed_m_s", "slope_below_deg", "study_slope_below_deg", "slope_above_deg",
                         "study_slope_above_deg", "equilibrium_time_s", "study_equilibrium_time_s", "span_m",
                         "span_per_h1", "normalised_slope_deg", "normalised_top_slope_deg",

@@ -339,3 +339,28 @@ def test_a_straight_interface_is_no_shear_layer_thinner_than_its_depth():
     mean = mean_equivalent_shape(table, BED, 0.0)
     fit = shear_layer(mean)
     assert fit is None or (fit.thickness >= 1.9 * mean.depth and abs(fit.slope_deg - 40.0) < 5.0)
+
+
+def test_surface_lag_of_a_column_whose_top_water_is_held_back():
+    """SWE's uniform state at h1 = 3 m, t = 50 s on a 0.5 m field, the water (phi = 1) up to h2 at u2 except its
+    top row, 0.6 m/s slower, and air above it (phi = 0, its velocity ignored): the lag is the top row's speed less
+    the column's mean, -0.6 (1 - 1/n) for n wet rows; a uniform column has none; outside the uniform state's
+    middle half the columns do not count."""
+    from comparisons.interfaces import surface_lag
+    db = DamBreak(h0=10.0, h1=3.0, x0=1000.0)
+    t = 50.0
+    lo, hi = db.rarefaction_tail(t), db.front(t)
+    x = np.arange(lo, hi, 0.5)
+    y = np.arange(0.25, db.h2 + 2.0, 0.5)
+    X, Y = np.meshgrid(x, y)
+    wet = Y < db.h2
+    n = int(wet[:, 0].sum())
+    u = np.where(wet, db.u2, 9.0)  # the air's velocity, which the lag must not see
+    u[n - 1, :] -= 0.6
+    inside = (X > lo + 0.25 * (hi - lo)) & (X < hi - 0.25 * (hi - lo))
+    u[(n - 1, slice(None))] = np.where(inside[n - 1], u[n - 1], db.u2 + 5.0)  # outside the window: not counted
+    field = pd.DataFrame({"t": t, "x": X.ravel(), "y": Y.ravel(), "phi": wet.ravel().astype(float), "psi": 1.0,
+                          "u": u.ravel(), "v": 0.0})
+    assert surface_lag(field, db, t) == pytest.approx(-0.6 * (1 - 1 / n), rel=1e-9)
+    uniform = field.assign(u=np.where(field.phi > 0, db.u2, 9.0))
+    assert surface_lag(uniform, db, t) == pytest.approx(0.0, abs=1e-12)
