@@ -416,6 +416,9 @@ def arbiter_table(channel: pd.DataFrame) -> pd.DataFrame:
             row[REGISTRY[solver].label] = f"{value:.3g} at {spacing:g} m ({verdict})"
             finest[solver] = (value, verdict)
         row["answer"] = _answer(quantity, study, finest)
+        lags = {REGISTRY[solver].label: float(g.sort_values("spacing_m").surface_lag_m_s.iloc[0])
+                for solver, g in here.groupby("solver") if "surface_lag_m_s" in g}
+        row["surface_lag_at_finest"] = ", ".join(f"{k} {v:+.2g} m/s" for k, v in lags.items() if np.isfinite(v))
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -430,7 +433,9 @@ def arbiter_section(doc, channel: pd.DataFrame, results: list[RunResult], versio
              "spacing and whether it converged there (the interface convergence table). Where both converged and "
              "agree, their common value is what the equations give, and the study's number is set against it; "
              "where they converge apart, the two models (weakly compressible SPH, VOF with air) differ, not "
-             "their resolution.")
+             "their resolution. Beside each, the surface lag of each solver's finest run (the top water's speed "
+             "less its column's, case-C table): where VOF's surface water lags, the air that VOF's interface "
+             "cells drag along holds the upper interface back, and tail water drifts upstream along the surface.")
     doc.table(arbiter, "arbiter", "The section-5 arbiter. " + caption(_flat(results, arbiter.scene), version))
 
 
