@@ -66,7 +66,11 @@ Near field (section 4, Figures 5-7), at each snapshot, on the same field:
   connected region of it (wet, psi >= 0.5). Not the bore: on a deep tail layer the bore runs ahead of the
   reservoir water (at h1 = 0.058 m, 0.6 s: the bore at 0.99 m, the reservoir water's edge at 0.69 m), and the study
   places the layer of tail water carried onto the surface "upstream of the plunging front";
-- inclination of the line between 10 and 90 % of its depth (same fit);
+- inclination of the line from its lower end to its highest point, between 10 and 90 % of that rise (same fit):
+  past its highest point the line runs back upstream under the tail water carried onto the reservoir water (the
+  surface layer, measured apart), and a fit through that part measured the layer, not the front (a 60 deg front
+  under a 6 mm layer read 149 deg; at 1.25 mm the 0.196 s front read 113 deg against 72 deg at 1.67 mm, once the
+  finer run resolved the layer); as the long channel's shapes are cut at their highest point;
 - tail share of the plunging front: the tail-water share of the water above h1 within h0 behind it;
 - surface layer: the longest run of columns upstream of the plunging front whose top is tail water (psi < 0.5)
   lying on reservoir water, its length and its mean thickness (from the surface down to the highest reservoir
@@ -529,6 +533,8 @@ def near_field(t: float, g: ShareGrid, x_front: float, h0: float, h1: float) -> 
     incl = float("nan")
     if line is not None:
         x, y = resample(*line, 0.25 * g.spacing)
+        top = int(np.argmax(y))
+        x, y = x[: top + 1], y[: top + 1]
         incl = band_slope(x, y, float(y.min()), float(np.ptp(y)), BANDS["whole"])
     plunging = plunging_front(g)
     length, thickness = surface_layer(g, plunging) if math.isfinite(plunging) else (0.0, 0.0)

@@ -814,8 +814,9 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                  "comparisons/interfaces.py and docs/architecture.md.")
     if not near.empty:
         doc.heading("Near-field mixing (the study's section 4)")
-        doc.text("At each snapshot: the inclination from the horizontal of the interface line between "
-                 f"{BANDS['whole'][0]:.0%} and {BANDS['whole'][1]:.0%} of its height (90° = vertical), the "
+        doc.text("At each snapshot: the inclination from the horizontal of the interface line, from its lower "
+                 f"end to its highest point, between {BANDS['whole'][0]:.0%} and {BANDS['whole'][1]:.0%} of that "
+                 "rise (90° = vertical; past its highest point the line runs back under the tail-water layer), the "
                  "tail-water share of the water above h1 within h0 behind the plunging front (the leading edge of "
                  "the reservoir water, which on a deep tail layer the bore runs ahead of), and the thin layer of "
                  "tail water carried onto the surface of the reservoir water upstream of the plunging front (the "

@@ -364,3 +364,24 @@ def test_surface_lag_of_a_column_whose_top_water_is_held_back():
     assert surface_lag(field, db, t) == pytest.approx(-0.6 * (1 - 1 / n), rel=1e-9)
     uniform = field.assign(u=np.where(field.phi > 0, db.u2, 9.0))
     assert surface_lag(uniform, db, t) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_near_field_inclination_is_of_the_front_face_not_the_layer_behind_it():
+    """A plunging front leaning downstream at 60 deg (section-4 scales, smoothed at 2 mm) whose nose is the highest
+    point of the water, with a tail layer 6 mm thick carried back over the reservoir water's surface, which falls
+    upstream from the nose: the psi = 0.5 line climbs the face, then runs back upstream under the layer. The
+    inclination is the face's, 60 deg within 2 deg (a fit over the whole line read 149 deg: the layer)."""
+    cot = 1.0 / math.tan(math.radians(60.0))
+
+    def surface(x):
+        return np.where(x >= 0.52, 0.10, np.where(x >= 0.32, 0.10 - 0.15 * (0.52 - x), 0.07))
+
+    def reservoir(x, y):
+        return (x < 0.5 + y * cot) & ~((x > 0.34) & (y > surface(x) - 0.006))
+    x, y, vol, share = lattice(0.0005, reservoir, length=1.0, depth=0.10)
+    water = np.where(x < 0.5 + y * cot, y < surface(x), np.where(x < 0.62, y < 0.10, y < 0.03))
+    g = share_at(pd.DataFrame(share_table(0.0, share_field(x[water], y[water], vol[water], share[water], 0.002,
+                                                           1.0))), 0.0)
+    line_x, line_y = interface_line(g)
+    assert line_x[-1] < 0.4  # the traced line does run back under the layer
+    assert abs(near_field(0.0, g, 0.9, 0.15, 0.03).inclination_deg - 60.0) < 2.0
