@@ -304,9 +304,8 @@ def mean_interfaces_figure(results: list[RunResult]):
             panels.setdefault((s.name, r.run.solver), []).append((r, mean, shear_layer(mean)))
     if not panels:
         return None
-    keys = sorted(panels, key=lambda k: (k[0], SIMULATED.index(k[1])))
-    scenes = sorted({k[0] for k in keys})
-    solvers = [s for s in SIMULATED if any(k[1] == s for k in keys)]
+    scenes = sorted({k[0] for k in panels})
+    solvers = [s for s in SIMULATED if any(k[1] == s for k in panels)]
     fig, axes = plt.subplots(len(scenes), len(solvers), figsize=(5.5 * len(solvers), 3.6 * len(scenes)),
                              squeeze=False)
     cmap = plt.get_cmap("viridis")
