@@ -416,9 +416,10 @@ def arbiter_table(channel: pd.DataFrame) -> pd.DataFrame:
             row[REGISTRY[solver].label] = f"{value:.3g} at {spacing:g} m ({verdict})"
             finest[solver] = (value, verdict)
         row["answer"] = _answer(quantity, study, finest)
-        lags = {REGISTRY[solver].label: float(g.sort_values("spacing_m").surface_lag_m_s.iloc[0])
-                for solver, g in here.groupby("solver") if "surface_lag_m_s" in g}
-        row["surface_lag_at_finest"] = ", ".join(f"{k} {v:+.2g} m/s" for k, v in lags.items() if np.isfinite(v))
+        if "surface_lag_m_s" in here:
+            lags = {REGISTRY[solver].label: float(g.sort_values("spacing_m").surface_lag_m_s.iloc[0])
+                    for solver, g in here.groupby("solver")}
+            row["surface_lag_at_finest"] = ", ".join(f"{k} {v:+.2g} m/s" for k, v in lags.items() if np.isfinite(v))
         rows.append(row)
     return pd.DataFrame(rows)
 

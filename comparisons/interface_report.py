@@ -14,7 +14,7 @@ import pandas as pd
 
 from comparisons.interfaces import (BANDS, EQUILIBRIUM_TOLERANCE, MEAN_FROM, NORMALISED_TOP, behind_bore_velocity,
                                     contact_speed, equilibrium_time, equivalent_line, equivalent_shape, grid_at,
-                                    interface_line, interface_speed, mean_equivalent_shape, near_field, share_at,
+                                    interface_line, interface_speed, near_field, share_at,
                                     shear_layer, smoothed, surface_lag, uniform_state_window)
 from comparisons.adapters import REGISTRY
 from comparisons.adapters.swe import solution
@@ -136,7 +136,7 @@ def channel_rows(results: list[RunResult]) -> pd.DataFrame:
         t_eq = equilibrium_time(t, [f.span for f in found])
         last = found[-1]
         eq = equivalent_shape(last.t, share_at(r.tables["share"], last.t), s.interface_bed_height)
-        mean = mean_equivalent_shape(r.tables["share"], s.interface_bed_height, MEAN_FROM * last.t)
+        mean = r.mean_interface
         layer = shear_layer(mean) if mean else None
         u = behind_bore_velocity(r.tables["velocity"], swe, s.end_time) if "velocity" in r.tables else math.nan
         study = STUDY_C.get(s.h1, {})
@@ -296,12 +296,8 @@ def mean_interfaces_figure(results: list[RunResult]):
         s = r.run.scene
         if not s.name.startswith("sec5_") or r.run.solver not in SIMULATED or not has_tables(r, "share"):
             continue
-        found = r.interface_shapes
-        if len(found) < 2:
-            continue
-        mean = mean_equivalent_shape(r.tables["share"], s.interface_bed_height, MEAN_FROM * found[-1].t)
-        if mean is not None:
-            panels.setdefault((s.name, r.run.solver), []).append((r, mean, shear_layer(mean)))
+        if r.mean_interface is not None:
+            panels.setdefault((s.name, r.run.solver), []).append((r, r.mean_interface, shear_layer(r.mean_interface)))
     if not panels:
         return None
     scenes = sorted({k[0] for k in panels})

@@ -255,11 +255,16 @@ def shape(t: float, g: ShareGrid, bed_height: float) -> Shape | None:
     return shape_of_line(t, x, y, bed_height, g.smoothing, contact_position(g))
 
 
+def up_to_highest(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A line from its lower end up to its highest point (where it meets the surface); what follows is left out."""
+    top = int(np.argmax(y))
+    return x[: top + 1], y[: top + 1]
+
+
 def shape_of_line(t: float, x: np.ndarray, y: np.ndarray, bed_height: float, smoothing: float,
                   contact_x: float = math.nan) -> Shape | None:
     """The module docstring's definitions applied to a line (x, y) from its lower end, evenly sampled."""
-    top = int(np.argmax(y))
-    x, y = x[: top + 1], y[: top + 1]
+    x, y = up_to_highest(x, y)
     y_bed, y_surface = bed_height, float(y[-1])
     depth = y_surface - y_bed
     if depth <= 2.0 * smoothing:
@@ -467,8 +472,6 @@ def grid_at(field: pd.DataFrame, t: float) -> Grid:
 def surface_lag(field: pd.DataFrame, swe: Solution, t: float) -> float:
     """The surface lag (module docstring) at time t on field.csv; NaN when no wet column lies in the window."""
     g = grid_at(field, t)
-    if g.x.size == 0:
-        return float("nan")
     lo, hi = uniform_state_window(swe, t)
     lags = []
     for c in np.nonzero((g.x >= lo) & (g.x <= hi))[0]:
@@ -528,19 +531,18 @@ def tail_share_front(g: ShareGrid, x_front: float, h0: float, h1: float) -> floa
 
 
 def near_field(t: float, g: ShareGrid, x_front: float, h0: float, h1: float) -> NearField:
-    """The near-field measurements at time t (module docstring); x_front is the bore's, kept beside them."""
+    """The near-field measurements at time t (module docstring); x_front is the bore's, kept beside them. Without
+    reservoir water in the field (plunging front NaN) there is no surface layer and no tail share (NaN)."""
     line = interface_line(g)
     incl = float("nan")
     if line is not None:
-        x, y = resample(*line, 0.25 * g.spacing)
-        top = int(np.argmax(y))
-        x, y = x[: top + 1], y[: top + 1]
+        x, y = up_to_highest(*resample(*line, 0.25 * g.spacing))
         incl = band_slope(x, y, float(y.min()), float(np.ptp(y)), BANDS["whole"])
-    plunging = plunging_front(g)
-    length, thickness = surface_layer(g, plunging) if math.isfinite(plunging) else (0.0, 0.0)
-    share = tail_share_front(g, plunging, h0, h1) if math.isfinite(plunging) else float("nan")
+    plunging = plunging_front(g)  # NaN selects no column in either measurement below
+    length, thickness = surface_layer(g, plunging)
     return NearField(t=float(t), inclination_deg=incl, front_x=float(x_front), plunging_front_x=plunging,
-                     tail_share_front=share, layer_length=length, layer_thickness=thickness)
+                     tail_share_front=tail_share_front(g, plunging, h0, h1), layer_length=length,
+                     layer_thickness=thickness)
 
 
 # --- overturning (sections 3 and 4) -----------------------------------------------------------------------------

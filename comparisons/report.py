@@ -315,7 +315,7 @@ def profile_pair_rows(results: list[RunResult]) -> pd.DataFrame:
     ∫|η_SPH − η_VOF| dx / ∫η_VOF dx on VOF's x (metrics.profile_l1 with VOF as the reference), beside each one's L1
     against SWE at that time where the SWE solution holds (NaN where it does not)."""
     def usable(r: RunResult) -> bool:
-        return _ok(r) and not r.stale and "profiles" in r.tables
+        return _ok(r) and "profiles" in r.tables  # a stale result's status is "stale", not ok
     rows = []
     for sph in (r for r in results if r.run.solver == "sph" and usable(r)):
         vof = next((r for r in results if r.run.solver == "openfoam" and usable(r)

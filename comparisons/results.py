@@ -20,7 +20,7 @@ from comparisons.campaign import Campaign, Run
 from comparisons.contract import OutputError, RunRecord, code_version, read_run
 from comparisons.store import accepted_versions, fallback_waits
 from comparisons.adapters.swe import solution
-from comparisons.interfaces import contact_errors, shapes
+from comparisons.interfaces import MEAN_FROM, contact_errors, mean_equivalent_shape, shapes
 from comparisons.metrics import (front_position_error, front_speed_error, pressure_errors, profile_l1,
                                  reference_front)
 
@@ -72,6 +72,16 @@ class RunResult:
         if "share" not in self.tables:
             return []
         return shapes(self.tables["share"], self.run.scene.interface_bed_height)
+
+    @cached_property
+    def mean_interface(self):
+        """The mean interface over the output times from MEAN_FROM of the last one with an interface on
+        (comparisons.interfaces.mean_equivalent_shape), measured once per result for the case-C table and the
+        mean-interfaces figure; None under two interface times."""
+        found = self.interface_shapes
+        if len(found) < 2:
+            return None
+        return mean_equivalent_shape(self.tables["share"], self.run.scene.interface_bed_height, MEAN_FROM * found[-1].t)
 
     @property
     def resolution(self) -> float:

@@ -332,13 +332,13 @@ def test_shear_layer_fit_recovers_a_known_layer_where_band_fits_follow_its_middl
 
 
 def test_a_straight_interface_is_no_shear_layer_thinner_than_its_depth():
-    """A straight 40 deg interface: the fitted layer is as thick as the mixing zone or more (delta at its bound, the
-    depth), or no layer is found; where one is, its centre slope is within 5 deg of the line's."""
+    """A straight 40 deg interface: the fitted layer is as thick as the fit allows (delta at its bound, the depth:
+    twice the mixing zone), and its centre slope is the line's within 1.5 deg."""
     x, y, vol, share = lattice(0.25, straight(40.0), jitter=0.2)
     table = pd.concat([pd.DataFrame(share_table(t, share_field(x, y, vol, share, L, LENGTH))) for t in (0.0, 1.0)])
     mean = mean_equivalent_shape(table, BED, 0.0)
     fit = shear_layer(mean)
-    assert fit is None or (fit.thickness >= 1.9 * mean.depth and abs(fit.slope_deg - 40.0) < 5.0)
+    assert fit.thickness == pytest.approx(2.0 * mean.depth) and abs(fit.slope_deg - 40.0) < 1.5
 
 
 def test_surface_lag_of_a_column_whose_top_water_is_held_back():
