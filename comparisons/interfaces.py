@@ -72,9 +72,12 @@ Near field (section 4, Figures 5-7), at each snapshot, on the same field:
   under a 6 mm layer read 149 deg; at 1.25 mm the 0.196 s front read 113 deg against 72 deg at 1.67 mm, once the
   finer run resolved the layer); as the long channel's shapes are cut at their highest point;
 - tail share of the plunging front: the tail-water share of the water above h1 within h0 behind it;
-- surface layer: the longest run of columns upstream of the plunging front whose top is tail water (psi < 0.5)
-  lying on reservoir water, its length and its mean thickness (from the surface down to the highest reservoir
-  point).
+- surface layer: the columns upstream of the plunging front whose top is tail water (psi < 0.5) lying on
+  reservoir water; its length from the most upstream of them to the most downstream, its thickness the mean over
+  them (from the surface down to the highest reservoir point). The layer's tip, not its longest unbroken run:
+  where the layer thins to the field's resolution a column's top reads reservoir water, and the coarser the run
+  the more such gaps (at 0.196 s the 1.25, 1.67 and 2.5 mm runs held one, two and three pieces; the longest read
+  57.5, 35 and 25 mm, the tip 57.5, 55 and 52.5 mm upstream of the plunging front).
 Overturning (sections 3 and 4: a front that breaks, a plunging wave that forms), on the same field's water
 (phi >= 0.5): the surface overhangs where, in one column, air lies below water of the main body (the largest
 connected wet region, so that a detached splash does not count), by at least the smoothing length L (two grid
@@ -495,23 +498,20 @@ class NearField:
 
 
 def surface_layer(g: ShareGrid, x_max: float) -> tuple[float, float]:
-    """Longest run of columns with x < x_max whose top wet point is tail water (psi < 0.5) over reservoir
-    water: (its length, its mean tail thickness); (0, 0) when there is none."""
-    wet_grid = g.wet
-    thickness = np.zeros(g.x.size)
+    """The surface layer upstream of x_max (module docstring): (its length from its most upstream column to its
+    most downstream, the mean tail thickness over its columns); (0, 0) when no column has one."""
+    wet_grid, columns, thickness = g.wet, [], []
     for c in np.nonzero(g.x < x_max)[0]:
         wet = np.nonzero(wet_grid[:, c])[0]
         if wet.size == 0 or g.psi[wet[-1], c] >= 0.5:
             continue
         res = wet[g.psi[wet, c] >= 0.5]
         if res.size:
-            thickness[c] = (wet[-1] - res[-1]) * g.spacing
-    best, best_sum, run, run_sum = 0, 0.0, 0, 0.0
-    for th in thickness:
-        run, run_sum = (run + 1, run_sum + th) if th > 0 else (0, 0.0)
-        if run > best:
-            best, best_sum = run, run_sum
-    return best * g.spacing, (best_sum / best if best else 0.0)
+            columns.append(c)
+            thickness.append((wet[-1] - res[-1]) * g.spacing)
+    if not columns:
+        return 0.0, 0.0
+    return (columns[-1] - columns[0] + 1) * g.spacing, float(np.mean(thickness))
 
 
 def plunging_front(g: ShareGrid) -> float:

@@ -6,6 +6,9 @@ the cubic spline's shape over a fixed particle set (the kind of work the solvers
 calibrated cost is its CPU seconds over that time. CPU time, not wall time: on a shared machine another process
 on the same core stretches the wall time (twofold, measured here with a campaign running beside it) but not the
 CPU time, which is what a run's cost is counted in.
+
+The record also names the build that compiled the kernels (comparisons/build.py), which decides a run's last bits
+beside its code.
 """
 from __future__ import annotations
 
@@ -16,6 +19,8 @@ import time
 
 import numpy as np
 from numba import njit
+
+from comparisons.build import build
 
 REFERENCE_POINTS = 2048
 REFERENCE_REPEATS = 5
@@ -61,10 +66,11 @@ def _cpu_model() -> str:
 @functools.lru_cache(maxsize=1)
 def _fixed() -> dict:
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-    return {"cpu": _cpu_model(), "cores": cores, "calibration_s": calibration_seconds()}
+    return {"cpu": _cpu_model(), "cores": cores, "calibration_s": calibration_seconds(), **build()}
 
 
 def machine() -> dict:
-    """CPU model, cores this process may use, Numba threads, and the calibration (timed once per process)."""
+    """CPU model, cores this process may use, Numba threads, the calibration (timed once per process) and the
+    build (`comparisons.build.build`)."""
     import numba
     return {**_fixed(), "threads": numba.get_num_threads()}

@@ -686,14 +686,19 @@ def failure_rows(results: list[RunResult], stability: pd.DataFrame | None) -> pd
 
 
 def _reproduced(scene: str, stability: pd.DataFrame | None) -> str:
-    """The stability suite's last result for the reproduction `scene` ("–" when the failure has none)."""
+    """The stability suite's last result for the reproduction `scene` ("–" when the failure has none): word for word,
+    or not, with the reproduction's own failure (`stability.reproduction_row`)."""
     if not scene:
         return "–"
     rows = pd.DataFrame() if stability is None else stability[(stability.scene == scene)
                                                               & (stability.bound == "reproduces a failure")]
     if rows.empty:
         return "not run yet (`dambreak stability`)"
-    return "reproduced" if bool(rows.ok.iloc[0]) else f"not reproduced ({rows.worst.iloc[0]})"
+    row = rows.iloc[0]
+    if not bool(row.ok):
+        return f"not reproduced ({row.worst})"
+    return f"reproduced, not word for word ({row.reason})" if row.worst == "failed otherwise" else \
+        "reproduced word for word"
 
 
 def failures_section(doc, results: list[RunResult], stability_csv: Path) -> None:

@@ -16,6 +16,7 @@ from pathlib import Path
 import pandas as pd
 
 from comparisons.adapters import REGISTRY
+from comparisons.build import build_label, build_of
 from comparisons.runs import run_scene
 from comparisons.scene import load_scene
 
@@ -40,8 +41,8 @@ CI_SCENES = ("very_coarse", "terms_off", "tall_column", "gate_full_reservoir", "
 # result, and the suite keeps it): scene name -> the paper campaign's stored entry (under results/) whose run the
 # scene repeats, its output schedule cut just after the failure (the study's SPH steps land on every output time,
 # so the schedule up to the failure is the entry's). Only the study's SPH (Lennard-Jones walls) runs them; each one
-# row holds while its run fails with the entry's reason word for word (the same particle, place, value, step and
-# time): a change of the code or of the scheme that moves or removes the failure shows.
+# row (`reproduction_row`) holds while its run fails, and says whether word for word (the same particle, place,
+# value, step and time): a change of the code or of the scheme that removes the failure fails it.
 REPRODUCTIONS = {"stab_plunging_jet_h1_2_study_scheme": "paper/sec5_study/sec5_channel_h1_2/sph",
                  "stab_plunging_jet_h1_3_study_scheme": "paper/sec5_study/sec5_channel_h1_3/sph",
                  "stab_plunging_jet_h1_4_study_scheme": "paper/sec5_study/sec5_channel_h1_4/sph",
@@ -85,15 +86,22 @@ def write_table(table: pd.DataFrame, folder: Path) -> Path:
 
 
 def reproduction_row(scene_name: str, record, results: Path = RESULTS) -> dict:
-    """The row of a scene in REPRODUCTIONS: ok while its run fails with the reason of the stored entry it
-    repeats."""
+    """The row of a scene in REPRODUCTIONS: ok while its run fails, as the stored entry it repeats did; "same
+    failure" when word for word (the same particle, place, value, step and time), "failed otherwise" when not. Word
+    for word cannot be required: the same code compiled for another CPU, by other libraries or from another state
+    of Numba's cache parts in the last bits (comparisons/build.py, comparisons/equivalence.py), and a chaotic flow
+    carries that to another particle and time (the 1 mm near field failed at 0.339 s by clumping in its entry and
+    at 0.283 s by density when repeated)."""
     entry = results / REPRODUCTIONS[scene_name]
     stored = json.loads((entry / "run.json").read_text())
-    return {"scene": scene_name, "solver": "sph", "bound": "reproduces a failure", "worst": record.status,
-            "limit": f"failed as {entry.relative_to(results)}", "why": "the study's scheme failed here in the paper "
-            "campaign: the same particle, place, value, step and time",
-            "ok": stored["status"] == "failed" and (record.status, record.reason) == ("failed", stored["reason"]),
-            "reason": record.reason}
+    exact = (record.status, record.reason) == ("failed", stored["reason"])
+    worst = "same failure" if exact else ("failed otherwise" if record.status == "failed" else record.status)
+    return {"scene": scene_name, "solver": "sph", "bound": "reproduces a failure", "worst": worst,
+            "limit": f"failed as {entry.relative_to(results)}",
+            "why": f"the study's scheme failed here in the paper campaign ({stored['reason']}; "
+                   f"{build_label(build_of(stored.get('machine', {})))}): it must fail; word for word only where "
+                   f"compiled alike",
+            "ok": stored["status"] == "failed" and record.status == "failed", "reason": record.reason}
 
 
 def variants(solver: str, walls: tuple[str, ...] = SPH_WALLS) -> list[tuple[str, dict]]:

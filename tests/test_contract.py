@@ -86,3 +86,26 @@ def test_code_version_follows_the_code_a_run_executes(tmp_path, monkeypatch):
     with open(tmp_path / "comparisons" / "report.py", "a") as f:
         f.write("# probe\n")
     assert (contract.code_version("swe"), contract.code_version("sph")) == (swe_now, before["sph"])
+
+
+def test_a_run_record_names_the_build_that_compiled_its_kernels(tmp_path):
+    """The record's machine names the numeric libraries' versions and the CPU the kernels were built for: the
+    host's, or NUMBA_CPU_NAME's when set (another build gives other last bits: comparisons/build.py)."""
+    import os
+    import subprocess
+    import sys
+
+    import llvmlite
+    import numba
+    import scipy
+    from llvmlite import binding
+
+    from comparisons.build import BUILD_KEYS, build_of
+    record = run_scene(load_scene(SCENES / "exp_koshizuka_oka.toml"), "swe", tmp_path)
+    assert build_of(record.machine) == {"numpy": np.__version__, "scipy": scipy.__version__,
+                                        "numba": numba.__version__, "llvmlite": llvmlite.__version__,
+                                        "cpu_target": numba.config.CPU_NAME or binding.get_host_cpu_name()}
+    assert build_of({k: v for k, v in record.machine.items() if k != BUILD_KEYS[-1]}) is None
+    named = subprocess.run([sys.executable, "-c", "from comparisons.build import build; print(build()['cpu_target'])"],
+                           env={**os.environ, "NUMBA_CPU_NAME": "x86-64"}, capture_output=True, text=True, check=True)
+    assert named.stdout.strip() == "x86-64"

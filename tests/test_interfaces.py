@@ -183,6 +183,25 @@ def test_surface_layer_and_front_share_of_a_known_field():
     assert nf.layer_length == surface_layer(g, nf.plunging_front_x)[0] and abs(nf.layer_length - length) < small
 
 
+def test_a_surface_layer_broken_where_it_thins_is_measured_from_its_tip():
+    """The same 6 mm layer over 0.8-1.0 m with two 5 mm breaks (reservoir water up to the surface, as a thinning
+    layer reads on a coarse field): the field shows the breaks (fewer layer columns than the layer spans), and the
+    layer is still 0.2 m long from its tip (within 2 L) and 6 mm thick; its longest unbroken piece would be 0.07 m."""
+    h0, small = 0.15, 0.002
+
+    def reservoir(x, y):
+        layer = (x > 0.8) & (x < 1.0) & ~((np.abs(x - 0.86) < 0.0025) | (np.abs(x - 0.93) < 0.0025))
+        return ~(layer & (y > h0 - 0.006))
+    x, y, vol, share = lattice(0.0005, reservoir, length=1.0, depth=h0)
+    g = share_at(pd.DataFrame(share_table(0.0, share_field(x, y, vol, share, small, 1.5))), 0.0)
+    top = np.array([w.size > 0 and g.psi[w[-1], c] < 0.5 for c, w in ((c, np.nonzero(g.wet[:, c])[0])
+                                                                   for c in range(g.x.size))])
+    assert top[(g.x > 0.8) & (g.x < 1.0)].sum() * g.spacing < 0.2 - 2 * 0.005 + small  # both breaks in the field
+    assert not top[np.abs(g.x - 0.86) < 0.001].any() and not top[np.abs(g.x - 0.93) < 0.001].any()
+    length, thickness = surface_layer(g, 1.0)
+    assert abs(length - 0.2) < 2 * small and abs(thickness - 0.006) < small
+
+
 def test_on_a_deep_tail_layer_the_near_field_is_measured_behind_the_plunging_front_not_the_bore():
     """Section-4 scales on a deep tail layer: water 0.12 m deep up to a bore at x = 1.0 m, h1 = 0.06 m beyond; the
     reservoir water full depth behind x = 0.7 m with a tail layer 6 mm thick on it over 0.5-0.7 m (smoothed at 2

@@ -164,6 +164,10 @@ def test_a_failure_row_gives_the_guards_time_place_and_cause_and_its_reproductio
     assert row.cause == "density beyond the bound" and row.scheme == "study's scheme" and row.spacing_m == 0.2
     assert (row.reproduction, row.reproduced) == ("stab_plunging_jet_h1_2_study_scheme", "not reproduced (ok)")
     assert row.beside == "sec5: ok"
+    for worst, shown in (("same failure", "reproduced word for word"),
+                         ("failed otherwise", "reproduced, not word for word (density at 4.2 s)")):
+        stability = stability.assign(worst=worst, ok=True, reason="density at 4.2 s")
+        assert failure_rows([failed], stability).reproduced.iloc[0] == shown
     clump = _result("sec4", "sec4_mixing_h1_0.030", "sph", "failed", dt=2e-5, **STUDY, reason=(
         "particles clump: particle 27508 at (0.8686, 0.05549) m has a neighbour 0.00886 dr away (bound 0.01 dr) "
         "at step 22192, t = 0.442424 s"))

@@ -104,25 +104,29 @@ def test_a_reproduction_repeats_the_steps_of_its_stored_failure(name):
     assert float(f"{samples[-2]:.6g}") <= failed_at < scene.end_time  # the first sample after it; t has 6 digits
 
 
-def test_a_reproduction_holds_only_for_its_stored_failure_word_for_word(tmp_path):
-    """The row holds for the stored reason; one step later, another particle, or a run that ends ok, it fails."""
+def test_a_reproduction_holds_while_its_run_fails_and_says_whether_word_for_word():
+    """The stored reason gives "same failure"; one step later or another particle (as a run compiled otherwise
+    fails) still holds the row, as "failed otherwise"; a run that ends ok fails it."""
     name = sorted(REPRODUCTIONS)[0]
     reason = json.loads((RESULTS / REPRODUCTIONS[name] / "run.json").read_text())["reason"]
     step = re.search(r"at step (\d+)", reason).group(1)
-    assert reproduction_row(name, SimpleNamespace(status="failed", reason=reason))["ok"]
-    for status, other in (("failed", reason.replace(f"step {step}", f"step {int(step) + 1}")),
-                          ("failed", reason.replace("particle ", "particle 1", 1)), ("ok", "")):
-        assert not reproduction_row(name, SimpleNamespace(status=status, reason=other))["ok"]
+    row = reproduction_row(name, SimpleNamespace(status="failed", reason=reason))
+    assert (row["worst"], row["ok"]) == ("same failure", True) and reason in row["why"]
+    for other in (reason.replace(f"step {step}", f"step {int(step) + 1}"),
+                  reason.replace("particle ", "particle 1", 1)):
+        assert {k: reproduction_row(name, SimpleNamespace(status="failed", reason=other))[k]
+                for k in ("worst", "ok")} == {"worst": "failed otherwise", "ok": True}
+    assert not reproduction_row(name, SimpleNamespace(status="ok", reason=""))["ok"]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(REPRODUCTIONS))
 def test_the_failure_of_the_study_scheme_at_its_resolution_reproduces(tmp_path, name):
     """Each failure of the study's scheme that the paper campaign stored reproduces in its hard scene: the suite
-    runs it once (the study's SPH only) and its one row holds because it fails with the stored reason."""
+    runs it once (the study's SPH only) and its one row holds because it fails (`reproduction_row`)."""
     table = run_suite([_reproduction_file(name)], out=tmp_path)
     [row] = table.itertuples()
-    assert (row.bound, row.worst) == ("reproduces a failure", "failed")
+    assert row.bound == "reproduces a failure" and row.worst in ("same failure", "failed otherwise")
     assert row.ok, row.reason
 
 
