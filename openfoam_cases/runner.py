@@ -280,10 +280,20 @@ def _field_complete(path: Path) -> bool:
     return False
 
 
+def _written_in_full(folder: Path, fields: tuple[str, ...]) -> bool:
+    """A written time folder holding uniform/time and each of `fields`, with every field file in it (those and
+    any other: interFoam also reads back alphaPhi0.water, MULES's flux, when it is there) ending with its closing
+    comment. A killed run's last write can be cut short in any of its files: a truncated alphaPhi0.water stopped
+    a restart at 0.61 s ("Bad token - could not get scalar value")."""
+    written = {p.name.removesuffix(".gz") for p in folder.iterdir() if p.is_file()} if folder.is_dir() else set()
+    return (any((folder / "uniform" / t).is_file() for t in ("time", "time.gz"))
+            and all(_field_complete(folder / f) for f in set(fields) | written))
+
+
 def last_complete_time(case: DamBreakCase, folder: Path, ranks: int, among=None) -> str | None:
-    """The latest written time after 0 (of `among`, when given) that every root holds in full: each restart field
-    ending with its closing comment, and uniform/time. Looked at from the latest back, so that a long run's
-    earlier writes are not read."""
+    """The latest written time after 0 (of `among`, when given) that every root holds in full
+    (`_written_in_full`: the restart fields and every other field written there). Looked at from the latest back,
+    so that a long run's earlier writes are not read."""
     fields = RESTART_FIELDS + (TRACERS if case.tracer else ())
     roots = _roots(folder, ranks)
     common = set(_time_folders(roots[0]))
@@ -291,8 +301,7 @@ def last_complete_time(case: DamBreakCase, folder: Path, ranks: int, among=None)
         common &= set(_time_folders(root))
     for name in sorted((n for n in common if float(n) > 0 and (among is None or n in among)), key=float,
                        reverse=True):
-        if all(any((root / name / "uniform" / t).is_file() for t in ("time", "time.gz"))
-               and all(_field_complete(root / name / f) for f in fields) for root in roots):
+        if all(_written_in_full(root / name, fields) for root in roots):
             return name
     return None
 

@@ -321,13 +321,14 @@ def test_a_killed_campaign_resumes_its_vof_run_from_the_last_write_to_the_uninte
     model = CostModel.fitted(ROOT / "results", 0.05)  # the committed store's fit: any will do
     [vof] = [e for e in status(load_campaign(path), store, model, out) if e.run.solver == "openfoam"]
     done = 1.0 - vof.estimate_s / model.cpu_seconds(vof.run)  # what is left is what the resume does not redo
-    assert 0.6 < done < 1.0 and f"resumes from {done:.0%} done" in vof.detail
+    # past 0.5: the kill may cut short the write past 0.6, and the run goes back to the one before
+    assert 0.5 < done < 1.0 and f"resumes from {done:.0%} done" in vof.detail
     resumed = {o.run.solver: o for o in validate(load_campaign(path), out, store=store, jobs=2, progress=False)}
     straight = {o.run.solver: o for o in validate(load_campaign(path), tmp_path / "runs2", store=tmp_path / "store2",
                                                    jobs=2, progress=False)}
     record = resumed["openfoam"].record
     assert record.status == "ok" and not resumed["openfoam"].cached, record.reason
-    assert len(record.notes["resumed_at"]) == 1 and 0.6 < record.notes["resumed_at"][0] < 1.0
+    assert len(record.notes["resumed_at"]) == 1 and 0.5 < record.notes["resumed_at"][0] < 1.0
     assert record.steps == straight["openfoam"].record.steps
     writes = json.loads((case / "progress.json").read_text())["writes"]
     wall_before, cpu_before = next(v for k, v in writes.items() if float(k) == record.notes["resumed_at"][0])

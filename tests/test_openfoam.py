@@ -361,8 +361,8 @@ def test_a_killed_solver_ends_the_run_as_failed(tmp_path):
 @foam
 @pytest.mark.parametrize("ranks", [1, 2])
 def test_a_stopped_run_resumes_from_its_last_complete_write_to_the_uninterrupted_fields(dry_runs, tmp_path, ranks):
-    """Killed in its second segment, a run continues from its last complete written time (a field cut short there
-    sends it one write further back) to the uninterrupted run's written fields, to the 10 digits a restart reads,
+    """Killed in its second segment, a run continues from its last complete written time (a field cut short there,
+    a restart field or MULES's alphaPhi0.water, sends it one write further back) to the uninterrupted run's written fields, to the 10 digits a restart reads,
     in as many steps; its seconds add the killed call's up to that write. Another case's folder is refused."""
     case, (serial, res1), (parallel, res2) = dry_runs
     reference, fields = (serial, res1) if ranks == 1 else (parallel, res2)
@@ -384,10 +384,15 @@ def test_a_stopped_run_resumes_from_its_last_complete_write_to_the_uninterrupted
     written = sorted((d.name for d in (folder if ranks == 1 else folder / "processor0").glob("0.*")), key=float)
     written = written[: written.index(last_complete_time(case, folder, ranks)) + 1]
     assert resume_problem(replace(case, h0=0.9), folder) == "the case in the folder was written for other parameters"
-    if ranks == 1:  # the last write cut short: the run goes back one more
-        last = folder / written[-1] / "U.gz"
-        last.write_bytes(last.read_bytes()[:-20])
-        assert last_complete_time(case, folder, ranks) == written[-2]
+    if ranks == 1:  # the last write cut short, in a restart field or in any other: the run goes back one more
+        for name in ("U.gz", "alphaPhi0.water.gz"):
+            last = folder / written[-1] / name
+            assert last.is_file()
+            whole = last.read_bytes()
+            last.write_bytes(whole[:-20])
+            assert last_complete_time(case, folder, ranks) == written[-2]
+            last.write_bytes(whole)
+        last.write_bytes(whole[:-20])
         written = written[:-1]
     assert resume_problem(case, folder) == ""
     resumed = run_case(case, folder, progress=False, resume=True)  # on the ranks it was decomposed for
