@@ -128,7 +128,7 @@ class RunRecord:
     parameters: dict = field(default_factory=dict)
     effects: list = field(default_factory=list)
     wall_s: float = 0.0
-    cpu_s: float = 0.0
+    cpu_s: float = 0.0  # over all segments, less Numba's compiling in the last (notes.compile_s, comparisons.runs)
     machine: dict = field(default_factory=dict)  # CPU model, cores, threads, calibration_s (comparisons.machine)
     steps: int = 0
     dof: int = 0

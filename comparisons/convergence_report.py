@@ -503,7 +503,10 @@ def convergence_sections(doc, results: list[RunResult], version: str) -> None:
              "scenes scaled to one: scaling by domain and simulated time would assume the law being measured, "
              "and activity tracking makes the integrated area change with time. A fixed step gives b near −3 "
              "(particles or cells ~ d^−2, steps ~ d^−1); scatter_factor: the residuals' spread as a factor on "
-             "the CPU time.")
+             "the CPU time. The CPU seconds leave out Numba's compiling (compile_s in the runs table; entries "
+             "without it include a few seconds of it, which weigh only in runs of seconds). Small SPH runs "
+             "(under 10 000 particles) run on one thread: on two, their CPU time nearly doubles and waits on a "
+             "busy machine stretched it severalfold (history.json of such entries keeps those earlier costs).")
     laws_cap = caption(_flat(results, {law.scene for law in laws.values()}), version)
     doc.figure(cost_figure(laws), "cost_laws", "Measured CPU seconds and the fitted cost laws; dotted: continued "
                "to the study's 0.1 m for the section-3 cases. Points of different machines are mixed in CPU "

@@ -352,6 +352,7 @@ def execute(run: Run, out: Path, store: Path, threads: int, event_key: str,
     from distributed import get_worker
     with contextlib.suppress(ValueError):  # not in a Dask worker (direct call)
         get_worker().log_event(EVENTS, {"key": event_key, "state": "started", "time": time.time()})
+    threads = run_threads(run, threads)
     if threads:
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     folder, entry = run.folder(out), run.folder(store)
@@ -370,6 +371,20 @@ def execute(run: Run, out: Path, store: Path, threads: int, event_key: str,
                 contextlib.redirect_stderr(log):
             record = run_scene(run.scene, run.solver, Path(out) / run.campaign / run.tier, options)
         return record, False, _stored(run, folder, entry)
+
+
+SERIAL_BELOW_PARTICLES = 10_000  # an SPH run with fewer particles runs on one Numba thread
+
+
+def run_threads(run: Run, threads: int) -> int:
+    """The Numba threads (VOF: MPI ranks) a run gets of its worker's `threads` (0: the worker's own): one for an
+    SPH run of fewer than SERIAL_BELOW_PARTICLES particles. Its serial parts (wall-particle pressures, the
+    Python step loop) and the threads' waits then weigh as much as the pair loop they share: a second thread
+    nearly doubles its CPU time for a few per cent of wall time (measured on the h0/80 Martin & Moyce run), and
+    waits on a busy machine inflate it severalfold, which would put noise into the cost laws."""
+    if run.solver == "sph" and REGISTRY["sph"].estimate(run.scene).dof < SERIAL_BELOW_PARTICLES:
+        return 1
+    return threads
 
 
 def _stored(run: Run, folder: Path, entry: Path) -> str:
@@ -587,13 +602,14 @@ def _run_round(campaign: Campaign, todo: list[Run], out: Path, store: Path, jobs
     model = CostModel.fitted(store, calibration_seconds()).scaled(campaign, store)
     threads = worker_threads(jobs)
     left = {r.label: left_share(r, out) for r in todo}
-    seconds = {r.label: model.cpu_seconds(r) * left[r.label] / threads for r in todo}
+    seconds = {r.label: model.cpu_seconds(r) * left[r.label] / run_threads(r, threads) for r in todo}
     with dask_client(jobs, scheduler) as client:
         workers = sum(client.nthreads().values()) or jobs
         chosen = plan(todo, seconds, workers, budget_s, frozenset(k for k, v in left.items() if v < 1.0), segments)
         for run in todo:
             if run not in chosen:
-                outcomes[run.label] = ValidatedRun(run, None, False, estimate_s=seconds[run.label] * threads)
+                outcomes[run.label] = ValidatedRun(run, None, False,
+                                                   estimate_s=seconds[run.label] * run_threads(run, threads))
         keys = {f"{EVENTS}-{r.label}-{uuid.uuid4().hex[:8]}": r for r in chosen}
         bar = Progress(keys, workers, progress, seconds)
         client.subscribe_topic(EVENTS, lambda event: bar.start(event[1]["key"], event[1]["time"]))

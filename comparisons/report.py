@@ -67,9 +67,14 @@ def settings_text(r: RunResult) -> str:
     return f"{r.run.solver}: " + (", ".join(diff) or "defaults")
 
 
-def caption(results: list[RunResult], version: str, settings: bool = True) -> str:
-    """Scene files, tiers with their overrides, solver settings and code version of a group of runs."""
+def caption(results: list[RunResult], version: str, settings: bool = True, full: bool = False) -> str:
+    """Scene files, tiers with their overrides, solver settings and code version of a group of runs. A group of
+    several scenes names its tiers only, unless `full`: their overrides and settings differ per scene and are in
+    the runs table (one line of every tier's overrides under each figure reads as noise, not provenance)."""
     files = ", ".join(sorted({rel(r.run.scene.path) for r in results}))
+    if not full and len({r.run.scene.path for r in results}) > 1:
+        tiers = ", ".join(sorted({r.run.tier for r in results}))
+        return f"Scene {files}; tiers {tiers} (each run's overrides and settings: the runs table); code {version}."
     tiers = "; ".join(sorted({f"tier {r.run.tier} ({overrides_text(r.run)})" for r in results}))
     solvers = " | ".join(dict.fromkeys(settings_text(r) for r in results))
     return f"Scene {files}; {tiers}; " + (f"settings {solvers}; " if settings else "") + f"code {version}."
@@ -491,6 +496,7 @@ def runs_table(results: list[RunResult], version: str) -> pd.DataFrame:
         "tier": r.run.tier, "scene": r.run.scene.name, "solver": r.run.solver, "status": r.status,
         "reason": _why(r),
         "wall_s": r.record.wall_s if r.record else np.nan, "cpu_s": r.record.cpu_s if r.record else np.nan,
+        "compile_s": r.record.notes.get("compile_s", np.nan) if r.record else np.nan,
         "steps": r.record.steps if r.record else np.nan, "dof": r.record.dof if r.record else np.nan,
         "active_share": _active_share(r),
         "machine": r.record.machine.get("cpu", "") if r.record else "",
@@ -674,10 +680,12 @@ def write_report(campaign: Campaign, store: str | Path = "results", reports: str
 
     doc.heading("Runs")
     doc.table(runs_table(results, version), "runs", "Every run of the campaign; runs.csv also lists every "
-              "solver setting (parameters). active_share: the share of the particle-steps an SPH run with activity "
-              "tracking computed (sph.activity). " + caption(results, version),
-              show=["tier", "scene", "solver", "status", "wall_s", "cpu_s", "calibrated_cost", "steps", "dof",
-                    "active_share", "machine", "code_version", "settings", "reason"])
+              "solver setting (parameters). cpu_s leaves out Numba's compiling of the kernels, compile_s (once "
+              "per process; '–': recorded before it was measured, and then in cpu_s). active_share: the share of "
+              "the particle-steps an SPH run with activity tracking computed (sph.activity). "
+              + caption(results, version, full=True),
+              show=["tier", "scene", "solver", "status", "wall_s", "cpu_s", "compile_s", "calibrated_cost", "steps",
+                    "dof", "active_share", "machine", "code_version", "settings", "reason"])
     (folder / "index.md").write_text(doc.markdown())
     (folder / "index.html").write_text(doc.html())
     return (folder / "index.html").resolve()

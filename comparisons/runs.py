@@ -1,6 +1,7 @@
 """Run one scene through one solver: not-applicable checks, timing, and the common output files."""
 from __future__ import annotations
 
+import contextlib
 import resource
 import time
 import traceback
@@ -23,6 +24,32 @@ def _cpu_seconds() -> float:
     own = resource.getrusage(resource.RUSAGE_SELF)
     kids = resource.getrusage(resource.RUSAGE_CHILDREN)
     return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+@contextlib.contextmanager
+def compile_clock():
+    """While open, count the CPU seconds that the calling thread spends inside Numba's outermost compile events
+    ("numba:compile", cache loads included) in the yielded clock's `seconds`: the one-off cost of compiling a
+    solver's kernels in a fresh process, which a run's cost leaves out (a few seconds: the whole cost of a small
+    run, and paid only by the first run in a process of each set of SPH switches)."""
+    from numba.core import event  # here: numba loads only for a run
+
+    class Clock(event.Listener):
+        def __init__(self):
+            self.seconds, self._depth, self._start = 0.0, 0, 0.0
+
+        def on_start(self, ev) -> None:
+            if self._depth == 0:
+                self._start = time.thread_time()
+            self._depth += 1
+
+        def on_end(self, ev) -> None:
+            self._depth -= 1
+            if self._depth == 0:
+                self.seconds += time.thread_time() - self._start
+
+    with event.install_listener("numba:compile", Clock()) as clock:
+        yield clock
 
 
 def run_folder(scene: Scene, solver: str, out: Path) -> Path:
@@ -58,7 +85,8 @@ def run_scene(scene: Scene, solver: str, out: Path = Path("runs"), options: RunO
     earlier = (0.0, 0.0)
     interrupted = False
     try:
-        output = adapter.run(scene, folder, options)
+        with compile_clock() as compiling:
+            output = adapter.run(scene, folder, options)
         tables, artifacts, earlier = output.tables, output.artifacts, (output.earlier_wall_s, output.earlier_cpu_s)
         record.solver_version = output.solver_version or record.solver_version
         record.notes = output.notes.as_dict()
@@ -74,7 +102,8 @@ def run_scene(scene: Scene, solver: str, out: Path = Path("runs"), options: RunO
         record.notes["traceback"] = traceback.format_exc()
         tables, artifacts = {}, ()
     record.wall_s = time.perf_counter() - wall0 + earlier[0]  # a resumed run: over all its segments
-    record.cpu_s = _cpu_seconds() - cpu0 + earlier[1]
+    record.cpu_s = _cpu_seconds() - cpu0 - compiling.seconds + earlier[1]  # this segment's compiling left out
+    record.notes["compile_s"] = compiling.seconds
     write_run(folder, record, tables, artifacts)
     if interrupted or record.reason.startswith("interrupted"):  # recorded; now stop whoever called
         raise KeyboardInterrupt(f"{folder}: {record.reason}")

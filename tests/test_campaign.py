@@ -12,7 +12,9 @@ import numpy as np
 import pytest
 
 from comparisons.campaign import CampaignError, Run, load_campaign
-from comparisons.execution import MIN_SEGMENT_S, CostModel, plan, status, validate
+from comparisons.adapters import REGISTRY
+from comparisons.execution import (MIN_SEGMENT_S, SERIAL_BELOW_PARTICLES, CostModel, plan, run_threads, status,
+                                     validate)
 from comparisons.check import checks
 from comparisons.cli import main
 from comparisons.contract import RunRecord, read_run, write_run
@@ -413,3 +415,15 @@ def test_validate_runs_only_the_tiers_and_scenes_asked_for(tmp_path, capsys):
         main(["validate", str(path), "--out", str(out), "--tier", "c"])
     with pytest.raises(SystemExit, match=r"--scene other: .*has no such scene \(its scenes: tiny\)"):
         main(["validate", str(path), "--out", str(out), "--scene", "other"])
+
+
+def test_a_small_sph_run_gets_one_thread_and_a_large_one_its_workers(tmp_path):
+    """Below SERIAL_BELOW_PARTICLES an SPH run's second thread costs CPU time it does not save in wall time
+    (comparisons.execution.run_threads); VOF keeps its ranks."""
+    text = ('scenes = ["TINY"]\nsolvers = ["swe", "sph", "openfoam"]\n[tiers.small]\nsph = { dr = 0.02 }\n'
+            'openfoam = { cell = 0.02 }\n[tiers.large]\nsph = { dr = 0.002 }\nopenfoam = { cell = 0.01 }\n')
+    runs = {(r.tier, r.solver): r for r in load_campaign(write_campaign(tmp_path, text)).runs}
+    small, large = runs["small", "sph"], runs["large", "sph"]
+    particles = [REGISTRY["sph"].estimate(r.scene).dof for r in (small, large)]
+    assert particles[0] < SERIAL_BELOW_PARTICLES < particles[1]
+    assert (run_threads(small, 2), run_threads(large, 2), run_threads(runs["small", "openfoam"], 2)) == (1, 2, 2)

@@ -109,3 +109,25 @@ def test_a_run_record_names_the_build_that_compiled_its_kernels(tmp_path):
     named = subprocess.run([sys.executable, "-c", "from comparisons.build import build; print(build()['cpu_target'])"],
                            env={**os.environ, "NUMBA_CPU_NAME": "x86-64"}, capture_output=True, text=True, check=True)
     assert named.stdout.strip() == "x86-64"
+
+
+def test_the_compile_clock_counts_numba_compiling_once():
+    """A run's cost leaves out the compiling of its kernels (comparisons.runs.compile_clock): a kernel compiled
+    under the clock counts its compiling CPU time; the same kernel called again under a second clock counts none."""
+    from numba import njit
+
+    from comparisons.runs import compile_clock
+
+    def ramp_sum(n):
+        total = 0.0
+        for i in range(n):
+            total += i * 0.5
+        return total
+
+    with compile_clock() as first:
+        kernel = njit(ramp_sum)
+        assert kernel(10) == 22.5
+    with compile_clock() as second:
+        assert kernel(4) == 3.0
+    assert first.seconds > 0.005  # LLVM takes milliseconds for even this loop
+    assert second.seconds == 0.0
