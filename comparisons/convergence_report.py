@@ -61,12 +61,14 @@ def richardson(h, f) -> dict:
     GCI = 1.25 |f1 - f2| / (r21^p - 1), r21 = h2/h1, in f's units (Roache 1994, J. Fluids Eng. 116, 405; the
     absolute form of Celik et al. 2008's GCI_fine); the convergence ratio R = e21/e32 = (f2 - f1)/(f3 - f2);
     and the verdict: asymptotic when 0 < R < 1 (monotone convergence) and p is finite, else not asymptotic
-    (oscillating: R < 0; diverging: R >= 1; or no order)."""
+    (oscillating: R < 0; diverging: R >= 1; or no order); finest_change = |f1 - f2| / |f1|, what the last
+    refinement moved the value by (an oscillation of 0.1 % is settled, one of 10 % is not)."""
     (h1, f1), (h2, f2), (h3, f3) = sorted(zip(h, f))[:3]
     p, f_ext = observed_order([h1, h2, h3], [f1, f2, f3])
     e21, e32 = f2 - f1, f3 - f2
     ratio = e21 / e32 if e32 else math.nan
     gci = SAFETY * abs(e21) / ((h2 / h1) ** p - 1) if np.isfinite(p) else math.nan
+    change = abs(e21) / abs(f1) if f1 else math.nan
     if not np.isfinite(p):  # also where two of the values are equal
         verdict = "not asymptotic (no observed order)"
     elif ratio < 0:
@@ -75,7 +77,7 @@ def richardson(h, f) -> dict:
         verdict = "not asymptotic (diverging)"
     else:
         verdict = "asymptotic"
-    return {"p": p, "f_ext": f_ext, "gci": gci, "R": ratio, "verdict": verdict}
+    return {"p": p, "f_ext": f_ext, "gci": gci, "R": ratio, "verdict": verdict, "finest_change": change}
 
 
 @dataclass(frozen=True)
@@ -457,7 +459,9 @@ def convergence_sections(doc, results: list[RunResult], version: str) -> None:
              "the finest value, in the quantity's units (Roache 1994), and the convergence ratio "
              "R = (f2 − f1)/(f3 − f2). Asymptotic: 0 < R < 1 and a finite p, the condition for f_ext and the GCI "
              "to mean anything (it does not prove the levels are in the asymptotic range); R < 0 is oscillating, "
-             "R ≥ 1 diverging. error_order: the least-squares slope of ln(error) against ln(spacing) over all "
+             "R ≥ 1 diverging; finest_change = |f1 − f2|/|f1|, what the last refinement moved the value by "
+             "(an oscillation of a few tenths of a per cent is settled whatever its sign). error_order: the "
+             "least-squares slope of ln(error) against ln(spacing) over all "
              "levels with its standard error, for the quantities with an external reference (the front speed's "
              "relative error against the scene's reference, the front-position error, the profile L1 against "
              "SWE); against an experiment or SWE the error tends to the model's own error, not to zero, so a slope "
@@ -465,7 +469,7 @@ def convergence_sections(doc, results: list[RunResult], version: str) -> None:
              "the long-channel (section-5) table below.")
     doc.table(conv, "convergence", "Convergence of every quantity measured at three or more spacings. " + cap,
               show=["scene", "solver", "quantity", "spacings_m", "values", "cpu_s", "p", "f_ext", "gci", "R",
-                    "verdict", "error_order", "error_order_se"])
+                    "verdict", "finest_change", "error_order", "error_order_se"])
 
     errs = error_rows(subset, version)
     decision = decision_table(errs, scenes)

@@ -42,6 +42,7 @@ def test_second_order_quantity_extrapolates_to_its_limit_within_its_gci(h):
 def test_sequences_that_do_not_converge_monotonically_are_not_asymptotic(f, verdict):
     out = richardson([0.1, 0.2, 0.4], f)
     assert out["verdict"] == verdict
+    assert out["finest_change"] == pytest.approx(abs(f[1] - f[0]) / f[0])  # what the last refinement moved
     if verdict.endswith("(diverging)"):
         assert out["R"] == pytest.approx(2.0)
 
