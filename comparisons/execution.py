@@ -602,14 +602,14 @@ def _run_round(campaign: Campaign, todo: list[Run], out: Path, store: Path, jobs
     model = CostModel.fitted(store, calibration_seconds()).scaled(campaign, store)
     threads = worker_threads(jobs)
     left = {r.label: left_share(r, out) for r in todo}
-    seconds = {r.label: model.cpu_seconds(r) * left[r.label] / run_threads(r, threads) for r in todo}
+    own = {r.label: run_threads(r, threads) for r in todo}
+    seconds = {r.label: model.cpu_seconds(r) * left[r.label] / own[r.label] for r in todo}
     with dask_client(jobs, scheduler) as client:
         workers = sum(client.nthreads().values()) or jobs
         chosen = plan(todo, seconds, workers, budget_s, frozenset(k for k, v in left.items() if v < 1.0), segments)
         for run in todo:
             if run not in chosen:
-                outcomes[run.label] = ValidatedRun(run, None, False,
-                                                   estimate_s=seconds[run.label] * run_threads(run, threads))
+                outcomes[run.label] = ValidatedRun(run, None, False, estimate_s=seconds[run.label] * own[run.label])
         keys = {f"{EVENTS}-{r.label}-{uuid.uuid4().hex[:8]}": r for r in chosen}
         bar = Progress(keys, workers, progress, seconds)
         client.subscribe_topic(EVENTS, lambda event: bar.start(event[1]["key"], event[1]["time"]))

@@ -355,24 +355,6 @@ def resume_point(case: DamBreakCase, folder: str | os.PathLike) -> float | None:
     return None if isinstance(found, str) else float(found[0])
 
 
-def time_digits(name: str) -> int:
-    """The significant digits of a written time's folder name ("2.46153846153846": 15)."""
-    mantissa = name.lower().split("e")[0].lstrip("+-").replace(".", "")
-    return len(mantissa.lstrip("0")) or 1
-
-
-def _keep_time_names(folder: Path, name: str) -> None:
-    """Raise system/controlDict's timePrecision to the digits of the time folder `name` a resumed run starts
-    from. interFoam widens timePrecision as a run goes when its time names would collide (a write interval of
-    7.6 s / 99 reached 15 digits by 2.46 s), but a restart reads the case's own 10 again and looks for the fields
-    in a folder of that rounded name ("cannot find file 2.461538462/p_rgh")."""
-    control = folder / "system" / "controlDict"
-    text = control.read_text()
-    current = re.search(r"^timePrecision\s+(\d+);", text, flags=re.M)
-    if current and int(current.group(1)) < time_digits(name):
-        control.write_text(text[:current.start(1)] + str(time_digits(name)) + text[current.end(1):])
-
-
 def _discard_after(folder: Path, ranks: int, latest: str) -> None:
     """Remove what a stopped run wrote after the written time `latest`: later time folders, the probe output of
     segments that started there or later, and the log's later steps (moved to log.interFoam.discarded)."""
@@ -436,7 +418,6 @@ def run_case(case: DamBreakCase, folder: str | os.PathLike, *, ranks: int | None
         result.earlier_wall_s, result.earlier_cpu_s = state["writes"][name]
         result.resumed_at = [*state.get("resumed_at", []), latest]
         _discard_after(folder, ranks, name)
-        _keep_time_names(folder, name)
         state["writes"] = {n: v for n, v in state["writes"].items() if float(n) <= latest}
     else:
         write_case(case, folder)

@@ -457,21 +457,3 @@ def test_multiphase_scene_fails_with_a_clear_message(tmp_path):
     scene_file.write_text(WET_SCENE + 'interface = "multiphase"\n')
     record = run_scene(load_scene(scene_file), "openfoam", tmp_path / "out", RunOptions(progress=False))
     assert record.status == "failed" and "multiphaseInterFoam case is not built" in record.reason
-
-
-def test_a_resume_keeps_the_digits_of_the_time_it_restarts_from(tmp_path):
-    """interFoam widens timePrecision while it runs when time names would collide (the paper's 0.1 m deep wet bed
-    wrote 2.46153846153846 at 15 digits), but a restart reads the case's 10 and looked for 2.461538462/p_rgh: the
-    resume raises the case's timePrecision to the restart folder's digits, and never lowers it."""
-    from openfoam_cases.runner import _keep_time_names, time_digits
-    write_case(DamBreakCase(L, H, GATE, H0, 0.0, 3.0, samples=60, settings=FoamSettings(cell=CELL)), tmp_path)
-    control = tmp_path / "system" / "controlDict"
-    precision = lambda: int(next(line for line in control.read_text().splitlines()
-                                 if line.startswith("timePrecision")).split()[1].rstrip(";"))
-    assert precision() == 10
-    _keep_time_names(tmp_path, "0.05")
-    assert precision() == 10
-    _keep_time_names(tmp_path, "2.46153846153846")
-    assert precision() == time_digits("2.46153846153846") == 15
-    _keep_time_names(tmp_path, "2.4615384615")
-    assert precision() == 15
