@@ -246,8 +246,13 @@ def _block_mesh(case: DamBreakCase) -> dict:
     }
 
 
-def control_dict(case: DamBreakCase, start: float, end: float, interval: float) -> dict:
-    """controlDict of the segment start..end (restarting from the latest written time)."""
+TIME_PRECISION = 10  # digits of a time folder's name; interFoam widens it by itself when names would collide
+
+
+def control_dict(case: DamBreakCase, start: float, end: float, interval: float,
+                 time_precision: int = TIME_PRECISION) -> dict:
+    """controlDict of the segment start..end (restarting from the latest written time, whose folder name has at
+    most `time_precision` significant digits)."""
     s = case.settings
     entries = {
         "application": "interFoam",
@@ -263,7 +268,7 @@ def control_dict(case: DamBreakCase, start: float, end: float, interval: float) 
         "writePrecision": 10,
         "writeCompression": True,
         "timeFormat": "general",
-        "timePrecision": 10,
+        "timePrecision": time_precision,
         "runTimeModifiable": False,
         "adjustTimeStep": case.fixed_dt is None,
         "maxCo": s.max_co,
@@ -297,8 +302,10 @@ def control_dict(case: DamBreakCase, start: float, end: float, interval: float) 
     return entries
 
 
-def write_control(case: DamBreakCase, folder: Path, start: float, end: float, interval: float) -> None:
-    _write(Path(folder) / "system" / "controlDict", "dictionary", control_dict(case, start, end, interval))
+def write_control(case: DamBreakCase, folder: Path, start: float, end: float, interval: float,
+                  time_precision: int = TIME_PRECISION) -> None:
+    _write(Path(folder) / "system" / "controlDict", "dictionary",
+           control_dict(case, start, end, interval, time_precision))
 
 
 def _fv_schemes(case: DamBreakCase) -> dict:

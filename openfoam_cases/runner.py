@@ -35,7 +35,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from openfoam_cases.case import TRACERS, DamBreakCase, write_case, write_control
+from openfoam_cases.case import TIME_PRECISION, TRACERS, DamBreakCase, write_case, write_control
 
 INSTALL_HINT = ("install OpenFOAM (Debian 12 / Ubuntu: `sudo apt-get install openfoam`, which gives v1912, "
                 "or `make openfoam`) or put the folder holding interFoam on PATH")
@@ -268,6 +268,14 @@ def _time_folders(root: Path) -> dict[str, float]:
     return out
 
 
+def restart_precision(name: str) -> int:
+    """The timePrecision that names the time folder `name` (its significant digits; at least the case's
+    TIME_PRECISION). interFoam widens timePrecision as it runs when two time names would collide, and its own
+    search for a restart folder's digits stops where two renderings agree (2.46153846153846 reads the same at 17
+    and 18 digits), so a restart from such a folder must be told them."""
+    return max(TIME_PRECISION, len(name.split("e")[0].replace(".", "").lstrip("-0")))
+
+
 def _field_complete(path: Path) -> bool:
     """A written field file (compressed or not) that ends with OpenFOAM's closing comment."""
     for candidate in (path, path.with_name(path.name + ".gz")):
@@ -482,7 +490,8 @@ def run_case(case: DamBreakCase, folder: str | os.PathLike, *, ranks: int | None
         for start, end, interval in case.segments():
             if end <= latest * (1 + 1e-12):
                 continue  # written before the run stopped
-            write_control(case, folder, max(start, latest), end, interval)
+            restart = max(_time_folders(_roots(folder, ranks)[0]).items(), key=lambda item: item[1])[0]
+            write_control(case, folder, max(start, latest), end, interval, restart_precision(restart))
             step(solver + ["-case", str(folder)], "log.interFoam", on_line=parse,
                  sim_time=lambda: result.sim_time, on_poll=note_writes)
             note_writes(force=True)

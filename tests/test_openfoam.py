@@ -3,6 +3,7 @@ boundedness, the front against the shallow-water solution, the water-body tracer
 can fail. Tank 4 m x 1.5 m, h0 = 1 m at gate_x = 1 m, 0.05 m cells (2400 cells), under 0.5 s of flow."""
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -25,7 +26,8 @@ from comparisons.scene import load_scene
 from openfoam_cases.case import TRACERS, CaseError, DamBreakCase, write_case
 from openfoam_cases.config import FoamSettings
 from openfoam_cases.reader import CaseFields, depth, water_volume
-from openfoam_cases.runner import FoamNotFound, foam_environment, last_complete_time, resume_problem, run_case
+from openfoam_cases.runner import (FoamNotFound, foam_environment, last_complete_time, restart_precision,
+                                   resume_problem, run_case)
 from conftest import HAVE_FOAM, NO_FOAM
 from swe import DamBreak
 
@@ -394,6 +396,20 @@ def test_a_stopped_run_resumes_from_its_last_complete_write_to_the_uninterrupted
             last.write_bytes(whole)
         last.write_bytes(whole[:-20])
         written = written[:-1]
+    # interFoam widens timePrecision when 10 digits cannot tell its writes apart (seen at 1/13 s intervals), so a
+    # run can stop at a write named with 15 digits (the paper's 0.1 m deep wet bed: 2.46153846153846). interFoam's
+    # own search for a restart folder's digits goes down from 18 and gives up when two renderings agree, which they
+    # do at 18 and 17 for such names: the case must name the digits itself. A 15-digit name of that kind near the
+    # restart write:
+    near = (f"{float(written[-1]) + k * 1e-15:.15g}" for k in range(1, 1000))
+    wide = next(name for name in near
+                if restart_precision(name) == 15 and f"{float(name):.18g}" == f"{float(name):.17g}")
+    for root in [folder] if ranks == 1 else [folder / f"processor{k}" for k in range(ranks)]:
+        (root / written[-1]).rename(root / wide)
+    progress = json.loads((folder / "progress.json").read_text())
+    progress["writes"][wide] = progress["writes"].pop(written[-1])
+    (folder / "progress.json").write_text(json.dumps(progress))
+    written[-1] = wide
     assert resume_problem(case, folder) == ""
     resumed = run_case(case, folder, progress=False, resume=True)  # on the ranks it was decomposed for
     assert resumed.status == "ok", resumed.reason
@@ -401,7 +417,7 @@ def test_a_stopped_run_resumes_from_its_last_complete_write_to_the_uninterrupted
     assert resumed.steps == reference.steps
     assert 0 < resumed.earlier_wall_s < resumed.wall_s and 0 < resumed.earlier_cpu_s < resumed.cpu_s
     res = CaseFields(folder)
-    np.testing.assert_array_equal(res.times, fields.times)
+    np.testing.assert_allclose(res.times, fields.times, rtol=1e-13, atol=0)
     for t in fields.times:
         np.testing.assert_allclose(res.frame(t).alpha, fields.frame(t).alpha, rtol=0, atol=1e-7)
 
