@@ -78,6 +78,17 @@ Near field (section 4, Figures 5-7), at each snapshot, on the same field:
   where the layer thins to the field's resolution a column's top reads reservoir water, and the coarser the run
   the more such gaps (at 0.196 s the 1.25, 1.67 and 2.5 mm runs held one, two and three pieces; the longest read
   57.5, 35 and 25 mm, the tip 57.5, 55 and 52.5 mm upstream of the plunging front).
+The field's own convergence (ours; the study has none): two runs' fields at one smoothing length L and time,
+on their common columns, the second one moved by a whole number of grid points (the section-5 runs in the frame
+of their contacts, where the shape is measured; the near field where it is): the field offset
+    D = sum w |psi_a - psi_b| dA / H,  w = min(phi_a, phi_b, 1),  H = sum w dA / (the common columns' width),
+the area where one field holds reservoir water and the other tail water, per metre of depth: for two sharp
+interfaces across the whole depth, the mean horizontal distance between them. It is taken on psi, which the
+Shepard normalisation makes exactly 0 or 1 away from the interface, so that the bulk's sampling noise in phi does
+not add up over the mixing zone's area, and where both fields hold water, so that a free surface a little higher
+in one of them is no offset. A change of a quantity between two runs whose
+fields lie less than L apart is the definition's; one between fields further apart can be the flow's (the finer
+run resolved more of it), which no definition on the field removes.
 Overturning (sections 3 and 4: a front that breaks, a plunging wave that forms), on the same field's water
 (phi >= 0.5): the surface overhangs where, in one column, air lies below water of the main body (the largest
 connected wet region, so that a detached splash does not count), by at least the smoothing length L (two grid
@@ -155,6 +166,31 @@ def share_at(table: pd.DataFrame, t: float) -> ShareGrid | None:
     phi, psi = np.full((j.max() + 1, i.max() + 1), np.nan), np.full((j.max() + 1, i.max() + 1), np.nan)
     phi[j, i], psi[j, i] = d.phi.to_numpy(), d.psi.to_numpy()
     return ShareGrid(float(d.x.min()) + dx * np.arange(i.max() + 1), dx * np.arange(j.max() + 1), phi, psi)
+
+
+def field_offset(a: ShareGrid, b: ShareGrid, shift: float = 0.0) -> float:
+    """The field offset D of `b`, moved downstream by `shift` (rounded to grid points), against `a` (module
+    docstring); NaN when the two share no column or the fields' spacings differ."""
+    dx = a.spacing
+    if not math.isclose(dx, b.spacing, rel_tol=1e-6):
+        return float("nan")
+    ia0, ib0 = int(round(a.x[0] / dx)), int(round(b.x[0] / dx)) + int(round(shift / dx))
+    lo, hi = max(ia0, ib0), min(ia0 + a.x.size, ib0 + b.x.size)
+    if hi <= lo:
+        return float("nan")
+    ny = max(a.y.size, b.y.size)
+
+    def part(g: ShareGrid, i0: int) -> tuple[np.ndarray, np.ndarray]:
+        phi, psi = np.zeros((ny, hi - lo)), np.zeros((ny, hi - lo))
+        cols = slice(lo - i0, hi - i0)
+        phi[: g.y.size] = np.where(np.isfinite(g.psi[:, cols]), np.nan_to_num(g.phi[:, cols]), 0.0)
+        psi[: g.y.size] = np.nan_to_num(g.psi[:, cols])
+        return phi, psi
+
+    (phi_a, psi_a), (phi_b, psi_b) = part(a, ia0), part(b, ib0)
+    w = np.clip(np.minimum(phi_a, phi_b), 0.0, 1.0)
+    depth = w.sum() * dx / (hi - lo)
+    return float((w * np.abs(psi_a - psi_b)).sum() * dx * dx / depth) if depth > 0 else float("nan")
 
 
 def interface_line(g: ShareGrid) -> tuple[np.ndarray, np.ndarray] | None:

@@ -901,7 +901,8 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                         *[f"shear_{c}" for c in ir.SHEAR],
                         "contact_minus_swe_m", "contact_travel_m",
                         "end_walls_change_m"])
-    conv = ir.convergence_rows(channel, near)
+    fields = ir.field_rows(results)
+    conv = ir.with_fields(ir.convergence_rows(channel, near), fields)
     if not conv.empty:
         doc.heading("The interface measurements' own convergence")
         doc.text("Each quantity at every spacing a scene was run at, finest first: the spread, the change between "
@@ -923,6 +924,20 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                  "traced line folds or the instant's billows differ from the mean.")
         doc.table(conv, "interface_convergence", "Spread of every interface quantity across spacings. "
                   + caption(_flat(results, conv.scene), version))
+    if not fields.empty:
+        doc.heading("The fields' own convergence")
+        doc.text("Whether a quantity that moves with the spacing is the definition's fault or the flow's: the offset "
+                 "of each run's share field from the next finer run's at the same smoothing length L, the area "
+                 "where one holds reservoir water and the other tail water per metre of mean water depth (for two "
+                 "sharp interfaces, the mean horizontal distance between them; comparisons.interfaces."
+                 "field_offset), finest pair first: at the near field's snapshot times where the fields lie, at "
+                 "section 5's last output time in the frame of each run's contact (where its shape is measured). "
+                 "Field converged: the two finest fields lie within L of each other, so a quantity that still moves "
+                 "between them is the definition's to fix; field not converged: the finer run placed the waters "
+                 "differently, and a quantity taken from the field may move with it whatever its definition. The "
+                 "convergence table above carries each row's field_offset_m and field verdict.")
+        doc.table(fields, "field_convergence", "Offsets between the share fields of successive spacings. "
+                  + caption(_flat(results, fields.scene), version))
     from comparisons.convergence_report import arbiter_section
     arbiter_section(doc, channel, results, version)
 

@@ -15,7 +15,7 @@ import pytest
 
 from comparisons.campaign import Run
 from comparisons.contract import RunRecord
-from comparisons.interface_report import channel_rows, convergence_rows, end_walls_change
+from comparisons.interface_report import channel_rows, convergence_rows, end_walls_change, field_rows, with_fields
 from comparisons.results import RunResult
 from comparisons.scene import load_scene
 from comparisons.share import share_field, share_table
@@ -26,12 +26,12 @@ BELOW, ABOVE, GROWN = 20.0, 32.0, 20.0  # slopes (deg) and the time (s) the inte
 DR = 0.25
 
 
-def offset(y, mid, grow):
-    cot = np.where(y < mid, 1 / math.tan(math.radians(BELOW)), 1 / math.tan(math.radians(ABOVE)))
+def offset(y, mid, grow, above=ABOVE):
+    cot = np.where(y < mid, 1 / math.tan(math.radians(BELOW)), 1 / math.tan(math.radians(above)))
     return grow * (y - mid) * cot
 
 
-def exact_result(dr=DR, tier="exact"):
+def exact_result(dr=DR, tier="exact", above=ABOVE):
     scene = load_scene(SCENE)
     swe = DamBreak(scene.h0, scene.h1, x0=scene.gate_x)
     mid = 0.5 * swe.h2
@@ -40,7 +40,7 @@ def exact_result(dr=DR, tier="exact"):
         c = float(swe.contact(t))
         X, Y = np.meshgrid(c - 40 + (np.arange(round(80 / dr)) + 0.5) * dr, (np.arange(round(swe.h2 / dr)) + 0.5) * dr)
         x, y = X.ravel(), Y.ravel()
-        reservoir = (x < c + offset(y, mid, min(t / GROWN, 1.0))).astype(float)
+        reservoir = (x < c + offset(y, mid, min(t / GROWN, 1.0), above)).astype(float)
         f = share_field(x, y, np.full(x.size, dr * dr), reservoir, scene.interface_smoothing, scene.length)
         frames.append(pd.DataFrame(share_table(t, f)))
     x = np.linspace(0.0, scene.length, 4001)
@@ -101,6 +101,21 @@ def test_convergence_table_of_exact_data_at_two_spacings():
         rows.loc[rows.spacing_m == 0.25, "span_m"] = coarse_span
         row = convergence_rows(rows, pd.DataFrame()).set_index("quantity").loc["span_m"]
         assert row.verdict == verdict and row.bound == pytest.approx(0.5), coarse_span
+
+
+def test_fields_of_one_interface_at_two_spacings_converge_and_of_another_shape_do_not():
+    """The exact interface at 0.25 and 0.125 m: the two fields lie within L/5 of each other at the last output
+    time (sampling noise), so the field is converged and every convergence row says so; a coarse run whose
+    interface rises at 60 deg above mid-depth instead of 32 lies more than L away: not converged."""
+    fine, _, scene = exact_result(0.125, "fine")
+    L = scene.interface_smoothing
+    for coarse, verdict in ((exact_result(0.25, "coarse")[0], "field converged"),
+                            (exact_result(0.25, "steep", above=60.0)[0], "field not converged")):
+        [row] = field_rows([fine, coarse]).itertuples()
+        assert (row.t_s, row.spacings_m, row.smoothing_m, row.field) == (scene.end_time, "0.125, 0.25", L, verdict)
+        assert row.finest_offset_m < 0.2 * L if verdict == "field converged" else row.finest_offset_m > L
+        table = with_fields(convergence_rows(channel_rows([fine, coarse]), pd.DataFrame()), field_rows([fine, coarse]))
+        assert set(table.field) == {verdict} and np.allclose(table.field_offset_m, row.finest_offset_m)
 
 
 def test_runs_without_an_interface_give_no_row():

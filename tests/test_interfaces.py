@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from comparisons.interfaces import (behind_bore_velocity, contact_speed, equilibrium_time, equivalent_line,
-                                    equivalent_shape, interface_line, mean_equivalent_shape, mushroom, near_field,
+                                    equivalent_shape, field_offset, interface_line, mean_equivalent_shape, mushroom, near_field,
                                     overhang, plunging_front, resample, shape, shape_of_line, share_at, shapes,
                                     shear_layer, surface_layer, tail_share_front, uniform_state_window)
 from comparisons.share import cell_samples, share_field, share_table
@@ -404,3 +404,17 @@ def test_near_field_inclination_is_of_the_front_face_not_the_layer_behind_it():
     line_x, line_y = interface_line(g)
     assert line_x[-1] < 0.4  # the traced line does run back under the layer
     assert abs(near_field(0.0, g, 0.9, 0.15, 0.03).inclination_deg - 60.0) < 2.0
+
+
+def test_field_offset_is_the_distance_between_two_interfaces_and_zero_in_their_contacts_frame():
+    """Two jittered lattices of one 40 deg interface at dr = 0.25 and 0.125 m lie within 0.15 L of each other
+    (their sampling noise: about L/10); the same interface 1.5 m further downstream lies 1.5 m away (the area
+    between them per metre of depth), and as close as the noise once moved back by the difference of the two
+    contacts."""
+    coarse = measured(*lattice(0.25, straight(40.0), jitter=0.2, seed=1))
+    fine = measured(*lattice(0.125, straight(40.0), jitter=0.2, seed=2))
+    moved = measured(*lattice(0.25, straight(40.0, x0=31.5), jitter=0.2, seed=3))
+    assert field_offset(fine, coarse) < 0.15 * L
+    assert field_offset(fine, moved) == pytest.approx(1.5, abs=0.15 * L)
+    assert field_offset(fine, moved, shift=-1.5) < 0.15 * L
+    assert field_offset(fine, moved, shift=-50.0) != field_offset(fine, moved, shift=-50.0)  # no common column
