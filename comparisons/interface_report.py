@@ -14,8 +14,8 @@ import pandas as pd
 
 from comparisons.interfaces import (BANDS, EQUILIBRIUM_TOLERANCE, MEAN_FROM, NORMALISED_TOP, behind_bore_velocity,
                                     contact_position, contact_speed, equilibrium_time, equivalent_line,
-                                    equivalent_shape, field_offset, grid_at,
-                                    interface_line, interface_speed, near_field, share_at,
+                                    equivalent_shape, field_offset, grid_at, interface_line, interface_speed,
+                                    mean_field, near_field, share_at,
                                     shear_layer, smoothed, surface_lag, uniform_state_window)
 from comparisons.adapters import REGISTRY
 from comparisons.adapters.swe import solution
@@ -238,10 +238,11 @@ def convergence_rows(channel: pd.DataFrame, near: pd.DataFrame) -> pd.DataFrame:
 
 
 def field_rows(results: list[RunResult]) -> pd.DataFrame:
-    """The fields' own convergence (comparisons.interfaces.field_offset): per scene, solver and time (the near
-    field's snapshot times; section 5's last output time, in the contacts' frame), the offset of each run's field
-    from the next finer run's, finest pair first, over the runs at the finest run's smoothing length; 'field
-    converged' when the finest pair's offset is within that length L (the field resolves no less)."""
+    """The fields' own convergence (comparisons.interfaces.field_offset): per scene, solver and field, the offset
+    of each run's field from the next finer run's, finest pair first, over the runs at the finest run's smoothing
+    length; 'field converged' when the finest pair's offset is within that length L (the field resolves no less).
+    The fields: the near field's at each snapshot time, where they lie; section 5's at its last output time, in the
+    contacts' frame ('instant'), and its mean field over the mean interface's output times ('mean')."""
     runs: dict[tuple[str, str], list[RunResult]] = {}
     for r in results:
         name = r.run.scene.name
@@ -250,19 +251,23 @@ def field_rows(results: list[RunResult]) -> pd.DataFrame:
     rows = []
     for (name, solver), group in sorted(runs.items()):
         group = sorted(group, key=lambda r: r.resolution)
-        scene = group[0].run.scene
-        near = name.startswith("sec4_")
-        times = scene.field_times if near else [float(group[0].tables["share"].t.max())]
-        for t in times:
-            grids = [(r.resolution, share_at(r.tables["share"], t)) for r in group]
-            grids = [(d, g) for d, g in grids if g is not None]
+        if name.startswith("sec4_"):
+            fields = [("instant", t, lambda r, t=t: share_at(r.tables["share"], t))
+                      for t in group[0].run.scene.field_times]
+        else:
+            t_last = float(group[0].tables["share"].t.max())
+            fields = [("instant", t_last, lambda r: share_at(r.tables["share"], t_last)),
+                      ("mean", math.nan, lambda r: mean_field(r.tables["share"], MEAN_FROM * t_last))]
+        for kind, t, field in fields:
+            grids = [(r.resolution, g) for r in group if (g := field(r)) is not None]
             grids = [(d, g) for d, g in grids if math.isclose(g.smoothing, grids[0][1].smoothing, rel_tol=1e-6)]
             if len(grids) < 2:
                 continue
-            offsets = [field_offset(fine, coarse, 0.0 if near else contact_position(fine) - contact_position(coarse))
+            contacts = kind == "instant" and name.startswith("sec5_")
+            offsets = [field_offset(fine, coarse, (contact_position(fine) - contact_position(coarse)) * contacts)
                        for (_, fine), (_, coarse) in zip(grids, grids[1:])]
             L = grids[0][1].smoothing
-            rows.append({"scene": name, "solver": solver, "t_s": float(t),
+            rows.append({"scene": name, "solver": solver, "field_of": kind, "t_s": t,
                          "spacings_m": ", ".join(f"{d:g}" for d, _ in grids), "smoothing_m": L,
                          "offsets_m": ", ".join(f"{o:.3g}" for o in offsets), "finest_offset_m": offsets[0],
                          "field": "field converged" if offsets[0] <= L else "field not converged"})
@@ -270,14 +275,16 @@ def field_rows(results: list[RunResult]) -> pd.DataFrame:
 
 
 def with_fields(conv: pd.DataFrame, fields: pd.DataFrame) -> pd.DataFrame:
-    """The convergence table with each row's field offset and verdict beside it (field_rows: the near field's at
-    the row's time, section 5's at its last output time)."""
+    """The convergence table with each row's field offset and verdict beside it (field_rows): the near field's
+    at the row's time; section 5's mean field for the mean and shear-layer quantities, its last output time's for
+    the others."""
     if conv.empty or fields.empty:
         return conv
     near = fields.scene.str.startswith("sec4_")
     by_time = {(r.scene, r.solver, r.t_s): r for r in fields[near].itertuples()}
-    by_run = {(r.scene, r.solver): r for r in fields[~near].itertuples()}
-    found = [by_time.get((c.scene, c.solver, c.t_s)) if c.scene.startswith("sec4_") else by_run.get((c.scene, c.solver))
+    by_kind = {(r.scene, r.solver, r.field_of): r for r in fields[~near].itertuples()}
+    found = [by_time.get((c.scene, c.solver, c.t_s)) if c.scene.startswith("sec4_") else
+             by_kind.get((c.scene, c.solver, "mean" if c.quantity.startswith(("mean_", "shear_")) else "instant"))
              for c in conv.itertuples()]
     return conv.assign(field_offset_m=[f.finest_offset_m if f else math.nan for f in found],
                        field=[f.field if f else "–" for f in found])

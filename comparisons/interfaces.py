@@ -81,14 +81,17 @@ Near field (section 4, Figures 5-7), at each snapshot, on the same field:
 The field's own convergence (ours; the study has none): two runs' fields at one smoothing length L and time,
 on their common columns, the second one moved by a whole number of grid points (the section-5 runs in the frame
 of their contacts, where the shape is measured; the near field where it is): the field offset
-    D = sum w |psi_a - psi_b| dA / H,  w = min(phi_a, phi_b, 1),  H = sum w dA / (the common columns' width),
-the area where one field holds reservoir water and the other tail water, per metre of depth: for two sharp
-interfaces across the whole depth, the mean horizontal distance between them. It is taken on psi, which the
+    D = sum w |psi_a - psi_b| dA / l,  w = min(phi_a, phi_b, 1),  l = the length of a's interface line there,
+the area where one field holds reservoir water and the other tail water, per metre of interface: for two sharp
+interfaces, the mean distance between them normal to the line (a horizontal distance would blow up where the
+interface lies nearly flat, as in the middle of section 5's S-shaped mean interfaces). It is taken on psi, which the
 Shepard normalisation makes exactly 0 or 1 away from the interface, so that the bulk's sampling noise in phi does
 not add up over the mixing zone's area, and where both fields hold water, so that a free surface a little higher
 in one of them is no offset. A change of a quantity between two runs whose
 fields lie less than L apart is the definition's; one between fields further apart can be the flow's (the finer
-run resolved more of it), which no definition on the field removes.
+run resolved more of it), which no definition on the field removes. The mean interface's quantities are judged on
+the mean field: phi and phi psi averaged over the same output times, each moved into its contact's frame by whole
+grid points (a point no time holds counts as no water).
 Overturning (sections 3 and 4: a front that breaks, a plunging wave that forms), on the same field's water
 (phi >= 0.5): the surface overhangs where, in one column, air lies below water of the main body (the largest
 connected wet region, so that a detached splash does not count), by at least the smoothing length L (two grid
@@ -170,7 +173,7 @@ def share_at(table: pd.DataFrame, t: float) -> ShareGrid | None:
 
 def field_offset(a: ShareGrid, b: ShareGrid, shift: float = 0.0) -> float:
     """The field offset D of `b`, moved downstream by `shift` (rounded to grid points), against `a` (module
-    docstring); NaN when the two share no column or the fields' spacings differ."""
+    docstring); NaN when the two share no column, `a` has no interface line there or the spacings differ."""
     dx = a.spacing
     if not math.isclose(dx, b.spacing, rel_tol=1e-6):
         return float("nan")
@@ -189,8 +192,33 @@ def field_offset(a: ShareGrid, b: ShareGrid, shift: float = 0.0) -> float:
 
     (phi_a, psi_a), (phi_b, psi_b) = part(a, ia0), part(b, ib0)
     w = np.clip(np.minimum(phi_a, phi_b), 0.0, 1.0)
-    depth = w.sum() * dx / (hi - lo)
-    return float((w * np.abs(psi_a - psi_b)).sum() * dx * dx / depth) if depth > 0 else float("nan")
+    line = interface_line(a)
+    if line is None:
+        return float("nan")
+    x, y = line
+    inside = (x >= (lo - 0.5) * dx) & (x <= (hi - 0.5) * dx)
+    length = float((np.hypot(np.diff(x), np.diff(y)) * (inside[:-1] & inside[1:])).sum())
+    return float((w * np.abs(psi_a - psi_b)).sum() * dx * dx / length) if length > 0 else float("nan")
+
+
+def mean_field(table: pd.DataFrame, t_from: float) -> ShareGrid | None:
+    """The mean field over the share table's output times from t_from on, x measured from each time's contact
+    (module docstring); None under two times."""
+    grids = [g for t in np.unique(table.t[table.t >= t_from - 1e-9]) if (g := share_at(table, t)) is not None]
+    if len(grids) < 2:
+        return None
+    dx = grids[0].spacing
+    starts = [int(round((g.x[0] - contact_position(g)) / dx)) for g in grids]
+    lo, nx = min(starts), max(i0 + g.x.size for i0, g in zip(starts, grids)) - min(starts)
+    ny = max(g.y.size for g in grids)
+    phi, res = np.zeros((ny, nx)), np.zeros((ny, nx))
+    for i0, g in zip(starts, grids):
+        p = np.nan_to_num(g.phi)
+        phi[: g.y.size, i0 - lo: i0 - lo + g.x.size] += p
+        res[: g.y.size, i0 - lo: i0 - lo + g.x.size] += p * np.nan_to_num(g.psi)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        psi = np.where(phi > 0, res / phi, np.nan)
+    return ShareGrid(dx * (lo + np.arange(nx)), dx * np.arange(ny), phi / len(grids), psi)
 
 
 def interface_line(g: ShareGrid) -> tuple[np.ndarray, np.ndarray] | None:

@@ -105,17 +105,27 @@ def test_convergence_table_of_exact_data_at_two_spacings():
 
 def test_fields_of_one_interface_at_two_spacings_converge_and_of_another_shape_do_not():
     """The exact interface at 0.25 and 0.125 m: the two fields lie within L/5 of each other at the last output
-    time (sampling noise), so the field is converged and every convergence row says so; a coarse run whose
-    interface rises at 60 deg above mid-depth instead of 32 lies more than L away: not converged."""
+    time and in the mean field (sampling noise), so the field is converged and every convergence row says so; a
+    coarse run whose interface stands vertical above mid-depth instead of rising at 32 deg lies more than L away
+    (by hand: the contacts' frames shift its lower half by (h2/8) cot 32 = 1.2 m, and the area between the lines,
+    about 8 m^2, over the fine line's 14 m gives 0.55 m): not converged."""
     fine, _, scene = exact_result(0.125, "fine")
     L = scene.interface_smoothing
     for coarse, verdict in ((exact_result(0.25, "coarse")[0], "field converged"),
-                            (exact_result(0.25, "steep", above=60.0)[0], "field not converged")):
-        [row] = field_rows([fine, coarse]).itertuples()
-        assert (row.t_s, row.spacings_m, row.smoothing_m, row.field) == (scene.end_time, "0.125, 0.25", L, verdict)
-        assert row.finest_offset_m < 0.2 * L if verdict == "field converged" else row.finest_offset_m > L
-        table = with_fields(convergence_rows(channel_rows([fine, coarse]), pd.DataFrame()), field_rows([fine, coarse]))
-        assert set(table.field) == {verdict} and np.allclose(table.field_offset_m, row.finest_offset_m)
+                            (exact_result(0.25, "steep", above=90.0)[0], "field not converged")):
+        fields = field_rows([fine, coarse])
+        assert list(fields.field_of) == ["instant", "mean"] and fields.t_s.iloc[0] == scene.end_time
+        for row in fields.itertuples():
+            assert (row.spacings_m, row.smoothing_m, row.field) == ("0.125, 0.25", L, verdict)
+            if verdict == "field converged":
+                assert row.finest_offset_m < 0.2 * L
+            else:
+                assert row.finest_offset_m > L and row.finest_offset_m == pytest.approx(0.55, abs=0.2 * L)
+        table = with_fields(convergence_rows(channel_rows([fine, coarse]), pd.DataFrame()), fields)
+        assert set(table.field) == {verdict}
+        mean = table.quantity.str.startswith(("mean_", "shear_"))
+        assert np.allclose(table.field_offset_m[mean], fields.finest_offset_m.iloc[1])
+        assert np.allclose(table.field_offset_m[~mean], fields.finest_offset_m.iloc[0])
 
 
 def test_runs_without_an_interface_give_no_row():
