@@ -87,9 +87,9 @@ interfaces, the mean distance between them normal to the line (a horizontal dist
 interface lies nearly flat, as in the middle of section 5's S-shaped mean interfaces). It is taken on psi, which the
 Shepard normalisation makes exactly 0 or 1 away from the interface, so that the bulk's sampling noise in phi does
 not add up over the mixing zone's area, and where both fields hold water, so that a free surface a little higher
-in one of them is no offset. A change of a quantity between two runs whose
-fields lie less than L apart is the definition's; one between fields further apart can be the flow's (the finer
-run resolved more of it), which no definition on the field removes. The mean interface's quantities are judged on
+in one of them is no offset. Fields further apart than L were placed differently by the flow, and no definition
+on them can be expected to hold still; fields within L can still hide a local change (it is an average over the
+line), so a quantity that moves between them reads a part that moved more than the mean, or is over-sensitive. The mean interface's quantities are judged on
 the mean field: phi and phi psi averaged over the same output times, each moved into its contact's frame by whole
 grid points (a point no time holds counts as no water).
 Overturning (sections 3 and 4: a front that breaks, a plunging wave that forms), on the same field's water

@@ -935,10 +935,12 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                  "its shape is measured; field_of 'instant') and on the mean field (phi and phi psi averaged over "
                  "the mean interface's output times in the contacts' frame; 'mean', which judges the mean_ and "
                  "shear_ quantities). "
-                 "Field converged: the two finest fields lie within L of each other, so a quantity that still moves "
-                 "between them is the definition's to fix; field not converged: the finer run placed the waters "
-                 "differently, and a quantity taken from the field may move with it whatever its definition. The "
-                 "convergence table above carries each row's field_offset_m and field verdict.")
+                 "Field not converged: the two finest runs placed the waters more than L apart on average, and no "
+                 "definition on the field can be expected to hold still between them. Field converged: they agree "
+                 "within L on average, so a quantity that still moves either reads a part of the field that moved "
+                 "more than the mean (an average over the whole line hides a local change: a front whose top moves "
+                 "a few L against its foot beside a long surface layer that does not move) or is over-sensitive to "
+                 "the field. The convergence table above carries each row's field_offset_m and field verdict.")
         doc.table(fields, "field_convergence", "Offsets between the share fields of successive spacings. "
                   + caption(_flat(results, fields.scene), version))
     from comparisons.convergence_report import arbiter_section
