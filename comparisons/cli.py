@@ -170,7 +170,8 @@ def cmd_stability(args) -> int:
 def cmd_equivalent(args) -> int:
     from comparisons.equivalence import EquivalenceError, declare
     try:
-        same, lines = declare(args.solver, Path(args.store), Path(args.out), args.evidence, args.jobs)
+        same, lines = declare(args.solver, Path(args.store), Path(args.out), args.evidence, args.jobs,
+                              baseline_revision=args.baseline)
     except EquivalenceError as exc:
         print(f"dambreak equivalent: {exc}", file=sys.stderr)
         return 2
@@ -294,6 +295,9 @@ def main(argv=None) -> int:
     p.add_argument("--store", default="results", help=STORE_HELP)
     p.add_argument("--out", default="runs", help="runs folder for the reruns (default runs/)")
     p.add_argument("--jobs", type=int, default=jobs, help=f"parallel runs (default {jobs})")
+    p.add_argument("--baseline", default="HEAD", metavar="COMMIT",
+                   help="the commit whose code made the stored entries (default HEAD; another one to redo a "
+                        "declaration after that code was committed over, e.g. a lost one)")
     p.set_defaults(func=cmd_equivalent)
     p = sub.add_parser("keys", help="print the table of scene keys and defaults")
     p.set_defaults(func=cmd_keys)

@@ -16,9 +16,10 @@ libraries and the CPU the kernels are compiled for) and from one state of Numba'
 process gives other last bits than the same kernel loaded from the cache (the deep wet bed's evidence: its profiles
 parted in the ninth digit, measured 2026-12-21), so which runs compiled first decides them. The stored evidence
 is therefore not compared with (on 2026-12-21 the SPH evidence stored on 2026-12-18 differed in four of six runs
-with unchanged code): the committed code (HEAD, exported with `git archive` into the runs folder), once its code
-version is shown to be one the store accepts as the stored evidence's, is run here first, and then the working
-tree's; each side starts from its own empty Numba cache and runs the same runs in the same order.
+with unchanged code): the committed code (HEAD, or the commit `--baseline` names, exported with `git archive` into
+the runs folder), once its code version is shown to be one the store accepts as the stored evidence's, is run here
+first, and then the working tree's; each side starts from its own empty Numba cache and runs the same runs in the
+same order.
 """
 from __future__ import annotations
 
@@ -63,12 +64,13 @@ def _stored_evidence(runs, store: Path, evidence: str) -> dict[str, RunRecord]:
 
 
 def declare(solver: str, store: Path, out: Path, evidence: str = EVIDENCE, jobs: int = 1,
-            progress: bool = True, baseline_code: Path | None = None) -> tuple[bool, list[str]]:
+            progress: bool = True, baseline_code: Path | None = None,
+            baseline_revision: str = "HEAD") -> tuple[bool, list[str]]:
     """Run the evidence campaign's `solver` runs afresh into `<out>/<campaign name>-rerun/` and compare them with
-    a baseline of the old code run here first (module docstring; `baseline_code`: a tree of it, by default HEAD's
-    exported); record the equivalence when every one is identical. Return (the working tree's version is now
-    accepted for those entries, one line per run). VOF evidence is rerun on the MPI ranks it was made with (`jobs`
-    set so that each worker has that many cores)."""
+    a baseline of the old code run here first (module docstring; `baseline_code`: a tree of it, by default the
+    commit `baseline_revision`'s exported); record the equivalence when every one is identical. Return (the
+    working tree's version is now accepted for those entries, one line per run). VOF evidence is rerun on the MPI
+    ranks it was made with (`jobs` set so that each worker has that many cores)."""
     from comparisons.execution import validate, worker_count
     campaign = load_campaign(evidence)
     campaign = replace(campaign, solvers=tuple(s for s in campaign.solvers if s == solver))
@@ -86,7 +88,7 @@ def declare(solver: str, store: Path, out: Path, evidence: str = EVIDENCE, jobs:
     ranks = {r.notes.get("ranks") for r in old.values()} - {None}
     if len(ranks) == 1:  # VOF: rerun on the evidence's MPI ranks (another decomposition changes the last digits)
         jobs = max(1, worker_count() // ranks.pop())
-    baseline, same_as = _baseline(campaign, runs, solver, Path(out), jobs, baseline_code,
+    baseline, same_as = _baseline(campaign, runs, solver, Path(out), jobs, baseline_code, baseline_revision,
                                   accepted_versions(store, solver, before.pop()))
     here = build()
     lines = [f"compared with the old code ({same_as}) run here first, each from an empty Numba cache "
@@ -133,21 +135,27 @@ def _empty_numba_cache(folder: Path):
             os.environ["NUMBA_CACHE_DIR"] = before
 
 
-def _baseline(campaign, runs, solver: str, out: Path, jobs: int, code: Path | None,
+def export_revision(revision: str, folder: Path) -> Path:
+    """The tree of this repository's commit `revision` exported into `folder`, emptied first (an older export may
+    hold files the commit no longer has)."""
+    shutil.rmtree(folder, ignore_errors=True)
+    folder.mkdir(parents=True)
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", revision], capture_output=True)
+    if archive.returncode != 0:
+        raise EquivalenceError(f"cannot export {revision!r} of {ROOT} as the old code: "
+                               f"{archive.stderr.decode().strip()}")
+    subprocess.run(["tar", "-x", "-C", str(folder)], input=archive.stdout, check=True)
+    return folder
+
+
+def _baseline(campaign, runs, solver: str, out: Path, jobs: int, code: Path | None, revision: str,
               accepted: frozenset[str]) -> tuple[dict[str, RunRecord], str]:
     """The evidence `runs` of the old code, made on this build into `<out>/<campaign name>-baseline/` by a
-    `dambreak validate` in that code's tree (`code`, or HEAD's exported there), and its code version, which must
-    be one of `accepted` (the stored evidence's and those declared the same)."""
+    `dambreak validate` in that code's tree (`code`, or commit `revision`'s exported there), and its code
+    version, which must be one of `accepted` (the stored evidence's and those declared the same)."""
     folder = out / f"{campaign.name}-baseline"
-    if code is None:  # a fresh export each time: an older one may hold files HEAD no longer has
-        code = folder / "code"
-        shutil.rmtree(code, ignore_errors=True)
-        code.mkdir(parents=True)
-        archive = subprocess.run(["git", "-C", str(ROOT), "archive", "HEAD"], capture_output=True)
-        if archive.returncode != 0:
-            raise EquivalenceError(f"cannot export HEAD of {ROOT} as the old code: "
-                               f"{archive.stderr.decode().strip()}")
-        subprocess.run(["tar", "-x", "-C", str(code)], input=archive.stdout, check=True)
+    if code is None:
+        code = export_revision(revision, folder / "code")
     shutil.rmtree(folder / NUMBA_CACHE, ignore_errors=True)
     env = {**os.environ, "PYTHONPATH": str(Path(code).resolve()),
            "NUMBA_CACHE_DIR": str((folder / NUMBA_CACHE).resolve())}

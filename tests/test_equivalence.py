@@ -125,3 +125,17 @@ def test_evidence_with_compressed_tables_compares_as_stored(tmp_path, monkeypatc
     monkeypatch.setattr(equivalence, "code_version", lambda solver: "refactored")
     same, lines = equivalence.declare("swe", results, out, str(path), progress=False, baseline_code=_old_code(tmp_path))
     assert same and lines[1:] == ["a/tiny/swe: identical"]
+
+
+def test_the_old_code_is_exported_from_the_commit_named_and_an_unknown_one_is_refused(tmp_path):
+    """`dambreak equivalent --baseline COMMIT` runs the old code of that commit: its export holds the commit's
+    files (a stale file of an earlier export is gone); a name git does not know is refused with that name."""
+    head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD~1"], capture_output=True,
+                          text=True).stdout.strip()
+    folder = tmp_path / "code"
+    (folder / "stale").mkdir(parents=True)
+    equivalence.export_revision(head, folder)
+    shown = subprocess.run(["git", "-C", str(ROOT), "show", f"{head}:swe/dambreak.py"], capture_output=True)
+    assert (folder / "swe" / "dambreak.py").read_bytes() == shown.stdout and not (folder / "stale").exists()
+    with pytest.raises(equivalence.EquivalenceError, match="'no-such-commit'"):
+        equivalence.export_revision("no-such-commit", folder)
