@@ -55,6 +55,9 @@ def _simulating(solver: str) -> bool:
 
 
 # --- convergence of one quantity ------------------------------------------------------------------------------
+OSCILLATING = "not asymptotic (oscillating)"
+
+
 def richardson(h, f) -> dict:
     """Of the three finest levels (h1 < h2 < h3): observed order p and extrapolate f_ext
     (`metrics.observed_order`, Celik et al. 2008); Roache's grid convergence index of the finest level
@@ -62,7 +65,9 @@ def richardson(h, f) -> dict:
     absolute form of Celik et al. 2008's GCI_fine); the convergence ratio R = e21/e32 = (f2 - f1)/(f3 - f2);
     and the verdict: asymptotic when 0 < R < 1 (monotone convergence) and p is finite, else not asymptotic
     (oscillating: R < 0; diverging: R >= 1; or no order); finest_change = |f1 - f2| / |f1|, what the last
-    refinement moved the value by (an oscillation of 0.1 % is settled, one of 10 % is not)."""
+    refinement moved the value by (an oscillation of 0.1 % is settled, one of 10 % is not); for an oscillating
+    sequence its uncertainty u_osc = (max - min) / 2 of the three values (Stern et al. 2001, J. Fluids Eng. 123,
+    793: oscillatory convergence), NaN otherwise."""
     (h1, f1), (h2, f2), (h3, f3) = sorted(zip(h, f))[:3]
     p, f_ext = observed_order([h1, h2, h3], [f1, f2, f3])
     e21, e32 = f2 - f1, f3 - f2
@@ -72,12 +77,14 @@ def richardson(h, f) -> dict:
     if not np.isfinite(p):  # also where two of the values are equal
         verdict = "not asymptotic (no observed order)"
     elif ratio < 0:
-        verdict = "not asymptotic (oscillating)"
+        verdict = OSCILLATING
     elif ratio >= 1:
         verdict = "not asymptotic (diverging)"
     else:
         verdict = "asymptotic"
-    return {"p": p, "f_ext": f_ext, "gci": gci, "R": ratio, "verdict": verdict, "finest_change": change}
+    u_osc = 0.5 * (max(f1, f2, f3) - min(f1, f2, f3)) if verdict == OSCILLATING else math.nan
+    return {"p": p, "f_ext": f_ext, "gci": gci, "R": ratio, "verdict": verdict, "finest_change": change,
+            "u_osc": u_osc}
 
 
 @dataclass(frozen=True)
@@ -231,8 +238,9 @@ def model_error_table(conv: pd.DataFrame, errs: pd.DataFrame, experiment_scenes:
     """For scenes whose front reference is an experiment: the converged front speed's and front-position error's
     offset from the experiment (model error) beside the finest run's discretisation error |f_finest - f_ext| and
     the GCI, relative (the speed over the experiment's speed U_exp; the position error is relative already).
-    Where the levels are not asymptotic there is no trustworthy f_ext: the finest run's error is given, with the
-    model and discretisation errors together."""
+    Where the levels oscillate, the finest run's error is the model error and the oscillation's u_osc bounds the
+    discretisation error (`richardson`). Where they are otherwise not asymptotic there is no trustworthy f_ext:
+    the finest run's error is given, with the model and discretisation errors together."""
     rows = []
     for c in conv[conv.scene.isin(experiment_scenes) & conv.quantity.isin(["front_speed_m_s",
                                                                            "front_position_error"])].itertuples():
@@ -241,11 +249,13 @@ def model_error_table(conv: pd.DataFrame, errs: pd.DataFrame, experiment_scenes:
         speed = c.quantity == "front_speed_m_s"
         scale = abs(finest.reference_speed_m_s) if speed else 1.0
         finest_error = finest.front_speed_rel_error if speed else finest.front_position_error
-        converged = c.verdict == "asymptotic"
-        if converged:
+        if c.verdict == "asymptotic":
             model = abs(c.f_ext - finest.reference_speed_m_s) / scale if speed else c.f_ext
             discretisation, gci = abs(c.finest_value - c.f_ext) / scale, c.gci / scale
             larger = "model" if abs(model) > max(discretisation, gci) else "discretisation"
+        elif c.verdict == OSCILLATING:
+            model, discretisation, gci = finest_error, c.u_osc / scale, math.nan
+            larger = ("model" if abs(model) > discretisation else "discretisation") + " (oscillating: u_osc)"
         else:
             model = discretisation = gci = math.nan
             larger = f"unknown: {c.verdict}; the finest run's error holds both"
@@ -460,7 +470,9 @@ def convergence_sections(doc, results: list[RunResult], version: str) -> None:
              "R = (f2 − f1)/(f3 − f2). Asymptotic: 0 < R < 1 and a finite p, the condition for f_ext and the GCI "
              "to mean anything (it does not prove the levels are in the asymptotic range); R < 0 is oscillating, "
              "R ≥ 1 diverging; finest_change = |f1 − f2|/|f1|, what the last refinement moved the value by "
-             "(an oscillation of a few tenths of a per cent is settled whatever its sign). error_order: the "
+             "(an oscillation of a few tenths of a per cent is settled whatever its sign); u_osc = half the range "
+             "of the three finest values of an oscillating sequence, its uncertainty (Stern et al. 2001, "
+             "J. Fluids Eng. 123, 793). error_order: the "
              "least-squares slope of ln(error) against ln(spacing) over all "
              "levels with its standard error, for the quantities with an external reference (the front speed's "
              "relative error against the scene's reference, the front-position error, the profile L1 against "
@@ -492,8 +504,11 @@ def convergence_sections(doc, results: list[RunResult], version: str) -> None:
                  "speed's offset from the experiment's speed over it, and the extrapolated front-position error — "
                  "what a finer run cannot remove — beside the finest run's distance from the extrapolate "
                  "|f_finest − f_ext| and its GCI, what a finer run can remove (all relative). larger: which "
-                 "dominates. Where the levels are not asymptotic there is no extrapolate to trust, and the finest "
-                 "run's error (finest_error) holds both.")
+                 "dominates. Where the three finest levels oscillate, the finest run's error is the model error "
+                 "and half their range bounds the discretisation error (u_osc, Stern et al. 2001's estimate for "
+                 "oscillatory convergence; the convergence table's u_osc column); where they are otherwise not "
+                 "asymptotic there is no extrapolate to trust, and the finest run's error (finest_error) holds "
+                 "both.")
         doc.table(model, "model_error", "Model and discretisation errors of the front. " + cap)
 
     laws = cost_laws(results)

@@ -45,6 +45,11 @@ def test_sequences_that_do_not_converge_monotonically_are_not_asymptotic(f, verd
     assert out["finest_change"] == pytest.approx(abs(f[1] - f[0]) / f[0])  # what the last refinement moved
     if verdict.endswith("(diverging)"):
         assert out["R"] == pytest.approx(2.0)
+    # an oscillation's uncertainty is half the range of the three values (Stern et al. 2001), and only its
+    if verdict.endswith("(oscillating)"):
+        assert out["u_osc"] == pytest.approx(0.075)
+    else:
+        assert math.isnan(out["u_osc"])
 
 
 def test_convergence_table_orders_and_skips_quantities_with_two_levels():
@@ -191,7 +196,12 @@ def test_demo_report_has_the_convergence_sections_from_the_stored_runs(demo_repo
     position = model[(model.solver == "openfoam") & (model.quantity == "front position")].iloc[0]
     verdict = conv[(conv.solver == "openfoam") & (conv.quantity == "front_position_error")].verdict.iloc[0]
     assert position.finest_error == pytest.approx(vof[0].errors.front_position_error, rel=1e-5)
-    assert position.larger.startswith("unknown") == (verdict != "asymptotic")
+    assert position.larger.startswith("unknown") == (verdict not in ("asymptotic", "not asymptotic (oscillating)"))
+    if verdict == "not asymptotic (oscillating)":  # the finest error is the model's, u_osc bounds the rest
+        u_osc = conv[(conv.solver == "openfoam") & (conv.quantity == "front_position_error")].u_osc.iloc[0]
+        assert position.model_error == pytest.approx(position.finest_error)
+        assert position.discretisation_error == pytest.approx(u_osc)
+        assert position.larger.split()[0] == ("model" if abs(position.finest_error) > u_osc else "discretisation")
     laws = pd.read_csv(folder / "cost_laws.csv").set_index(["scene", "solver"])
     fit = loglog_fit(h, [r.record.cpu_s for r in vof])
     assert laws.loc[("exp_koshizuka_oka", "openfoam"), "b_cpu"] == pytest.approx(fit.b, rel=1e-5)
