@@ -481,7 +481,7 @@ def convergence_sections(doc, results: list[RunResult], version: str) -> None:
              "the long-channel (section-5) table below.")
     doc.table(conv, "convergence", "Convergence of every quantity measured at three or more spacings. " + cap,
               show=["scene", "solver", "quantity", "spacings_m", "values", "cpu_s", "p", "f_ext", "gci", "R",
-                    "verdict", "finest_change", "error_order", "error_order_se"])
+                    "verdict", "finest_change", "u_osc", "error_order", "error_order_se"])
 
     errs = error_rows(subset, version)
     decision = decision_table(errs, scenes)
