@@ -290,6 +290,24 @@ def with_fields(conv: pd.DataFrame, fields: pd.DataFrame) -> pd.DataFrame:
                        field=[f.field if f else "–" for f in found])
 
 
+def convergence_summary(conv: pd.DataFrame) -> pd.DataFrame:
+    """Per scene, solver (and the near field's time) of the convergence table with field verdicts (`with_fields`):
+    how many quantities converged, and the ones that did not, split by their field's verdict: on a converged field
+    a definition to fix or a part that moved more than the mean, on one that did not the flow's."""
+    if conv.empty or "field" not in conv:
+        return pd.DataFrame()
+    rows = []
+    conv = conv if "t_s" in conv else conv.assign(t_s=math.nan)
+    for key, g in conv.groupby(["scene", "solver", "t_s"], dropna=False, sort=False):
+        moved = g[g.verdict == "not converged"]
+        on = moved.field == "field converged"
+        rows.append({"scene": key[0], "solver": key[1], "t_s": key[2], "quantities": len(g),
+                     "converged": int((g.verdict == "converged").sum()),
+                     "not_converged_on_a_converged_field": ", ".join(moved.quantity[on]) or "–",
+                     "not_converged_on_a_field_that_moved": ", ".join(moved.quantity[~on]) or "–"})
+    return pd.DataFrame(rows)
+
+
 def _channel_runs(results: list[RunResult]) -> dict[str, list[RunResult]]:
     """Per simulating solver, its finest run of each section-5 scene with a share field, by h1."""
     finest: dict[tuple[str, str], RunResult] = {}

@@ -943,6 +943,14 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                  "the field. The convergence table above carries each row's field_offset_m and field verdict.")
         doc.table(fields, "field_convergence", "Offsets between the share fields of successive spacings. "
                   + caption(_flat(results, fields.scene), version))
+        summary = ir.convergence_summary(conv)
+        if not summary.empty:
+            doc.text("What converges, per scene and solver (and snapshot time): the quantities of the convergence "
+                     "table that converged, and those that did not, on a converged field (a definition that reads "
+                     "the field too finely, or a part of it that moved more than the mean) or on a field that moved "
+                     "(the flow's).")
+            doc.table(summary, "convergence_summary", "What converges. "
+                      + caption(_flat(results, summary.scene), version))
     from comparisons.convergence_report import arbiter_section
     arbiter_section(doc, channel, results, version)
 

@@ -15,7 +15,8 @@ import pytest
 
 from comparisons.campaign import Run
 from comparisons.contract import RunRecord
-from comparisons.interface_report import channel_rows, convergence_rows, end_walls_change, field_rows, with_fields
+from comparisons.interface_report import (channel_rows, convergence_rows, convergence_summary, end_walls_change,
+                                          field_rows, with_fields)
 from comparisons.results import RunResult
 from comparisons.scene import load_scene
 from comparisons.share import share_field, share_table
@@ -126,6 +127,13 @@ def test_fields_of_one_interface_at_two_spacings_converge_and_of_another_shape_d
         mean = table.quantity.str.startswith(("mean_", "shear_"))
         assert np.allclose(table.field_offset_m[mean], fields.finest_offset_m.iloc[1])
         assert np.allclose(table.field_offset_m[~mean], fields.finest_offset_m.iloc[0])
+        [summary] = convergence_summary(table).itertuples()
+        moved = ", ".join(table.quantity[table.verdict == "not converged"]) or "–"
+        assert summary.quantities == len(table) and summary.converged == (table.verdict == "converged").sum()
+        assert (summary.not_converged_on_a_converged_field, summary.not_converged_on_a_field_that_moved) == (
+            (moved, "–") if verdict == "field converged" else ("–", moved))
+        if verdict == "field not converged":  # the steeper upper half moves the slope above mid-depth
+            assert "slope_above_deg" in moved.split(", ")
 
 
 def test_runs_without_an_interface_give_no_row():
