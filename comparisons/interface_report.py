@@ -14,8 +14,8 @@ import pandas as pd
 
 from comparisons.interfaces import (BANDS, EQUILIBRIUM_TOLERANCE, MEAN_FROM, NORMALISED_TOP, behind_bore_velocity,
                                     contact_position, contact_speed, equilibrium_time, equivalent_line,
-                                    equivalent_shape, field_offset, grid_at, interface_line, interface_speed,
-                                    mean_field, near_field, share_at,
+                                    equivalent_shape, field_offset, front_face, grid_at, interface_line,
+                                    interface_speed, mean_field, near_field, share_at,
                                     shear_layer, smoothed, surface_lag, uniform_state_window)
 from comparisons.adapters import REGISTRY
 from comparisons.adapters.swe import solution
@@ -242,7 +242,9 @@ def field_rows(results: list[RunResult]) -> pd.DataFrame:
     of each run's field from the next finer run's, finest pair first, over the runs at the finest run's smoothing
     length; 'field converged' when the finest pair's offset is within that length L (the field resolves no less).
     The fields: the near field's at each snapshot time, where they lie; section 5's at its last output time, in the
-    contacts' frame ('instant'), and its mean field over the mean interface's output times ('mean')."""
+    contacts' frame ('instant'), and its mean field over the mean interface's output times ('mean'). For the near
+    field also the finest pair's offset over the front face alone (`front_face`'s points widened by L: the part the
+    inclination reads)."""
     runs: dict[tuple[str, str], list[RunResult]] = {}
     for r in results:
         name = r.run.scene.name
@@ -267,17 +269,26 @@ def field_rows(results: list[RunResult]) -> pd.DataFrame:
             offsets = [field_offset(fine, coarse, (contact_position(fine) - contact_position(coarse)) * contacts)
                        for (_, fine), (_, coarse) in zip(grids, grids[1:])]
             L = grids[0][1].smoothing
+            face = front_face(grids[0][1]) if name.startswith("sec4_") else None
+            front = math.nan if face is None or face[0].size == 0 else field_offset(
+                grids[0][1], grids[1][1], 0.0, (face[0].min() - L, face[0].max() + L, face[1].min() - L,
+                                                face[1].max() + L))
             rows.append({"scene": name, "solver": solver, "field_of": kind, "t_s": t,
                          "spacings_m": ", ".join(f"{d:g}" for d, _ in grids), "smoothing_m": L,
                          "offsets_m": ", ".join(f"{o:.3g}" for o in offsets), "finest_offset_m": offsets[0],
-                         "field": "field converged" if offsets[0] <= L else "field not converged"})
+                         "field": _field_verdict(offsets[0], L), "front_offset_m": front,
+                         "front": _field_verdict(front, L)})
     return pd.DataFrame(rows)
+
+
+def _field_verdict(offset: float, L: float) -> str:
+    return "–" if not np.isfinite(offset) else "field converged" if offset <= L else "field not converged"
 
 
 def with_fields(conv: pd.DataFrame, fields: pd.DataFrame) -> pd.DataFrame:
     """The convergence table with each row's field offset and verdict beside it (field_rows): the near field's
-    at the row's time; section 5's mean field for the mean and shear-layer quantities, its last output time's for
-    the others."""
+    at the row's time (over the front face for the inclination); section 5's mean field for the mean and
+    shear-layer quantities, its last output time's for the others."""
     if conv.empty or fields.empty:
         return conv
     near = fields.scene.str.startswith("sec4_")
@@ -286,8 +297,11 @@ def with_fields(conv: pd.DataFrame, fields: pd.DataFrame) -> pd.DataFrame:
     found = [by_time.get((c.scene, c.solver, c.t_s)) if c.scene.startswith("sec4_") else
              by_kind.get((c.scene, c.solver, "mean" if c.quantity.startswith(("mean_", "shear_")) else "instant"))
              for c in conv.itertuples()]
-    return conv.assign(field_offset_m=[f.finest_offset_m if f else math.nan for f in found],
-                       field=[f.field if f else "–" for f in found])
+    front = [c.quantity == "inclination_deg" and f is not None for c, f in zip(conv.itertuples(), found)]
+    pairs = list(zip(found, front))
+    return conv.assign(field_offset_m=[(f.front_offset_m if on else f.finest_offset_m) if f else math.nan
+                                       for f, on in pairs],
+                       field=[(f.front if on else f.field) if f else "–" for f, on in pairs])
 
 
 def convergence_summary(conv: pd.DataFrame) -> pd.DataFrame:

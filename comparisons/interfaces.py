@@ -89,9 +89,10 @@ Shepard normalisation makes exactly 0 or 1 away from the interface, so that the 
 not add up over the mixing zone's area, and where both fields hold water, so that a free surface a little higher
 in one of them is no offset. Fields further apart than L were placed differently by the flow, and no definition
 on them can be expected to hold still; fields within L can still hide a local change (it is an average over the
-line), so a quantity that moves between them reads a part that moved more than the mean, or is over-sensitive. The mean interface's quantities are judged on
-the mean field: phi and phi psi averaged over the same output times, each moved into its contact's frame by whole
-grid points (a point no time holds counts as no water).
+line), so a quantity that moves between them reads a part that moved more than the mean, or is over-sensitive:
+the near-field inclination is also judged over the part it reads (the front face's points widened by L). The mean
+interface's quantities are judged on the mean field: phi and phi psi averaged over the same output times, each
+moved into its contact's frame by whole grid points (a point no time holds counts as no water).
 Overturning (sections 3 and 4: a front that breaks, a plunging wave that forms), on the same field's water
 (phi >= 0.5): the surface overhangs where, in one column, air lies below water of the main body (the largest
 connected wet region, so that a detached splash does not count), by at least the smoothing length L (two grid
@@ -171,9 +172,12 @@ def share_at(table: pd.DataFrame, t: float) -> ShareGrid | None:
     return ShareGrid(float(d.x.min()) + dx * np.arange(i.max() + 1), dx * np.arange(j.max() + 1), phi, psi)
 
 
-def field_offset(a: ShareGrid, b: ShareGrid, shift: float = 0.0) -> float:
+def field_offset(a: ShareGrid, b: ShareGrid, shift: float = 0.0,
+                 box: tuple[float, float, float, float] | None = None) -> float:
     """The field offset D of `b`, moved downstream by `shift` (rounded to grid points), against `a` (module
-    docstring); NaN when the two share no column, `a` has no interface line there or the spacings differ."""
+    docstring), over the grid points and the part of a's line inside `box` = (x_lo, x_hi, y_lo, y_hi) when given
+    (the part of the field a quantity reads); NaN when the two share no column, `a` has no interface line there or
+    the spacings differ."""
     dx = a.spacing
     if not math.isclose(dx, b.spacing, rel_tol=1e-6):
         return float("nan")
@@ -197,6 +201,11 @@ def field_offset(a: ShareGrid, b: ShareGrid, shift: float = 0.0) -> float:
         return float("nan")
     x, y = line
     inside = (x >= (lo - 0.5) * dx) & (x <= (hi - 0.5) * dx)
+    if box is not None:
+        x_lo, x_hi, y_lo, y_hi = box
+        gx, gy = dx * np.arange(lo, hi), dx * np.arange(ny)
+        w = w * (((gx >= x_lo) & (gx <= x_hi))[None, :] & ((gy >= y_lo) & (gy <= y_hi))[:, None])
+        inside &= (x >= x_lo) & (x <= x_hi) & (y >= y_lo) & (y <= y_hi)
     length = float((np.hypot(np.diff(x), np.diff(y)) * (inside[:-1] & inside[1:])).sum())
     return float((w * np.abs(psi_a - psi_b)).sum() * dx * dx / length) if length > 0 else float("nan")
 
@@ -594,14 +603,23 @@ def tail_share_front(g: ShareGrid, x_front: float, h0: float, h1: float) -> floa
     return float((phi[ok] * (1.0 - psi[ok])).sum() / total) if total > 0 else float("nan")
 
 
+def front_face(g: ShareGrid) -> tuple[np.ndarray, np.ndarray] | None:
+    """The points of the line that the near-field inclination is fitted to (module docstring): from its lower end
+    to its highest point, between BANDS["whole"] of that rise; None without a line."""
+    line = interface_line(g)
+    if line is None:
+        return None
+    x, y = up_to_highest(*resample(*line, 0.25 * g.spacing))
+    lo, rise = float(y.min()), float(np.ptp(y))
+    sel = (y >= lo + BANDS["whole"][0] * rise) & (y <= lo + BANDS["whole"][1] * rise)
+    return x[sel], y[sel]
+
+
 def near_field(t: float, g: ShareGrid, x_front: float, h0: float, h1: float) -> NearField:
     """The near-field measurements at time t (module docstring); x_front is the bore's, kept beside them. Without
     reservoir water in the field (plunging front NaN) there is no surface layer and no tail share (NaN)."""
-    line = interface_line(g)
-    incl = float("nan")
-    if line is not None:
-        x, y = up_to_highest(*resample(*line, 0.25 * g.spacing))
-        incl = band_slope(x, y, float(y.min()), float(np.ptp(y)), BANDS["whole"])
+    face = front_face(g)
+    incl = inclination_deg(face[1], face[0]) if face is not None else float("nan")
     plunging = plunging_front(g)  # NaN selects no column in either measurement below
     length, thickness = surface_layer(g, plunging)
     return NearField(t=float(t), inclination_deg=incl, front_x=float(x_front), plunging_front_x=plunging,

@@ -940,7 +940,9 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                  "within L on average, so a quantity that still moves either reads a part of the field that moved "
                  "more than the mean (an average over the whole line hides a local change: a front whose top moves "
                  "a few L against its foot beside a long surface layer that does not move) or is over-sensitive to "
-                 "the field. The convergence table above carries each row's field_offset_m and field verdict.")
+                 "the field. For the near field, front_offset_m is the offset over the front face alone (the points "
+                 "the inclination is fitted to, widened by L), which the inclination's rows of the convergence "
+                 "table carry. The convergence table above carries each row's field_offset_m and field verdict.")
         doc.table(fields, "field_convergence", "Offsets between the share fields of successive spacings. "
                   + caption(_flat(results, fields.scene), version))
         summary = ir.convergence_summary(conv)

@@ -418,3 +418,16 @@ def test_field_offset_is_the_distance_between_two_interfaces_and_zero_in_their_c
     assert field_offset(fine, moved) == pytest.approx(1.5 * math.sin(math.radians(40.0)), abs=0.15 * L)
     assert field_offset(fine, moved, shift=-1.5) < 0.15 * L
     assert field_offset(fine, moved, shift=-50.0) != field_offset(fine, moved, shift=-50.0)  # no common column
+
+
+def test_field_offset_over_a_box_sees_only_the_part_inside_it():
+    """A vertical interface against one that leans downstream above mid-depth only: over the lower half the two
+    lie within the sampling noise; over the upper half they lie apart (by the mean normal distance there); over
+    the whole depth in between."""
+    vertical = measured(*lattice(0.25, straight(90.0), jitter=0.2, seed=4))
+    kinked = measured(*lattice(0.25, lambda x, y: x < 30.0 + np.maximum(y - 5.0, 0.0) / math.tan(math.radians(45.0)),
+                               jitter=0.2, seed=5))
+    lower = field_offset(vertical, kinked, box=(0.0, LENGTH, 0.0, 4.5))
+    upper = field_offset(vertical, kinked, box=(0.0, LENGTH, 5.5, DEPTH))
+    whole = field_offset(vertical, kinked)
+    assert lower < 0.15 * L and upper > 4 * L and lower < whole < upper
