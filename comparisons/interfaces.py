@@ -266,8 +266,13 @@ def crossing(x: np.ndarray, y: np.ndarray, level: float) -> float:
 
 def band_slope(x: np.ndarray, y: np.ndarray, y_bed: float, depth: float, band: tuple[float, float]) -> float:
     """Inclination (deg) of the fit x = a y + b over the points between two shares of the depth."""
-    sel = (y >= y_bed + band[0] * depth) & (y <= y_bed + band[1] * depth)
+    sel = in_band(y, y_bed, depth, band)
     return inclination_deg(y[sel], x[sel])
+
+
+def in_band(y: np.ndarray, y_bed: float, depth: float, band: tuple[float, float]) -> np.ndarray:
+    """The points between two shares of the depth above y_bed."""
+    return (y >= y_bed + band[0] * depth) & (y <= y_bed + band[1] * depth)
 
 
 def contact_position(g: ShareGrid) -> float:
@@ -610,8 +615,7 @@ def front_face(g: ShareGrid) -> tuple[np.ndarray, np.ndarray] | None:
     if line is None:
         return None
     x, y = up_to_highest(*resample(*line, 0.25 * g.spacing))
-    lo, rise = float(y.min()), float(np.ptp(y))
-    sel = (y >= lo + BANDS["whole"][0] * rise) & (y <= lo + BANDS["whole"][1] * rise)
+    sel = in_band(y, float(y.min()), float(np.ptp(y)), BANDS["whole"])
     return x[sel], y[sel]
 
 

@@ -407,16 +407,16 @@ def test_near_field_inclination_is_of_the_front_face_not_the_layer_behind_it():
 
 
 def test_field_offset_is_the_distance_between_two_interfaces_and_zero_in_their_contacts_frame():
-    """Two jittered lattices of one 40 deg interface at dr = 0.25 and 0.125 m lie within 0.15 L of each other
+    """Two jittered lattices of one 40 deg interface at dr = 0.25 and 0.125 m lie within 0.1 L of each other
     (their sampling noise); the same interface 1.5 m further downstream lies 1.5 sin 40 deg away (the area between
     them per metre of interface: their normal distance), and as close as the noise once moved back by the
     difference of the two contacts."""
     coarse = measured(*lattice(0.25, straight(40.0), jitter=0.2, seed=1))
     fine = measured(*lattice(0.125, straight(40.0), jitter=0.2, seed=2))
     moved = measured(*lattice(0.25, straight(40.0, x0=31.5), jitter=0.2, seed=3))
-    assert field_offset(fine, coarse) < 0.15 * L
-    assert field_offset(fine, moved) == pytest.approx(1.5 * math.sin(math.radians(40.0)), abs=0.15 * L)
-    assert field_offset(fine, moved, shift=-1.5) < 0.15 * L
+    assert field_offset(fine, coarse) < 0.1 * L
+    assert field_offset(fine, moved) == pytest.approx(1.5 * math.sin(math.radians(40.0)), abs=0.1 * L)
+    assert field_offset(fine, moved, shift=-1.5) < 0.1 * L
     assert field_offset(fine, moved, shift=-50.0) != field_offset(fine, moved, shift=-50.0)  # no common column
 
 
