@@ -86,6 +86,24 @@ def cmd_validate(args) -> int:
     return _validate(args.campaign, args, args.store)[1]
 
 
+def cmd_park(args) -> int:
+    """Park each stopped run of the campaign in the runs folder into the store (comparisons.parking)."""
+    from comparisons.campaign import load_campaign
+    from comparisons.execution import can_resume
+    from comparisons.parking import park
+    campaign = load_campaign(args.campaign, limits=False)
+    out, store = Path(args.out).resolve(), Path(args.store).resolve()
+    stopped = [r for r in campaign.runs if r.folder(out).is_dir() and can_resume(r, r.folder(out))]
+    refused = 0
+    for run in stopped:
+        said = park(run, run.folder(out), store)
+        refused += said.startswith("not parked")
+        print(f"{run.label}: {said}")
+    print(f"{campaign.name}: {len(stopped)} stopped runs in {out}, {len(stopped) - refused} parked in {store}"
+          + (" (commit them: a fresh clone resumes them)" if len(stopped) > refused else ""))
+    return 1 if refused else 0
+
+
 def cmd_status(args) -> int:
     from comparisons.campaign import load_campaign
     from comparisons.execution import CostModel, status
@@ -252,14 +270,20 @@ def main(argv=None) -> int:
     p.add_argument("--budget", type=_duration, help="wall time to stay within, e.g. 150m, 2h, 90s: the runs that "
                    "fit it, shortest first; the rest are left for a later call")
     p.add_argument("--whole-runs", action="store_true", help="with --budget: start only the runs expected to end "
-                   "within it, not a segment of a longer one (a machine's last sitting: a stopped run resumes only "
-                   "from the runs folder on the machine that ran it)")
+                   "within it, not a segment of a longer one (for a run whose state cannot be parked in the store: "
+                   "it resumes only from the runs folder on the machine that ran it)")
     p.add_argument("--solver", action="append", choices=SOLVERS, help="only this solver's runs (repeatable), "
                    "for example to keep one solver's long runs going while another's code changes")
     p.add_argument("--tier", action="append", help="only this tier's runs (repeatable), for example to run one "
                    "resolution of a campaign")
     p.add_argument("--scene", action="append", help="only this scene's runs (repeatable; the scene's name)")
     p.set_defaults(func=cmd_validate)
+    p = sub.add_parser("park", help="keep each stopped run of a campaign (stopped by hand: a budget's stops are "
+                       "parked by validate) in the store, so that a fresh clone resumes it")
+    p.add_argument("campaign")
+    p.add_argument("--store", default="results", help=STORE_HELP)
+    p.add_argument("--out", default="runs", help="runs folder holding the stopped runs (default runs/)")
+    p.set_defaults(func=cmd_park)
     p = sub.add_parser("status", help="each entry of a campaign in the store: current, stale, missing or failed, "
                        "and the expected cost of each run it needs")
     p.add_argument("campaign")

@@ -14,7 +14,8 @@ run crowd out the short ones) so that, by the cost model (`CostModel`, fitted to
 units), they fit the budget on the workers; a run that can resume (SPH, VOF) but cannot end within the budget is
 still started on a worker with time left (`plan`), and the others are deferred to a later call. At the budget's
 end whatever still runs is stopped (the local cluster's workers are closed): it leaves no entry, and an SPH or
-VOF run continues from its checkpoint or last write when the same machine calls again. An entry made by a code
+VOF run continues from its checkpoint or last write when the same machine calls again, or, once its state is parked
+in the store (`comparisons.parking`, done for each run the budget stopped), on any machine. An entry made by a code
 version the store declares equivalent to the working tree's (`comparisons.equivalence`) counts as current.
 
 A fallback tier's run (`campaign`: `fallback_for`) is run only once the run it stands in for has failed on its
@@ -39,6 +40,7 @@ from comparisons.adapters.base import RunOptions
 from comparisons.campaign import Campaign, Run
 from comparisons.contract import OutputError, RunRecord, code_version, read_run, record_digest, write_run
 from comparisons.effects import scene_effects
+from comparisons.parking import discard, park, parked_state, unpark
 from comparisons.runs import run_scene
 from comparisons.store import (RECORD, StoreError, accepted_versions, current_record, fallback_waits, headline,
                                put, stopped_by_machine)
@@ -243,11 +245,16 @@ class EntryStatus:
     estimate_s: float  # expected CPU seconds of the run it needs (0 when current; a fallback's if it is needed)
 
 
-def left_share(run: Run, out: Path | None) -> float:
+def left_share(run: Run, out: Path | None, store: Path | None = None) -> float:
     """The share of a run still to do: 1, less what a run stopped from outside in the runs folder `out` has done
-    and a resume keeps (Adapter.done_share, an estimate: the resume itself checks the checkpoint in full)."""
+    and a resume keeps (Adapter.done_share, an estimate: the resume itself checks the checkpoint in full) or,
+    without one there, what its current parked state in `store` had done (comparisons.parking)."""
     folder = None if out is None else run.folder(out)
-    return 1.0 - REGISTRY[run.solver].done_share(run.scene, folder) if folder and _stopped(folder) else 1.0
+    if folder and _stopped(folder):
+        return 1.0 - REGISTRY[run.solver].done_share(run.scene, folder)
+    info = None if store is None else parked_state(run, store, accepted_versions(store, run.solver,
+                                                                                   code_version(run.solver)))
+    return 1.0 - info["done_share"] if info else 1.0
 
 
 def status(campaign: Campaign, store: Path, model: CostModel, runs: Path | None = None) -> list[EntryStatus]:
@@ -265,12 +272,14 @@ def status(campaign: Campaign, store: Path, model: CostModel, runs: Path | None 
         if run.label in waits:
             spared, why = waits[run.label]
             out.append(EntryStatus(run, "not-needed" if spared else "fallback", why,
-                                   0.0 if spared or twin else model.cpu_seconds(run) * left_share(run, runs)))
+                                   0.0 if spared or twin else model.cpu_seconds(run) * left_share(run, runs, store)))
             continue
-        left = 1.0 if twin else left_share(run, runs)
+        left = 1.0 if twin else left_share(run, runs, store)
         need = 0.0 if twin else model.cpu_seconds(run) * left
         copy = f"; validate copies it from {twin.relative_to(store)}" if twin else ""
-        copy += f"; resumes from {1 - left:.0%} done" if left < 1.0 else ""
+        if left < 1.0:
+            parked = runs is None or not _stopped(run.folder(runs))
+            copy += f"; resumes from {1 - left:.0%} done" + (" (parked in the store)" if parked else "")
         try:
             record, _ = read_run(entry)
         except OutputError as exc:
@@ -317,7 +326,7 @@ def _stopped(folder: Path) -> bool:
     return stopped_by_machine(record)
 
 
-def _resumable(run: Run, folder: Path) -> bool:
+def can_resume(run: Run, folder: Path) -> bool:
     """Whether the runs folder holds a run of this scene stopped from outside that its solver can continue."""
     adapter = REGISTRY[run.solver]
     return adapter.resumable and _stopped(folder) and not adapter.cannot_resume(run.scene, folder)
@@ -337,6 +346,7 @@ def store_run(run: Run, folder: Path, entry: Path) -> str:
         put(folder, entry, previous)
     except (StoreError, OutputError, OSError) as exc:
         return str(exc)
+    discard(run, entry.parents[3])  # the entry supersedes a parked state of the run
     return ""
 
 
@@ -366,13 +376,16 @@ def execute(run: Run, out: Path, store: Path, threads: int, event_key: str,
         finished = current_record(folder, versions, digest) if reuse else None
         if finished and finished.status == "ok":  # ran to its end, but its storing failed: store it now
             return finished, False, _stored(run, folder, entry)
-        options = RunOptions(progress=False, resume=_resumable(run, folder), ranks=threads)  # VOF: MPI ranks
+        if reuse and not _stopped(folder):  # stopped on another machine: its state parked in the store
+            unpark(run, folder, store, versions)
+        options = RunOptions(progress=False, resume=can_resume(run, folder), ranks=threads)  # VOF: MPI ranks
         with open(folder / "log.txt", "a" if options.resume else "w") as log, contextlib.redirect_stdout(log), \
                 contextlib.redirect_stderr(log):
             record = run_scene(run.scene, run.solver, Path(out) / run.campaign / run.tier, options)
         return record, False, _stored(run, folder, entry)
 
 
+BUDGET_STOP = "stopped at the end of the budget"  # a run's outcome then; an SPH or VOF one is parked
 SERIAL_BELOW_PARTICLES = 10_000  # an SPH run with fewer particles runs on one Numba thread
 
 
@@ -562,6 +575,9 @@ def validate(campaign: Campaign, out: str | os.PathLike = "runs", store: str | o
     for run in (r for r in needed if outcomes[r.label].waiting):
         outcomes[run.label] = ValidatedRun(run, None, False, "needed now (the run it stands in for failed on its "
                                            "own), deferred to a later call: the budget is spent")
+    for o in outcomes.values():  # the cluster is closed: the stopped runs' folders are still
+        if o.store_problem == BUDGET_STOP:
+            o.store_problem += "; " + park(o.run, o.run.folder(out), store)
     return [outcomes[r.label] for r in campaign.runs if r.label in outcomes]
 
 
@@ -601,7 +617,7 @@ def _run_round(campaign: Campaign, todo: list[Run], out: Path, store: Path, jobs
     started = time.monotonic()
     model = CostModel.fitted(store, calibration_seconds()).scaled(campaign, store)
     threads = worker_threads(jobs)
-    left = {r.label: left_share(r, out) for r in todo}
+    left = {r.label: left_share(r, out, store) for r in todo}
     own = {r.label: run_threads(r, threads) for r in todo}
     seconds = {r.label: model.cpu_seconds(r) * left[r.label] / own[r.label] for r in todo}
     with dask_client(jobs, scheduler) as client:
@@ -647,5 +663,5 @@ def _collect(futures: dict, keys: dict[str, Run], out: Path, outcomes: dict, bar
         if not done and deadline is not None and time.monotonic() >= deadline:
             for future in pending:  # stopped by the budget: no entry; an SPH or VOF run resumes where it stopped
                 run = keys[futures[future]]
-                outcomes[run.label] = ValidatedRun(run, None, False, "stopped at the end of the budget")
+                outcomes[run.label] = ValidatedRun(run, None, False, BUDGET_STOP)
             return

@@ -4,7 +4,8 @@ An entry holds what the reports need and nothing more: the run record (run.json:
 version, the machine and its calibration, wall and CPU seconds, steps, degrees of freedom, checksums), the
 contract tables (gzip-compressed above COMPRESS_ABOVE bytes) and the compact figure data a solver writes (SPH:
 particles at the figure times, quantised), never checkpoints, frames, VTK or cases; at most MAX_ENTRY_BYTES. It
-is read with `contract.read_run`, as a run folder is. `history.json` keeps the headline numbers of the entry's
+is read with `contract.read_run`, as a run folder is. (A stopped run's state to resume from is kept apart, under
+`<store>/parked/`, until its entry is stored: `comparisons.parking`.) `history.json` keeps the headline numbers of the entry's
 earlier results made by other code versions.
 
 An entry is written into a temporary folder beside its place and renamed into it, so that a crash, a kill or a

@@ -363,6 +363,29 @@ def resume_point(case: DamBreakCase, folder: str | os.PathLike) -> float | None:
     return None if isinstance(found, str) else float(found[0])
 
 
+def resume_copy(case: DamBreakCase, folder: str | os.PathLike, into: str | os.PathLike) -> str:
+    """Copy the stopped run of `case` in `folder` into the new folder `into` as the least a resume needs: every
+    file and folder that is not a written time (dictionaries, mesh, progress.json, logs, probe output), the time
+    0 and the restart write (`restart_time`); no other write. Returns the restart write's name; raises ValueError
+    with the reason when the run cannot be resumed."""
+    folder, into = Path(folder).resolve(), Path(into)
+    found = _restart(case, folder)
+    if isinstance(found, str):
+        raise ValueError(f"{folder}: cannot resume: {found}")
+    restart, progress = found
+    into.mkdir(parents=True)
+    for root in {folder, *_roots(folder, progress["ranks"])}:
+        target = into / root.relative_to(folder)
+        target.mkdir(exist_ok=True)
+        times = _time_folders(root)
+        for item in root.iterdir():
+            if item.name.startswith("processor") and item.is_dir():
+                continue  # a rank's folder: its own root
+            if item.name not in times or item.name in ("0", restart):
+                (shutil.copytree if item.is_dir() else shutil.copy2)(item, target / item.name)
+    return restart
+
+
 def _discard_after(folder: Path, ranks: int, latest: str) -> None:
     """Remove what a stopped run wrote after the written time `latest`: later time folders, the probe output of
     segments that started there or later, and the log's later steps (moved to log.interFoam.discarded)."""

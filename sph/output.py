@@ -18,9 +18,14 @@ class CheckpointError(RuntimeError):
     """A checkpoint that is missing, truncated or corrupt."""
 
 
+def frame_path(folder: Path, index: int) -> Path:
+    """The file of a run's frame number `index` in its frames folder."""
+    return Path(folder) / f"frame_{index:04d}.npz"
+
+
 def write_frame(folder: Path, index: int, t: float, fields: dict[str, np.ndarray], vtk: bool) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"frame_{index:04d}.npz"
+    path = frame_path(folder, index)
     np.savez(path, t=t, **fields)
     if vtk:
         import meshio

@@ -12,7 +12,7 @@ from typing import Protocol
 
 import numpy as np
 
-from sph.output import CheckpointError, load_checkpoint, save_checkpoint, write_frame, write_pvd
+from sph.output import CheckpointError, frame_path, load_checkpoint, save_checkpoint, write_frame, write_pvd
 
 CHECKPOINT = "checkpoint.npz"
 SCALARS = ("t", "step", "dt_first", "dt_min", "interactions", "max_dev", "active_steps", "reach", "step_length")
@@ -58,7 +58,7 @@ class Recorder:
             write_pvd(self.frames_dir, self.frame_times)
 
     def frame_paths(self) -> list[str]:
-        return [str(self.frames_dir / f"frame_{i:04d}.npz") for i in range(len(self.frame_times))]
+        return [str(frame_path(self.frames_dir, i)) for i in range(len(self.frame_times))]
 
     def save(self, solver: Checkpointed):
         """Write the checkpoint: the solver's arrays and this record's, the problem's fingerprint, and the wall

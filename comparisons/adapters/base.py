@@ -162,6 +162,11 @@ class Adapter(ABC):
         when none; an estimate for the cost of what is left, the resume itself checks more)."""
         return 0.0
 
+    def park_state(self, scene: Scene, folder: Path, into: Path) -> str:
+        """Write into the new folder `into` the least of the stopped run in `folder` that resumes to the same
+        tables, for the results store to keep (comparisons.parking); "" when written, else why not."""
+        return f"the {self.label} solver does not park a run"
+
     def notes(self, record_notes: dict[str, Any]) -> RunNotes:
         """A run record's notes as this solver's typed notes."""
         return self.notes_class.from_dict(record_notes)

@@ -3,6 +3,7 @@ reduced to the common outputs."""
 from __future__ import annotations
 
 import math
+import shutil
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -11,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from comparisons.adapters.base import Adapter, Bound, Estimate, RunNotes, RunOptions, RunOutput
+from comparisons.adapters.parked import PARKED_ROWS, load_rows, save_rows
 from comparisons.extract import field_table, front_from_profile, pressure_table
 from openfoam_cases.config import MIN_CELLS_H0, FoamSettings
 
@@ -25,6 +27,7 @@ VOLUME_TOLERANCE = 1e-5  # water volume conserved to this share
 ALPHA_TOLERANCE = 5e-6  # alpha within [0, 1] to this
 ALPHA_WHY = "MULES bounds alpha iteratively, to 1.4e-6 at worst on the hard scenes: a margin of 3.6"
 COURANT_LIMIT = 2.0  # largest Courant number over maxCo
+WRITTEN = "written"  # an output row's key for the time of the write it was read from
 
 
 @dataclass
@@ -153,55 +156,121 @@ class OpenFOAMAdapter(Adapter):
         except CaseError as exc:
             return str(exc)
 
+    def park_state(self, scene: Scene, folder: Path, into: Path) -> str:
+        """Write into the new folder `into` the least of the stopped run in `folder` that resumes to the same
+        tables: its record and log, the case as openfoam_cases.runner.resume_copy leaves it (the time 0 and the
+        restart write in full, no other write) and, in PARKED_ROWS (comparisons.adapters.parked), the write rows
+        and output rows of every write up to the restart (with those of an earlier parking), which `_tables`
+        reads in place of the writes left out. Returns "" when written, else why not."""
+        from openfoam_cases.case import CaseError
+        from openfoam_cases.reader import CaseFields
+        from openfoam_cases.runner import resume_copy, resume_ranks
+        case_folder = Path(folder) / "case"
+        ranks = resume_ranks(case_folder)
+        if ranks is not None and ranks > 1:
+            return (f"it was decomposed over {ranks} ranks, whose writes lie in the processor folders until the "
+                    "run ends: only a run on one rank is parked (validate gives each run one rank with --jobs "
+                    "equal to the cores)")
+        try:
+            restart = float(resume_copy(make_case(scene), case_folder, Path(into) / "case"))
+            res = CaseFields(case_folder)
+        except (CaseError, ValueError, OSError) as exc:
+            return str(exc)
+        for item in Path(folder).iterdir():
+            if item.is_file() and item.name != ".lock":
+                shutil.copy2(item, Path(into) / item.name)
+        writes, outputs = parked_rows(case_folder)
+        rows = {f"write {t!r}": dict(zip(("x_front", "volume", "body_error"), r))
+                for t, r in write_rows(scene, res, writes, restart).items()}
+        rows.update({f"output {t!r}": r for t, r in output_rows(scene, res, outputs, restart).items()})
+        save_rows(Path(into) / "case" / PARKED_ROWS, rows)
+        return ""
+
     def _tables(self, scene: Scene, case_folder: Path, notes: FoamNotes) -> dict[str, dict[str, np.ndarray]]:
-        """The contract tables from the written fields; fills the notes' volume and output-time errors."""
-        from comparisons.share import cell_samples, share_field, share_table  # numba: loaded when a run needs it
-        from openfoam_cases.reader import CaseFields, depth, mean_velocity, water_volume
+        """The contract tables from the written fields (a parked run's rows of the writes it left out, where
+        they are: `park_state`); fills the notes' volume and output-time errors."""
+        from openfoam_cases.reader import CaseFields
         res = CaseFields(case_folder)
-        g = res.grid
         v0 = scene.h0 * scene.gate_x + scene.h1 * (scene.length - scene.gate_x)
-        fronts, volumes, body_errors = [], [], []
-        for t in res.times:
-            f = res.frame(t)
-            eta = depth(f.alpha, g.dy)
-            fronts.append(front_from_profile(g.x, eta, scene.h0, scene.h1))
-            volumes.append(water_volume(f.alpha, g.dx, g.dy))
-            if f.label is not None:
-                c = np.nan_to_num(f.label)
-                body_errors.append(abs(water_volume(f.alpha * c, g.dx, g.dy) / (scene.h0 * scene.gate_x) - 1))
-        notes.writes = int(res.times.size)
-        notes.volume_rel_error = float(np.max(np.abs(np.array(volumes) / v0 - 1)))
-        if body_errors:
+        parked_writes, parked_outputs = parked_rows(case_folder)
+        rows = write_rows(scene, res, parked_writes)
+        times = np.array(sorted(rows))
+        fronts, volumes, body_errors = (np.array([rows[t][k] for t in times]) for k in range(3))
+        body_errors = body_errors[~np.isnan(body_errors)]
+        notes.writes = int(times.size)
+        notes.volume_rel_error = float(np.max(np.abs(volumes / v0 - 1)))
+        if body_errors.size:
             notes.interface_method = "tracer"
             notes.reservoir_volume_rel_error = float(max(body_errors))
-        tables = {"fronts": {"t": res.times, "x_front": np.array(fronts)}}
-
-        frames = [res.frame(t) for t in scene.times]
-        notes.output_time_error_s = float(max(abs(f.time - t) for f, t in zip(frames, scene.times)))
-        tt = np.repeat(scene.times, g.x.size)
-        xx = np.tile(g.x, len(scene.times))
-        if scene.wants("profile"):
-            tables["profiles"] = {"t": tt, "x": xx, "eta": np.concatenate([depth(f.alpha, g.dy) for f in frames])}
-        if scene.wants("velocity"):
-            tables["velocity"] = {"t": tt, "x": xx,
-                                  "u": np.concatenate([mean_velocity(f.alpha, f.u, g.dy) for f in frames])}
-        if scene.wants("interface"):  # the reservoir share at the scene's smoothing length (comparisons.share)
-            xc, yc = np.meshgrid(g.x, g.y)
-            rows = []
-            for t, f in zip(scene.times, frames):
-                samples = cell_samples(xc, yc, g.dx, g.dy, f.alpha, f.label, scene.interface_smoothing)
-                rows.append(share_table(t, share_field(*samples, scene.interface_smoothing, scene.length)))
-            tables["share"] = {c: np.concatenate([r[c] for r in rows]) for c in rows[0]}
-        field = []
-        for t, f in zip(scene.times, frames):
-            if scene.is_field_time(t):  # cell centres; psi: the normalised label
-                psi = f.label if f.label is not None else np.full_like(f.alpha, np.nan)
-                field.append(field_table(t, g.x, g.y, f.alpha, psi, f.u, f.v))
-        if field:
-            tables["field"] = {c: np.concatenate([r[c] for r in field]) for c in field[0]}
+        tables = {"fronts": {"t": times, "x_front": fronts}}
+        outputs = output_rows(scene, res, parked_outputs)
+        notes.output_time_error_s = float(max(abs(outputs[t][WRITTEN] - t) for t in scene.times))
+        for name in ("profiles", "velocity", "share", "field"):
+            parts = [outputs[t][name] for t in scene.times if name in outputs[t]]
+            if parts:
+                tables[name] = {c: np.concatenate([r[c] for r in parts]) for c in parts[0]}
         if scene.probes:
             tables["pressure"] = probe_table(scene, case_folder)
         return tables
+
+
+def write_rows(scene: Scene, res, rows: dict[float, tuple[float, float, float]], upto: float = math.inf
+               ) -> dict[float, tuple[float, float, float]]:
+    """`rows` with (front, water volume, reservoir volume error or NaN without tracers) added for each written
+    time up to `upto` of the case fields `res` (openfoam_cases.reader.CaseFields) that it lacks: the front from
+    the column depths (extract.front_from_profile), V = sum alpha dx dy, and |V_res / (h0 gate_x) - 1| with V_res
+    the reservoir water alpha c."""
+    from openfoam_cases.reader import depth, water_volume
+    g, out = res.grid, dict(rows)
+    for t in res.times:
+        if float(t) in out or t > upto:
+            continue
+        f = res.frame(t)
+        body = math.nan
+        if f.label is not None:
+            c = np.nan_to_num(f.label)
+            body = abs(water_volume(f.alpha * c, g.dx, g.dy) / (scene.h0 * scene.gate_x) - 1)
+        out[float(t)] = (front_from_profile(g.x, depth(f.alpha, g.dy), scene.h0, scene.h1),
+                         water_volume(f.alpha, g.dx, g.dy), body)
+    return out
+
+
+def output_rows(scene: Scene, res, rows: dict[float, dict], upto: float = math.inf) -> dict[float, dict]:
+    """`rows` with the contract rows of each output time up to `upto` that it lacks, from the write nearest to it
+    in the case fields `res`: the time of that write (WRITTEN), and as the scene asks profiles (column depth),
+    velocity (depth-averaged u), share (the reservoir share at the scene's smoothing length, comparisons.share)
+    and, at the field times, field (cell centres; psi the normalised label)."""
+    from comparisons.share import cell_samples, share_field, share_table  # numba: loaded when a run needs it
+    from openfoam_cases.reader import depth, mean_velocity
+    g, out = res.grid, dict(rows)
+    for t in scene.times:
+        if t in out or t > upto:
+            continue
+        f = res.frame(t)
+        row = {WRITTEN: f.time}
+        if scene.wants("profile"):
+            row["profiles"] = {"t": np.full(g.x.size, t), "x": g.x, "eta": depth(f.alpha, g.dy)}
+        if scene.wants("velocity"):
+            row["velocity"] = {"t": np.full(g.x.size, t), "x": g.x, "u": mean_velocity(f.alpha, f.u, g.dy)}
+        if scene.wants("interface"):
+            xc, yc = np.meshgrid(g.x, g.y)
+            samples = cell_samples(xc, yc, g.dx, g.dy, f.alpha, f.label, scene.interface_smoothing)
+            row["share"] = share_table(t, share_field(*samples, scene.interface_smoothing, scene.length))
+        if scene.is_field_time(t):
+            psi = f.label if f.label is not None else np.full_like(f.alpha, np.nan)
+            row["field"] = field_table(t, g.x, g.y, f.alpha, psi, f.u, f.v)
+        out[t] = row
+    return out
+
+
+def parked_rows(case_folder: Path) -> tuple[dict[float, tuple[float, float, float]], dict[float, dict]]:
+    """The write rows (`write_rows`) and output rows (`output_rows`) a parked run kept of the writes it left out
+    (comparisons.adapters.parked; {} and {} when none)."""
+    rows = load_rows(Path(case_folder) / PARKED_ROWS)
+    writes = {float(k.split()[1]): (float(r["x_front"]), float(r["volume"]), float(r["body_error"]))
+              for k, r in rows.items() if k.startswith("write ")}
+    outputs = {float(k.split()[1]): r for k, r in rows.items() if k.startswith("output ")}
+    return writes, outputs
 
 
 def probe_table(scene: Scene, case_folder: Path) -> dict[str, np.ndarray]:

@@ -3,6 +3,7 @@ reduced to the common outputs on a grid of spacing dr/2 (comparisons.adapters.sp
 from __future__ import annotations
 
 import math
+import shutil
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -11,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from comparisons.adapters.base import Adapter, Bound, Estimate, RunNotes, RunOptions, RunOutput
+from comparisons.adapters.parked import PARKED_ROWS, load_rows, save_rows
 from comparisons.extract import pressure_table
 from sph.config import SPHSettings, backend_refusals
 
@@ -90,6 +92,14 @@ def problem(scene: Scene) -> Problem:
                    lift_speed=scene.lift_speed, g=scene.g)
 
 
+def _reducer(scene: Scene, prob: Problem):
+    """The harness's reductions of the particles of `prob` (comparisons.adapters.sph_particles.Reducer)."""
+    from comparisons.adapters.sph_particles import Reducer
+    from sph.simulate import resolution
+    used = resolution(prob)
+    return Reducer(scene, used.dr, used.h, used.particle_mass)
+
+
 class SPHAdapter(Adapter):
     name = "sph"
     label = "SPH"
@@ -163,11 +173,10 @@ class SPHAdapter(Adapter):
 
     def run(self, scene: Scene, folder: Path, options: RunOptions) -> RunOutput:
         # numba: loaded only when a run needs it
-        from comparisons.adapters.sph_particles import FIGURE_PARTICLES, Reducer, write_figure_particles
-        from sph.simulate import resolution, simulate
+        from comparisons.adapters.sph_particles import FIGURE_PARTICLES, figure_particles, write_figure_particles
+        from sph.simulate import simulate
         prob = problem(scene)
-        used = resolution(prob)
-        red = Reducer(scene, used.dr, used.h, used.particle_mass)
+        red = _reducer(scene, prob)
         progress = sys.stderr.isatty() if options.progress is None else options.progress
         result = simulate(prob, folder, sampler=red.front, resume=options.resume, progress=progress)
         notes = SPHNotes(resolution_m=result.dr, dr=result.dr, h=result.h, particle_mass=result.particle_mass,
@@ -184,13 +193,57 @@ class SPHAdapter(Adapter):
         if result.samples and scene.probes:
             tables["pressure"] = pressure_table(tables["fronts"]["t"], scene.probes,
                                                 np.array([d["p"] for _, d in result.samples]))
-        tables.update(red.frame_tables(result.frames))
-        write_figure_particles(folder / FIGURE_PARTICLES, result.frames, scene.figure_times + scene.field_times,
-                               scene.length, scene.height)
+        parked = load_rows(Path(folder) / PARKED_ROWS)  # the frames a parked run left out (`park_state`)
+        rows, figures = [], []
+        for i, path in enumerate(result.frames):
+            if f"frame {i}" in parked:
+                rows.append(parked[f"frame {i}"])
+                figures.append(parked.get(f"figure {i}"))
+            else:
+                rows.append(red.frame_row(path))
+                figures.append(figure_particles(path, scene.figure_times + scene.field_times, scene.length,
+                                                scene.height))
+        tables.update(red.frame_tables(rows))
+        write_figure_particles(folder / FIGURE_PARTICLES, [f for f in figures if f is not None], scene.length,
+                               scene.height)
         failed = result.reason if result.status != "ok" else ""
         return RunOutput(tables, notes, steps=result.steps, dof=result.particles, failed=failed,
                          artifacts=(FIGURE_PARTICLES,), earlier_wall_s=result.earlier_wall_s,
                          earlier_cpu_s=result.earlier_cpu_s)
+
+    def park_state(self, scene: Scene, folder: Path, into: Path) -> str:
+        """Write into the new folder `into` the least of the stopped run in `folder` that resumes to the same
+        tables: its checkpoint, record and log, and in PARKED_ROWS (comparisons.adapters.parked) the rows
+        (Reducer.frame_row) and figure particles of every frame the checkpoint counts (with those of an earlier
+        parking), which `run` reads in place of the frames, none of which is kept. Returns "" when written,
+        else why not."""
+        from comparisons.adapters.sph_particles import figure_particles
+        from sph.output import frame_path
+        from sph.record import CHECKPOINT
+        folder = Path(folder)
+        why = self.cannot_resume(scene, folder)
+        if why:
+            return why
+        with np.load(folder / CHECKPOINT) as data:
+            count = len(data["frame_times"])
+        rows = load_rows(folder / PARKED_ROWS)
+        red = _reducer(scene, problem(scene))
+        for i in range(count):
+            path = frame_path(folder / "frames", i)
+            if f"frame {i}" not in rows:
+                if not path.is_file():
+                    return f"{path}: missing (the checkpoint counts {count} frames)"
+                rows[f"frame {i}"] = red.frame_row(str(path))
+                figure = figure_particles(str(path), scene.figure_times + scene.field_times, scene.length,
+                                          scene.height)
+                if figure is not None:
+                    rows[f"figure {i}"] = figure
+        Path(into).mkdir(parents=True)
+        for item in folder.iterdir():
+            if item.is_file() and item.name != ".lock":
+                shutil.copy2(item, Path(into) / item.name)
+        save_rows(Path(into) / PARKED_ROWS, rows)
+        return ""
 
     def cannot_resume(self, scene: Scene, folder: Path) -> str:
         from sph.simulate import check_resume

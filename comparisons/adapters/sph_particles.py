@@ -156,36 +156,36 @@ class Reducer:
                                       py, self.h, self.scene.g)
         return out
 
-    def frame_tables(self, frames: list[str]) -> dict[str, dict[str, np.ndarray]]:
-        """profiles, share, velocity and field tables from the particle frames at the output times."""
+    def frame_row(self, path: str) -> dict:
+        """The contract rows of one particle frame: its time t, and profiles, share (as the scene asks), velocity
+        (as it asks) and, at a field time, field (on a grid of spacing dr)."""
         scene, dr = self.scene, self.dr
-        profiles, shares, velocity, fields = [], [], [], []
-        smoothing = smoothing_used(scene.interface_smoothing, dr)
-        for path in frames:
-            with np.load(path) as f:
-                state = {k: f[k] for k in ("x", "y", "u", "v", "rho", "body")}
-                t = float(f["t"])
-            g = self.grid(state)
-            eta = eta_from_fraction(g)
-            profiles.append((np.full(g.x.size, t), g.x, eta))
-            if scene.wants("interface"):  # the reservoir share at the scene's smoothing length (comparisons.share)
-                share = share_field(state["x"], state["y"], self.mass / state["rho"], (state["body"] == 0) * 1.0,
-                                    smoothing, scene.length)
-                shares.append(share_table(t, share))
-            if scene.wants("velocity"):
-                cols = np.arange(0.5 * dr, scene.length, dr)
-                velocity.append((np.full(cols.size, t), cols, depth_averaged_velocity(state["x"], state["u"], cols)))
-            if scene.is_field_time(t):  # on a grid of spacing dr
-                psi = g.psi if scene.wants("interface") else np.full_like(g.psi, np.nan)
-                fields.append(field_table(t, g.x[::2], g.y[::2], *(a[::2, ::2] for a in (g.phi, psi, g.u, g.v))))
+        with np.load(path) as f:
+            state = {k: f[k] for k in ("x", "y", "u", "v", "rho", "body")}
+            t = float(f["t"])
+        g = self.grid(state)
+        row = {"t": t, "profiles": {"t": np.full(g.x.size, t), "x": g.x, "eta": eta_from_fraction(g)}}
+        if scene.wants("velocity"):
+            cols = np.arange(0.5 * dr, scene.length, dr)
+            row["velocity"] = {"t": np.full(cols.size, t), "x": cols,
+                               "u": depth_averaged_velocity(state["x"], state["u"], cols)}
+        if scene.wants("interface"):  # the reservoir share at the scene's smoothing length (comparisons.share)
+            share = share_field(state["x"], state["y"], self.mass / state["rho"], (state["body"] == 0) * 1.0,
+                                smoothing_used(scene.interface_smoothing, dr), scene.length)
+            row["share"] = share_table(t, share)
+        if scene.is_field_time(t):
+            psi = g.psi if scene.wants("interface") else np.full_like(g.psi, np.nan)
+            row["field"] = field_table(t, g.x[::2], g.y[::2], *(a[::2, ::2] for a in (g.phi, psi, g.u, g.v)))
+        return row
+
+    def frame_tables(self, rows: list[dict]) -> dict[str, dict[str, np.ndarray]]:
+        """profiles (as the scene asks), velocity, share and field tables from the frames' rows (`frame_row`),
+        in output-time order."""
         tables = {}
-        for name, rows, cols in (("profiles", profiles, ("t", "x", "eta")), ("velocity", velocity, ("t", "x", "u"))):
-            if rows and (name != "profiles" or scene.wants("profile")):
-                tables[name] = {c: np.concatenate([r[i] for r in rows]) for i, c in enumerate(cols)}
-        if shares:
-            tables["share"] = {c: np.concatenate([r[c] for r in shares]) for c in shares[0]}
-        if fields:
-            tables["field"] = {c: np.concatenate([r[c] for r in fields]) for c in fields[0]}
+        for name in ("profiles", "velocity", "share", "field"):
+            parts = [r[name] for r in rows if name in r]
+            if parts and (name != "profiles" or self.scene.wants("profile")):
+                tables[name] = {c: np.concatenate([r[c] for r in parts]) for c in parts[0]}
         return tables
 
 
@@ -193,24 +193,25 @@ FIGURE_PARTICLES = "particles.npz"
 QUANTUM = 65535  # positions are stored as uint16 steps of the tank length and of twice its height
 
 
-def write_figure_particles(path: Path, frames: list[str], times: tuple[float, ...], length: float,
-                           height: float) -> Path:
-    """The particles the report draws (x, y and body at each of `times` that a frame holds), quantised to
-    uint16 over [0, length] x [0, 2 height] (finer than 1e-4 of the tank) and compressed: the figure data of
-    a stored run, without its frames."""
+def figure_particles(path: str, times: tuple[float, ...], length: float, height: float) -> dict | None:
+    """The particles the report draws of one frame when its time is one of `times` (else None): its time t, and x,
+    y quantised to uint16 over [0, length] x [0, 2 height] (finer than 1e-4 of the tank) with body, as one table."""
+    with np.load(path) as f:
+        t = float(f["t"])
+        if not any(abs(t - s) <= 1e-9 for s in times):
+            return None
+        return {"t": t, "particles": {
+            "x": np.round(np.clip(f["x"] / length, 0.0, 1.0) * QUANTUM).astype(np.uint16),
+            "y": np.round(np.clip(f["y"] / (2.0 * height), 0.0, 1.0) * QUANTUM).astype(np.uint16),
+            "body": f["body"].astype(np.uint8)}}
+
+
+def write_figure_particles(path: Path, figures: list[dict], length: float, height: float) -> Path:
+    """The figure data of a stored run, without its frames: the frames' `figure_particles`, compressed."""
     arrays: dict[str, np.ndarray] = {"extent": np.array([length, 2.0 * height])}
-    kept = []
-    for name in frames:
-        with np.load(name) as f:
-            t = float(f["t"])
-            if not any(abs(t - s) <= 1e-9 for s in times):
-                continue
-            i = len(kept)
-            arrays[f"x_{i}"] = np.round(np.clip(f["x"] / length, 0.0, 1.0) * QUANTUM).astype(np.uint16)
-            arrays[f"y_{i}"] = np.round(np.clip(f["y"] / (2.0 * height), 0.0, 1.0) * QUANTUM).astype(np.uint16)
-            arrays[f"body_{i}"] = f["body"].astype(np.uint8)
-            kept.append(t)
-    arrays["t"] = np.array(kept)
+    for i, fig in enumerate(figures):
+        arrays.update({f"{k}_{i}": v for k, v in fig["particles"].items()})
+    arrays["t"] = np.array([fig["t"] for fig in figures])
     np.savez_compressed(path, **arrays)
     return path
 
