@@ -240,7 +240,8 @@ def convergence_rows(channel: pd.DataFrame, near: pd.DataFrame) -> pd.DataFrame:
 def field_rows(results: list[RunResult]) -> pd.DataFrame:
     """The fields' own convergence (comparisons.interfaces.field_offset): per scene, solver and field, the offset
     of each run's field from the next finer run's, finest pair first, over the runs at the finest run's smoothing
-    length; 'field converged' when the finest pair's offset is within that length L (the field resolves no less).
+    length; 'field converged' when what the finest pair's offset leaves at the finest spacing (`remaining_offset`,
+    first order) is within that length L (the field resolves no less).
     The fields: the near field's at each snapshot time, where they lie; section 5's at its last output time, in the
     contacts' frame ('instant'), and its mean field over the mean interface's output times ('mean'). For the near
     field also the finest pair's offset over the front face alone (`front_face`'s points widened by L: the part the
@@ -273,12 +274,22 @@ def field_rows(results: list[RunResult]) -> pd.DataFrame:
             front = math.nan if face is None or face[0].size == 0 else field_offset(
                 grids[0][1], grids[1][1], 0.0, (face[0].min() - L, face[0].max() + L, face[1].min() - L,
                                                 face[1].max() + L))
+            left, front_left = (remaining_offset(o, grids[0][0], grids[1][0]) for o in (offsets[0], front))
             rows.append({"scene": name, "solver": solver, "field_of": kind, "t_s": t,
                          "spacings_m": ", ".join(f"{d:g}" for d, _ in grids), "smoothing_m": L,
                          "offsets_m": ", ".join(f"{o:.3g}" for o in offsets), "finest_offset_m": offsets[0],
-                         "field": _field_verdict(offsets[0], L), "front_offset_m": front,
-                         "front": _field_verdict(front, L)})
+                         "remaining_offset_m": left, "field": _field_verdict(left, L), "front_offset_m": front,
+                         "front_remaining_m": front_left, "front": _field_verdict(front_left, L)})
     return pd.DataFrame(rows)
+
+
+def remaining_offset(offset: float, fine: float, coarse: float) -> float:
+    """How far the field at the finer spacing `fine` may still lie from the converged one, from the offset
+    between it and the field at `coarse`: for a field that moves as C h (first order, Richardson), the pair's
+    offset is C (coarse - fine) and what is left at `fine` is C fine = offset fine / (coarse - fine). A pair half
+    as fine counts its offset once; one of ratio 1.25 four times (its small step moves the field little whether
+    or not it converges)."""
+    return offset * fine / (coarse - fine)
 
 
 def _field_verdict(offset: float, L: float) -> str:
@@ -301,6 +312,8 @@ def with_fields(conv: pd.DataFrame, fields: pd.DataFrame) -> pd.DataFrame:
     pairs = list(zip(found, front))
     return conv.assign(field_offset_m=[(f.front_offset_m if on else f.finest_offset_m) if f else math.nan
                                        for f, on in pairs],
+                       field_remaining_m=[(f.front_remaining_m if on else f.remaining_offset_m) if f else math.nan
+                                          for f, on in pairs],
                        field=[(f.front if on else f.field) if f else "–" for f, on in pairs])
 
 

@@ -16,7 +16,7 @@ import pytest
 from comparisons.campaign import Run
 from comparisons.contract import RunRecord
 from comparisons.interface_report import (channel_rows, convergence_rows, convergence_summary, end_walls_change,
-                                          field_rows, with_fields)
+                                          field_rows, remaining_offset, with_fields)
 from comparisons.results import RunResult
 from comparisons.scene import load_scene
 from comparisons.share import share_field, share_table
@@ -118,6 +118,7 @@ def test_fields_of_one_interface_at_two_spacings_converge_and_of_another_shape_d
         assert list(fields.field_of) == ["instant", "mean"] and fields.t_s.iloc[0] == scene.end_time
         for row in fields.itertuples():
             assert (row.spacings_m, row.smoothing_m, row.field) == ("0.125, 0.25", L, verdict)
+            assert row.remaining_offset_m == pytest.approx(row.finest_offset_m)  # a pair of ratio 2 counts once
             if verdict == "field converged":
                 assert row.finest_offset_m < 0.2 * L
             else:
@@ -134,6 +135,17 @@ def test_fields_of_one_interface_at_two_spacings_converge_and_of_another_shape_d
             (moved, "–") if verdict == "field converged" else ("–", moved))
         if verdict == "field not converged":  # the steeper upper half moves the slope above mid-depth
             assert "slope_above_deg" in moved.split(", ")
+
+
+def test_a_small_refinement_step_counts_its_offset_as_the_larger_move_it_leaves():
+    """Richardson's first-order estimate: a field moving C h lies C (h_c - h_f) from its coarser neighbour and C h_f
+    from the converged field; a 1.25 step between 0.5 and 0.4 m that moved 0.2 m leaves 0.8 m (over L = 0.5 m:
+    not converged, though the pair lies within L), a halving leaves its own offset."""
+    assert remaining_offset(0.2, 0.4, 0.5) == pytest.approx(0.8)
+    assert remaining_offset(0.3, 0.5, 1.0) == pytest.approx(0.3)
+    C = 0.7  # a field whose position moves as C h, sampled at 2, 1, 0.5, 0.4: every pair leaves C h_f
+    for fine, coarse in ((1.0, 2.0), (0.5, 1.0), (0.4, 0.5)):
+        assert remaining_offset(C * (coarse - fine), fine, coarse) == pytest.approx(C * fine)
 
 
 def test_runs_without_an_interface_give_no_row():
