@@ -127,7 +127,7 @@ SPH_WET = WET.replace("dr = 0.02", "dr = 0.01\ncheckpoint_every_s = 1e-9\nvtk = 
 
 
 def test_a_parked_sph_run_keeps_its_checkpoint_and_the_rows_of_its_frames_and_resumes_to_the_same_tables(tmp_path):
-    """An SPH run stopped (SIGTERM) after its third frame, parked: the archive holds its checkpoint and the rows
+    """An SPH run stopped (SIGTERM) once its third frame is written, parked: the archive holds its checkpoint and the rows
     and figure particles of the frames it counts, no frame; resumed on a fresh runs folder, its tables and figure
     particles equal those of a resume in the folder that stopped, bit for bit."""
     campaign = load_campaign(write_campaign(tmp_path, 'scenes = ["TINY"]\nsolvers = ["swe", "sph"]\n[tiers.a]\n',
@@ -156,7 +156,9 @@ def test_a_parked_sph_run_keeps_its_checkpoint_and_the_rows_of_its_frames_and_re
     assert "checkpoint.npz" in names and not any(n.startswith("frames") for n in names)
     rows = parking_rows(archive, tmp_path / "unpacked")
     counted = len(np.load(stopped / "checkpoint.npz")["frame_times"])
-    assert counted >= 3 and sorted(k for k in rows if k.startswith("frame")) == [f"frame {i}" for i in range(counted)]
+    # the checkpoint at a front sample after the second frame (every sample checkpoints) at least; the third frame
+    # may be newer than the last checkpoint, and is then written again by the resume
+    assert counted >= 2 and sorted(k for k in rows if k.startswith("frame")) == [f"frame {i}" for i in range(counted)]
     assert sorted(k for k in rows if k.startswith("figure")) == ["figure 1"]  # 0.2 s; 0.6 s is still to come
 
     here = validate(campaign, tmp_path / "here", tmp_path / "here_store", jobs=2, progress=False)
