@@ -12,14 +12,13 @@ state over MAX_PARKED_BYTES is refused (said, and the runs folder kept as it is)
 
 A worker about to run a run whose runs folder holds no stopped run unpacks its parked state there when that was
 made by an accepted code version (`store.accepted_versions`) from the same scene; the resume then goes on as on
-the machine that stopped it. The parked files are removed when the run's entry is stored (or made stale by
-another parking of the same run): the entry supersedes them. Parked states are not entries: reports never read
+the machine that stopped it. The parked files are removed when the run's entry is stored: the entry supersedes
+them. Parked states are not entries: reports never read
 them, and `current_record` never sees them.
 """
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import json
 import os
 import shutil
@@ -29,7 +28,7 @@ from pathlib import Path
 
 from comparisons.adapters import REGISTRY
 from comparisons.campaign import Run
-from comparisons.contract import read_run
+from comparisons.contract import read_run, sha256
 
 PARKED = "parked"  # the store's folder of parked states
 MAX_PARKED_BYTES = 45 << 20  # per run, below the 50 MB at which a git host starts to warn (100 MB: refused)
@@ -87,7 +86,7 @@ def park(run: Run, folder: Path, store: Path) -> str:
         record, _ = read_run(folder)  # the stopped run's: the code and scene that made the state
         info = {"run": run.label, "solver": run.solver, "code_version": record.code_version,
                 "scene_digest": record.scene_digest, "done_share": done, "bytes": size,
-                "sha256": _sha256(packed), "parked": time.strftime("%Y-%m-%d %H:%M:%S"),
+                "sha256": sha256(packed), "parked": time.strftime("%Y-%m-%d %H:%M:%S"),
                 "from": str(folder)}
         os.replace(packed, archive)
         tmp = meta.with_name(meta.name + ".tmp")
@@ -104,7 +103,7 @@ def unpark(run: Run, folder: Path, store: Path, versions: frozenset[str]) -> boo
     current one (`parked_state`) whose checksum holds; return whether it did."""
     info = parked_state(run, store, versions)
     archive, _ = parked_paths(run, store)
-    if info is None or _sha256(archive) != info.get("sha256"):
+    if info is None or sha256(archive) != info.get("sha256"):
         return False
     for item in folder.iterdir():  # what a run that never got going left (its record, an empty log)
         if item.name != ".lock":
@@ -129,10 +128,3 @@ def _prune(folder: Path, store: Path) -> None:
             folder.rmdir()
             folder = folder.parent
 
-
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()

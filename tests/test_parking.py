@@ -106,7 +106,9 @@ def test_a_run_the_budget_stops_is_parked_and_a_fresh_runs_folder_finishes_it(tm
     parked by the same call, at the share its last complete write reached; a call on a fresh runs folder resumes
     it from there, to the end, and stores it."""
     monkeypatch.setattr(CostModel, "cpu_seconds", lambda self, run: 1.0)
-    long = WET.replace("end_time = 0.6", "end_time = 6.0").replace("front_samples = 13", "front_samples = 121")
+    # 6 s on 1 cm cells: about eight times the 2 cm run's cost, which an idle machine finished within the budget
+    long = WET.replace("end_time = 0.6", "end_time = 6.0").replace("front_samples = 13", "front_samples = 121") \
+        .replace("cell = 0.02", "cell = 0.01")
     campaign = load_campaign(write_campaign(tmp_path, CAMPAIGN, scene=long.replace("times = [0.2, 0.4, 0.6]",
                                                                                   "times = [2.0, 4.0, 6.0]")))
     run = next(r for r in campaign.runs if r.solver == "openfoam")
