@@ -41,7 +41,8 @@ CONVERGED_ABS = {"velocity_deficit": (0.01, "a third of the study's smallest def
                                      "column in 50 s, five times the field's smoothing length")}
 # Lengths measured on the field: a change below its smoothing length L is below what the field resolves, so their
 # bound is CONVERGED_REL of the value or L, whichever is larger.
-FIELD_LENGTHS = {"span_m", "equivalent_span_m", "mean_span_m", "mixing_depth_m", "surface_layer_length_m",
+FIELD_LENGTHS = {"span_m", "equivalent_span_m", "mean_span_m", "mixing_depth_m", "top_excess_m", "mean_top_excess_m",
+                 "surface_layer_length_m",
                  "surface_layer_thickness_m", "shear_span_m", "shear_centre_m", "shear_thickness_m"}
 
 
@@ -153,8 +154,9 @@ def channel_rows(results: list[RunResult]) -> pd.DataFrame:
             "study_slope_below_deg": study.get("slope_below_deg"),
             "study_slope_above_deg": study.get("slope_above_deg"),
             "equilibrium_time_s": t_eq, "study_equilibrium_time_s": STUDY_EQUILIBRIUM_S,
+            "output_interval_s": float(np.median(np.diff(t))),
             "span_m": last.span, "mixing_depth_m": last.depth, "span_per_h1": last.span / s.h1,
-            "normalised_slope_deg": last.normalised_slope_deg, "normalised_top_slope_deg": last.normalised_top_slope_deg,
+            "normalised_slope_deg": last.normalised_slope_deg, "top_excess_m": last.top_excess_m,
             **{f"equivalent_{c}": getattr(eq, a) if eq else math.nan for c, a in EQUIVALENT.items()},
             **{f"mean_{c}": getattr(mean, a) if mean else math.nan for c, a in MEAN.items()},
             **{f"shear_{c}": getattr(layer, a) if layer else math.nan for c, a in SHEAR.items()},
@@ -182,12 +184,12 @@ EQUIVALENT = {"slope_below_deg": "slope_below_deg", "slope_above_deg": "slope_ab
               "normalised_slope_deg": "normalised_slope_deg", "span_m": "span"}
 # The quantities of the convergence table, by column; a column named *_deg is an angle (compared absolutely), the
 # others are compared relatively. The equivalent and the mean interface's (interfaces.mean_equivalent_shape, in
-# columns mean_<column>: the same, the whole-line slope and the normalised top slope) follow the traced line's.
-CONVERGENCE = ("slope_below_deg", "slope_above_deg", "normalised_slope_deg", "normalised_top_slope_deg", "span_m",
+# columns mean_<column>: the same, the whole-line slope and the top's lean) follow the traced line's.
+CONVERGENCE = ("slope_below_deg", "slope_above_deg", "normalised_slope_deg", "top_excess_m", "span_m",
                "mixing_depth_m", "equilibrium_time_s", "interface_speed_m_s", "contact_speed_m_s", "velocity_deficit",
                "surface_lag_m_s",
                "inclination_deg", "tail_share_of_front", "surface_layer_length_m", "surface_layer_thickness_m")
-MEAN = {**EQUIVALENT, "slope_whole_deg": "slope_whole_deg", "normalised_top_slope_deg": "normalised_top_slope_deg"}
+MEAN = {**EQUIVALENT, "slope_whole_deg": "slope_whole_deg", "top_excess_m": "top_excess_m"}
 # The mean interface's shear-layer fit (interfaces.shear_layer), in columns shear_<column>; its residual is shown,
 # not checked for convergence.
 SHEAR = {"span_m": "span", "centre_m": "centre_y", "thickness_m": "thickness", "slope_deg": "slope_deg",
@@ -196,15 +198,16 @@ CONVERGENCE += (tuple(f"equivalent_{c}" for c in EQUIVALENT) + tuple(f"mean_{c}"
                 + tuple(f"shear_{c}" for c in SHEAR if c != "rms_m"))
 
 
-def converged_bound(quantity: str, value: float, smoothing: float = 0.0) -> float:
+def converged_bound(quantity: str, value: float, smoothing: float = 0.0, interval: float = 0.0) -> float:
     """The largest change of a quantity about `value` that still counts as converged (or as agreeing): CONVERGED_DEG
     for an angle, CONVERGED_ABS for a quantity near zero, CONVERGED_REL of the value otherwise, at least the field's
-    smoothing length for FIELD_LENGTHS."""
+    smoothing length for FIELD_LENGTHS and, for the equilibrium time, the output `interval` it is read at."""
     if quantity.endswith("_deg"):
         return CONVERGED_DEG
     if quantity in CONVERGED_ABS:
         return CONVERGED_ABS[quantity][0]
-    return max(CONVERGED_REL * abs(value), smoothing if quantity in FIELD_LENGTHS else 0.0)
+    floor = smoothing if quantity in FIELD_LENGTHS else interval if quantity == "equilibrium_time_s" else 0.0
+    return max(CONVERGED_REL * abs(value), floor)
 
 
 def convergence_rows(channel: pd.DataFrame, near: pd.DataFrame) -> pd.DataFrame:
@@ -212,7 +215,8 @@ def convergence_rows(channel: pd.DataFrame, near: pd.DataFrame) -> pd.DataFrame:
     the same smoothing length as the finest run's (a run coarser than the scene's L is smoothed at its own
     spacing: another field, left out): its values from the finest spacing down, their spread, the change between
     the two finest and whether that change is within CONVERGED_DEG (angles), CONVERGED_ABS (quantities near zero)
-    or CONVERGED_REL (the rest) of the finest value, at least the smoothing length for FIELD_LENGTHS."""
+    or CONVERGED_REL (the rest) of the finest value, at least the smoothing length for FIELD_LENGTHS and the
+    output interval for the equilibrium time (`converged_bound`)."""
     rows = []
     for table, keys in ((channel, ["scene", "solver"]), (near, ["scene", "solver", "t_s"])):
         if table.empty:
@@ -227,7 +231,8 @@ def convergence_rows(channel: pd.DataFrame, near: pd.DataFrame) -> pd.DataFrame:
                     continue
                 v = group[quantity].to_numpy(float)
                 change = abs(v[1] - v[0])
-                bound = converged_bound(quantity, v[0], float(group.smoothing_m.iloc[0]))
+                interval = float(group.output_interval_s.max()) if "output_interval_s" in group else 0.0
+                bound = converged_bound(quantity, v[0], float(group.smoothing_m.iloc[0]), interval)
                 verdict = ("converged" if change <= bound else "not converged") if np.isfinite(change) else "no value"
                 rows.append({**dict(zip(keys, key if isinstance(key, tuple) else (key,))), "quantity": quantity,
                              "spacings_m": ", ".join(f"{d:g}" for d in group.spacing_m),

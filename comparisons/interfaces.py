@@ -19,8 +19,15 @@ Long channel (section 5, Figures 12-17), at each output time:
   span s = x_surface - x_bed;
 - normalised interface ((x - x_bed) / s, (y - y_bed) / d); its overall slope is the same fit over the whole
   normalised line between 10 and 90 % (the ends left out as above), so that a curved or kinked interface can
-  differ from the study's 45 deg (the chord is 45 deg by construction and is not used); its top slope is the
-  fit over NORMALISED_TOP (the study: milder above 80 %);
+  differ from the study's 45 deg (the chord is 45 deg by construction and is not used);
+- the top's lean (the study: the normalised interface is "milder above 80 %" of the depth): over the top band
+  NORMALISED_TOP, of height H = 0.15 d, the horizontal travel of the band's own fit a_top H less that of the
+  whole-line fit a_whole H, a length, taken in the direction the line leans (the span's sign): > 0 the top leans
+  further than the line below it would (milder, in the study's words), < 0 it stands steeper. Not the band's angle: the band is short (1.2 m of an 8 m zone at
+  h1 = 7 m) and nearly upright, so an angle fitted to it turns on a travel below the field's smoothing length
+  (the SPH h1 = 7 m top read 62 deg at 0.2 m and 75 deg at 0.25 m from travels of 0.28 and 0.10 m, with L =
+  0.5 m, while every other slope of those runs agreed within 5 deg); as a length it is judged as the field's
+  lengths are, and a lean within L is one the field does not resolve;
 - the equivalent interface, beside the traced line (a second definition of the same slopes, span and normalised
   slope, by the same band fits): in each row of the field from the bed height up, x_e(y) = x_lo + sum_x phi psi
   dx, the row's reservoir water laid out from the field's upstream edge x_lo (pure reservoir water), up to the
@@ -49,8 +56,11 @@ Long channel (section 5, Figures 12-17), at each output time:
   reservoir water downstream. It is where SWE's contact discontinuity x0 + u2 t is, whatever the interface's
   shape, so it is checked against it;
 - equilibrium time: the span history smoothed by a centred mean over SMOOTHING_OUTPUTS output times settles
-  when it stays within EQUILIBRIUM_TOLERANCE of its mean over the last SETTLED_SHARE of the run; the first
-  time from which it stays so (NaN: not settled, the last stretch itself varies by more than the tolerance);
+  when it stays within EQUILIBRIUM_TOLERANCE of its mean over the last SETTLED_SHARE of the run; the time from
+  which it stays so, where the smoothed span's distance from the settled one crosses the tolerance, linearly
+  between the output time before and the first one within (NaN: not settled, the last stretch itself varies by
+  more than the tolerance). Read off a history sampled at the output times, it is not known closer than one
+  output interval (the report's convergence bound);
 - interface speed: the least-squares dx_mid/dt of the mid-depth position after the equilibrium time (over the
   last half of the run when it has not settled); contact speed: the same of the contact over the scene's window;
 - velocity deficit: 1 - U / u2, with U the mean depth-averaged velocity over the middle half of the SWE
@@ -298,7 +308,7 @@ class Shape:
     slope_above_deg: float
     slope_whole_deg: float
     normalised_slope_deg: float
-    normalised_top_slope_deg: float
+    top_excess_m: float
     contact_x: float
     smoothing: float  # L of the field it was measured on
     line_x: np.ndarray
@@ -357,17 +367,19 @@ def shape_of_line(t: float, x: np.ndarray, y: np.ndarray, bed_height: float, smo
     x_bed = fits["below"][0] * y_bed + fits["below"][1]
     x_surface = fits["above"][0] * y_surface + fits["above"][1]
     span = x_surface - x_bed
-    norm_all = norm_top = float("nan")
+    norm_all = float("nan")
     if abs(span) > smoothing:
         xi, zeta = (x - x_bed) / span, (y - y_bed) / depth
         for_fit = (zeta >= BANDS["whole"][0]) & (zeta <= BANDS["whole"][1])
         norm_all = inclination_deg(zeta[for_fit], xi[for_fit])
-        for_top = (zeta >= NORMALISED_TOP[0]) & (zeta <= NORMALISED_TOP[1])
-        norm_top = inclination_deg(zeta[for_top], xi[for_top])
+    top = line_fit(x, y, y_bed + NORMALISED_TOP[0] * depth, y_bed + NORMALISED_TOP[1] * depth)
+    band_height = (NORMALISED_TOP[1] - NORMALISED_TOP[0]) * depth
+    top_excess = ((top[0] - fits["whole"][0]) * math.copysign(band_height, span) if top and fits["whole"]
+                  else float("nan"))
     return Shape(t=float(t), x_bed=x_bed, y_bed=y_bed, x_surface=x_surface, y_surface=y_surface,
                  x_mid=crossing(x, y, y_bed + 0.5 * depth), slope_below_deg=slopes["below"],
                  slope_above_deg=slopes["above"], slope_whole_deg=slopes["whole"], normalised_slope_deg=norm_all,
-                 normalised_top_slope_deg=norm_top, contact_x=contact_x, smoothing=smoothing, line_x=x,
+                 top_excess_m=top_excess, contact_x=contact_x, smoothing=smoothing, line_x=x,
                  line_y=y)
 
 
@@ -465,18 +477,23 @@ def smoothed(values, outputs: int = SMOOTHING_OUTPUTS) -> np.ndarray:
 
 
 def equilibrium_time(times, spans, tolerance: float = EQUILIBRIUM_TOLERANCE) -> float:
-    """First time from which the smoothed span stays within `tolerance` of its mean over the last SETTLED_SHARE
-    of the run; NaN when that last stretch itself varies by more (still changing at the end of the run)."""
+    """The time from which the smoothed span stays within `tolerance` of its mean over the last SETTLED_SHARE of
+    the run: where its distance |s / s_settled - 1| falls to the tolerance, linearly between the last output
+    time outside and the first inside; NaN when that last stretch itself varies by more (still changing at the
+    end of the run)."""
     times, s = np.asarray(times, float), smoothed(spans)
     last = times >= times[-1] * (1.0 - SETTLED_SHARE) - 1e-9
-    settled_span = float(s[last].mean())
-    near = np.abs(s / settled_span - 1.0) <= tolerance
+    distance = np.abs(s / float(s[last].mean()) - 1.0)
+    near = distance <= tolerance
     if not near[last].all():
         return float("nan")
     k = near.size
     while k > 0 and near[k - 1]:
         k -= 1
-    return float(times[k])
+    if k == 0:
+        return float(times[0])
+    share = (distance[k - 1] - tolerance) / (distance[k - 1] - distance[k])
+    return float(times[k - 1] + share * (times[k] - times[k - 1]))
 
 
 def fitted_speed(times, positions) -> float:

@@ -498,12 +498,18 @@ def normalised_spread(store: Store, row) -> Ours:
 
 
 def top_milder(store: Store, row) -> Ours:
-    """Seen when the mean interface's normalised top slope is below its overall normalised slope at every depth."""
-    top = channel_column("mean_normalised_top_slope_deg")(store, row)
-    whole = channel_column("mean_normalised_slope_deg")(store, row)
-    top.seen = all(top.values[c] < whole.values[c] for c in row.cases)
-    top.text = "top slope " + top.text + "; overall " + whole.text
-    return top
+    """Seen when the mean interface's top leans further than its whole line by more than the field's smoothing
+    length L at every depth (interfaces: the top's lean); not seen where it stands steeper by more than L at
+    some depth; not measurable where it is within L somewhere and steeper nowhere (below what the field
+    resolves)."""
+    lean = channel_column("mean_top_excess_m")(store, row)
+    smoothing = _per_case(store, row, lambda s, r: _channel(s, r, "smoothing_m")).values
+    steeper = [c for c, v in lean.values.items() if v < -smoothing[c]]
+    within = [c for c, v in lean.values.items() if abs(v) <= smoothing[c]]
+    text = "the top's lean past the whole line " + lean.text + " (L " + _listed(smoothing, "m") + ")"
+    if within and not steeper:
+        raise NoValue(f"not measurable here ({text}: within L at {', '.join(within)})")
+    return Ours(text, lean.values, not steeper and not within)
 
 
 def bed_height(store: Store, row) -> Ours:

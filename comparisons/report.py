@@ -848,11 +848,14 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                  f"{BANDS['below'][1]:.0%} (below) and {BANDS['above'][0]:.0%} and {BANDS['above'][1]:.0%} "
                  "(above) of the mixing-zone depth, at the last output time; bed and surface points: those fits "
                  "continued to the bed height (the study's one particle above the bed) and to the surface; "
-                 "span = x_surface − x_bed; normalised slope: the fit over the normalised line, and its top slope "
-                 f"over {NORMALISED_TOP[0]:.0%}-{NORMALISED_TOP[1]:.0%} (a chord would be 45° by construction); "
-                 "equilibrium: the first output time from which the span, smoothed over "
+                 "span = x_surface − x_bed; normalised slope: the fit over the normalised line (a chord would be "
+                 "45° by construction); the top's lean (top_excess_m): over "
+                 f"{NORMALISED_TOP[0]:.0%}-{NORMALISED_TOP[1]:.0%} of the depth, how much further the band's own "
+                 "fit travels horizontally than the whole line's fit does (> 0: milder above, as the study says; a "
+                 "length, judged against L like the span); equilibrium: the time from which the span, smoothed over "
                  f"{SMOOTHING_OUTPUTS} output times, stays within {ir.EQUILIBRIUM_TOLERANCE:.0%} of its mean over "
-                 f"the last {SETTLED_SHARE:.0%} of the run; interface speed: the mid-depth position's speed from "
+                 f"the last {SETTLED_SHARE:.0%} of the run (interpolated between output times, and known to one "
+                 "output interval); interface speed: the mid-depth position's speed from "
                  "then on (over the last half when it has not settled); contact: the volume-equivalent position "
                  "(as much tail water upstream of it as reservoir water downstream), against Stoker's x0 + u2 t; "
                  "velocity deficit: 1 − U/u2 with U the mean depth-averaged velocity over the middle half of "
@@ -896,7 +899,7 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
                         "study_u_equilibrium_m_s",
                         "contact_speed_m_s", "slope_below_deg", "study_slope_below_deg", "slope_above_deg",
                         "study_slope_above_deg", "equilibrium_time_s", "study_equilibrium_time_s", "span_m",
-                        "span_per_h1", "normalised_slope_deg", "normalised_top_slope_deg",
+                        "span_per_h1", "normalised_slope_deg", "top_excess_m",
                         *[f"equivalent_{c}" for c in ir.EQUIVALENT], *[f"mean_{c}" for c in ir.MEAN],
                         *[f"shear_{c}" for c in ir.SHEAR],
                         "contact_minus_swe_m", "contact_travel_m",

@@ -15,8 +15,8 @@ import pytest
 
 from comparisons.campaign import Run
 from comparisons.contract import RunRecord
-from comparisons.interface_report import (channel_rows, convergence_rows, convergence_summary, end_walls_change,
-                                          field_rows, remaining_offset, with_fields)
+from comparisons.interface_report import (channel_rows, converged_bound, convergence_rows, convergence_summary,
+                                          end_walls_change, field_rows, remaining_offset, with_fields)
 from comparisons.results import RunResult
 from comparisons.scene import load_scene
 from comparisons.share import share_field, share_table
@@ -68,13 +68,22 @@ def test_channel_row_of_exact_data():
     span = (h2 - mid) / math.tan(math.radians(ABOVE)) + (mid - bed) / math.tan(math.radians(BELOW))
     assert row.span_m == pytest.approx(span, abs=2 * DR)
     assert row.mixing_depth_m == pytest.approx(h2 - bed, abs=DR)
-    # the smoothed span is within 10 % of its settled value from the output at 20 s on
-    assert row.equilibrium_time_s == pytest.approx(20.0)
+    # the span, growing as t / 20 s until 20 s, is within 10 % of its settled value from 18 s on; smoothed over
+    # three outputs and interpolated between them, the history finds it within a quarter of an output interval
+    assert row.equilibrium_time_s == pytest.approx(0.9 * GROWN, abs=0.25 * row.output_interval_s)
     assert row.interface_speed_m_s == pytest.approx(swe.u2, rel=0.01)  # the mid-depth point rides the contact
     # the volume-equivalent contact is the depth-mean of the interface: (h2 / 8) (cot 32 - cot 20) from x0 + u2 t
     mean_offset = h2 / 8 * (1 / math.tan(math.radians(ABOVE)) - 1 / math.tan(math.radians(BELOW)))
     assert row.contact_minus_swe_m == pytest.approx(mean_offset, abs=0.1)
     assert row.smoothing_m == pytest.approx(scene.interface_smoothing)
+
+
+def test_equilibrium_time_is_judged_to_one_output_interval():
+    """A time read off outputs 2.5 s apart is known to 2.5 s: two runs settling at 10.4 and 8.9 s agree; at
+    100 s the 5 % bound (5 s) is the larger."""
+    assert converged_bound("equilibrium_time_s", 10.4, 0.5, 2.5) == 2.5 >= abs(10.4 - 8.9)
+    assert converged_bound("equilibrium_time_s", 100.0, 0.5, 2.5) == pytest.approx(5.0)
+    assert converged_bound("top_excess_m", -0.3, 0.5) == 0.5  # a lean is a length on the field: L
 
 
 def test_convergence_table_of_exact_data_at_two_spacings():

@@ -2,6 +2,7 @@
 line tracing: straight, kinked and curved interfaces from particle lattices at three spacings (the sampling
 noise of particles) and from VOF-like cells, their slopes, spans, contact and normalised slopes; a known
 settling history; a known surface layer and plunging-front share; and SWE's own velocity field."""
+import itertools
 import math
 
 import numpy as np
@@ -82,18 +83,36 @@ def test_kinked_interface_slopes_below_and_above_mid_depth():
 
 def test_curved_interface_normalised_slope_is_a_fit_not_a_chord():
     """x = 10 + 0.04 y^3, an interface that flattens towards the surface: the definitions applied to the exact
-    curve give a normalised overall slope of 40 deg and a top slope of 22 deg (a chord would give 45 for both),
-    and the field of particles 0.125 m apart, smoothed at L, gives the same within 1 deg, so a normalised slope
-    forced to 45 deg fails here."""
+    curve give a normalised overall slope of 40 deg (a chord would give 45) and a top that leans 7.3 m further
+    than the whole line's fit across 80-95 % of the depth (milder above, as the study describes), and the field
+    of particles 0.125 m apart, smoothed at L, gives the slope within 1 deg and the lean within L/2, so a
+    normalised slope forced to 45 deg fails here."""
     def curve(y):
         return 10.0 + 0.04 * y ** 3
     y_exact = np.linspace(0.0, DEPTH, 4001)
     exact = shape_of_line(0.0, *resample(curve(y_exact), y_exact, 0.01), BED, L)
-    assert abs(exact.normalised_slope_deg - 45.0) > 3.0 and exact.normalised_top_slope_deg < 25.0
+    assert abs(exact.normalised_slope_deg - 45.0) > 3.0 and exact.top_excess_m > 10 * L
     s = shape(0.0, measured(*lattice(0.125, lambda x, y: x < curve(y), length=80.0), length=80.0), BED)
     assert abs(s.normalised_slope_deg - exact.normalised_slope_deg) < 1.0
-    assert abs(s.normalised_top_slope_deg - exact.normalised_top_slope_deg) < 1.0
+    assert abs(s.top_excess_m - exact.top_excess_m) < 0.5 * L
     assert abs(s.span - exact.span) < 0.5 * L
+
+
+def test_top_lean_of_straight_and_kinked_interfaces():
+    """A straight interface (25, 45, 70 deg) has no lean at its top: within L/4 at particle spacings of 0.25 and
+    0.125 m and within L at 0.5 m = L (the sampling noise of three spacings; a run as coarse as L bends the top
+    by its smoothing); an interface that stands upright (80 deg) above 70 % of the
+    depth over a 30 deg one below reads steeper at its top, by more than L, on the sign the study's 'milder'
+    would have the other way."""
+    for theta, dr in itertools.product((25.0, 45.0, 70.0), (0.5, 0.25, 0.125)):
+        s = shape(0.0, measured(*lattice(dr, straight(theta), jitter=0.2, seed=3)), BED)
+        assert abs(s.top_excess_m) < (L if dr >= L else 0.25 * L), (theta, dr, s.top_excess_m)
+    c30, c80, y_k = 1 / math.tan(math.radians(30.0)), 1 / math.tan(math.radians(80.0)), 7.0
+
+    def reservoir(x, y):
+        return x < 30.0 + np.where(y < y_k, (y - y_k) * c30, (y - y_k) * c80)
+    s = shape(0.0, measured(*lattice(0.25, reservoir)), BED)
+    assert s.top_excess_m < -L
 
 
 def test_vof_cells_coarser_than_the_smoothing_measure_the_same_interface():
@@ -134,11 +153,14 @@ def test_one_body_has_no_mixing_zone():
 
 def test_equilibrium_time_of_a_known_settling():
     """Span 20 (1 - exp(-t / 4)) + noise of +-3 % at every other output: within 10 % of its settled value from
-    t = 4 ln(10) = 9.2 s on; with a smoothed history the first output after it is found (10 s), without the
-    noise changing it. A span still growing linearly never settles."""
+    t = 4 ln(10) = 9.2 s on; the smoothed history, sampled every 2.5 s and interpolated between outputs, finds
+    it within 1 s (the centred mean delays it a little), the noise moving it by under a quarter of an output
+    interval. A span still growing linearly never settles."""
     t = np.arange(2.5, 50.01, 2.5)
     noise = np.where(np.arange(t.size) % 2 == 0, 1.03, 0.97)
-    assert equilibrium_time(t, 20.0 * (1 - np.exp(-t / 4.0)) * noise) == pytest.approx(10.0)
+    clean = equilibrium_time(t, 20.0 * (1 - np.exp(-t / 4.0)))
+    noisy = equilibrium_time(t, 20.0 * (1 - np.exp(-t / 4.0)) * noise)
+    assert abs(noisy - 4.0 * math.log(10.0)) < 1.0 and abs(noisy - clean) < 0.25 * 2.5
     assert math.isnan(equilibrium_time(t, 2.0 * t))
 
 
