@@ -257,7 +257,7 @@ def main(argv=None) -> int:
     p.add_argument("--solver", default="all", choices=(*SOLVERS, "all"))
     p.add_argument("--out", default="runs", help="output folder (default runs/)")
     p.add_argument("--resume", action="store_true", help="continue a stopped run: sph from its last checkpoint, "
-                   "openfoam from its last complete write, on its ranks (refused, leaving the folder as it was, when "
+                   "openfoam from its last complete write, on its ranks or on --ranks (refused, leaving the folder as it was, when "
                    "that is missing, corrupt or from another scene; swe reruns)")
     p.add_argument("--ranks", type=_positive, default=0, help="openfoam: MPI ranks (overrides the scene)")
     p.add_argument("--no-limits", action="store_true", help=NO_LIMITS)

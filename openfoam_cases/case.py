@@ -410,6 +410,18 @@ def _clean(folder: Path) -> None:
     shutil.rmtree(folder / "constant" / "polyMesh", ignore_errors=True)
 
 
+def write_decomposition(case: DamBreakCase, folder: Path) -> None:
+    """system/decomposeParDict for case.settings.ranks > 1 (none for one rank): strips across x, as the flow runs
+    along x and each rank then holds a stretch of the channel."""
+    ranks = case.settings.ranks
+    (folder / "system" / "decomposeParDict").unlink(missing_ok=True)
+    if ranks > 1:
+        _write(folder / "system" / "decomposeParDict", "dictionary", {
+            "numberOfSubdomains": ranks, "method": "simple",
+            "simpleCoeffs": {"n": [ranks, 1, 1], "delta": 0.001},
+        })
+
+
 def write_case(case: DamBreakCase, folder: str | Path) -> Path:
     """Write the whole case (mesh dictionary, initial fields, physics, numerics, first segment's
     controlDict, decomposeParDict when settings.ranks > 1, and an empty case.foam for ParaView) into `folder`."""
@@ -420,12 +432,7 @@ def write_case(case: DamBreakCase, folder: str | Path) -> Path:
     write_control(case, folder, *case.segments()[0])
     _write(folder / "system" / "fvSchemes", "dictionary", _fv_schemes(case))
     _write(folder / "system" / "fvSolution", "dictionary", _fv_solution(case))
-    ranks = case.settings.ranks
-    if ranks > 1:  # strips across x: the flow runs along x, so each rank holds a stretch of the channel
-        _write(folder / "system" / "decomposeParDict", "dictionary", {
-            "numberOfSubdomains": ranks, "method": "simple",
-            "simpleCoeffs": {"n": [ranks, 1, 1], "delta": 0.001},
-        })
+    write_decomposition(case, folder)
     _write(folder / "constant" / "g", "uniformDimensionedVectorField", {
         "dimensions": DimensionSet(length=1, time=-2), "value": [0.0, -case.g, 0.0]})
     _write(folder / "constant" / "transportProperties", "dictionary", {

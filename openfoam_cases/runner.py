@@ -15,6 +15,8 @@ digest, its ranks and, for each written time, the wall and CPU seconds the run h
 segments (read from the finished tools' rusage and the live solver's /proc entries when the time folder appears).
 A resumed run discards what came after that time (later time folders, their probe output, the log's later steps,
 kept in log.interFoam.discarded) and adds those seconds to its own: its cost is that of the work its result holds.
+It may continue on other ranks than it stopped on: the kept writes are brought back into the case folder and the
+restart write decomposed anew; `reconstructed_copy` makes a copy of a decomposed stopped run on one rank.
 """
 from __future__ import annotations
 
@@ -35,7 +37,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from openfoam_cases.case import TIME_PRECISION, TRACERS, DamBreakCase, write_case, write_control
+from openfoam_cases.case import (TIME_PRECISION, TRACERS, DamBreakCase, write_case, write_control,
+                                 write_decomposition)
 
 INSTALL_HINT = ("install OpenFOAM (Debian 12 / Ubuntu: `sudo apt-get install openfoam`, which gives v1912, "
                 "or `make openfoam`) or put the folder holding interFoam on PATH")
@@ -321,17 +324,23 @@ def _read_progress(folder: Path) -> dict | None:
         return None
 
 
-def restart_time(case: DamBreakCase, folder: Path) -> tuple[str, dict] | str:
-    """(the latest complete written time that progress.json has the cost of, the progress) to continue the run in
-    `folder` from (with the ranks it was decomposed for: `case.settings.ranks` must be those), or why it cannot."""
+def on_ranks(case: DamBreakCase, ranks: int) -> DamBreakCase:
+    """The same case decomposed for `ranks`."""
+    return case if ranks == case.settings.ranks else replace(case, settings=replace(case.settings, ranks=ranks))
+
+
+def restart_time(case: DamBreakCase, folder: str | os.PathLike) -> tuple[str, dict] | str:
+    """(the latest complete written time that progress.json has the cost of, the progress) to continue the run of
+    `case` in `folder` from, on any number of ranks (the folder's progress says those it was decomposed for), or
+    why it cannot."""
+    folder = Path(folder).resolve()
     progress = _read_progress(folder)
     if progress is None:
         return f"{folder / PROGRESS} is missing or unreadable (the run never started its solver)"
-    if progress.get("ranks") != case.settings.ranks:
-        return f"the case was decomposed for {progress.get('ranks')} rank(s), this run has {case.settings.ranks}"
-    if progress.get("case") != case_digest(case):
+    ranks = progress.get("ranks")
+    if not (isinstance(ranks, int) and ranks >= 1) or progress.get("case") != case_digest(on_ranks(case, ranks)):
         return "the case in the folder was written for other parameters"
-    latest = last_complete_time(case, folder, case.settings.ranks, progress.get("writes", {}))
+    latest = last_complete_time(case, folder, ranks, progress.get("writes", {}))
     if latest is None:
         return "no written time is complete (the solver was stopped before its first write)"
     return latest, progress
@@ -343,23 +352,15 @@ def resume_ranks(folder: str | os.PathLike) -> int | None:
     return progress.get("ranks") if progress else None
 
 
-def _restart(case: DamBreakCase, folder: str | os.PathLike) -> tuple[str, dict] | str:
-    """`restart_time` on the ranks the run in `folder` was decomposed for."""
-    folder = Path(folder).resolve()
-    ranks = resume_ranks(folder) or case.settings.ranks
-    return restart_time(replace(case, settings=replace(case.settings, ranks=ranks)), folder)
-
-
 def resume_problem(case: DamBreakCase, folder: str | os.PathLike) -> str:
-    """Why the stopped run of `case` in `folder` cannot be continued on the ranks it was decomposed for ("" when
-    it can)."""
-    found = _restart(case, folder)
+    """Why the stopped run of `case` in `folder` cannot be continued ("" when it can)."""
+    found = restart_time(case, folder)
     return found if isinstance(found, str) else ""
 
 
 def resume_point(case: DamBreakCase, folder: str | os.PathLike) -> float | None:
     """The simulated time the stopped run of `case` in `folder` would continue from (None when it cannot)."""
-    found = _restart(case, folder)
+    found = restart_time(case, folder)
     return None if isinstance(found, str) else float(found[0])
 
 
@@ -369,7 +370,7 @@ def resume_copy(case: DamBreakCase, folder: str | os.PathLike, into: str | os.Pa
     0 and the restart write (`restart_time`); no other write. Returns the restart write's name; raises ValueError
     with the reason when the run cannot be resumed."""
     folder, into = Path(folder).resolve(), Path(into)
-    found = _restart(case, folder)
+    found = restart_time(case, folder)
     if isinstance(found, str):
         raise ValueError(f"{folder}: cannot resume: {found}")
     restart, progress = found
@@ -383,6 +384,39 @@ def resume_copy(case: DamBreakCase, folder: str | os.PathLike, into: str | os.Pa
                 continue  # a rank's folder: its own root
             if item.name not in times or item.name in ("0", restart):
                 (shutil.copytree if item.is_dir() else shutil.copy2)(item, target / item.name)
+    return restart
+
+
+def reconstructed_copy(case: DamBreakCase, folder: str | os.PathLike, into: str | os.PathLike,
+                       env: dict | None = None) -> str:
+    """Copy the stopped run of `case` in `folder`, decomposed over several ranks, into the new folder `into` as the
+    same run on one rank: every file and folder that is not a written time or a rank's folder, the time 0, and
+    every write up to the restart one brought back from the ranks (reconstructPar, its log in `into`), with a
+    progress.json of one rank. A resume then continues it on any ranks. Returns the restart write's name; raises
+    ValueError with the reason when the run cannot be resumed or reconstructPar fails."""
+    folder, into = Path(folder).resolve(), Path(into).resolve()
+    found = restart_time(case, folder)
+    if isinstance(found, str):
+        raise ValueError(f"{folder}: cannot resume: {found}")
+    restart, progress = found
+    env = foam_environment(env)
+    into.mkdir(parents=True)
+    times = _time_folders(folder)
+    for item in folder.iterdir():
+        if item.name.startswith("processor") and item.is_dir():
+            (into / item.name).symlink_to(item, target_is_directory=True)  # read by reconstructPar, then unlinked
+        elif item.name not in times or item.name == "0":
+            (shutil.copytree if item.is_dir() else shutil.copy2)(item, into / item.name)
+    try:
+        _execute([find_tool("reconstructPar", env), "-noZero", "-time", f":{restart}"], into,
+                 into / "log.reconstructPar", env, stall_s=600.0, deadline=math.inf)
+    except _Failure as failure:
+        raise ValueError(f"{folder}: cannot bring the writes back from the ranks: {failure}") from None
+    finally:
+        for link in into.glob("processor*"):
+            link.unlink()
+    kept = {n: v for n, v in progress["writes"].items() if float(n) <= float(restart)}
+    _save_progress(into, {**progress, "case": case_digest(on_ranks(case, 1)), "ranks": 1, "writes": kept})
     return restart
 
 
@@ -424,20 +458,22 @@ def run_case(case: DamBreakCase, folder: str | os.PathLike, *, ranks: int | None
              resume: bool = False) -> FoamRun:
     """Write `case` into `folder` and run it to case.end_time (serial, or `ranks` MPI ranks; default the
     case's settings.ranks); with `resume`, continue the stopped run in `folder` from its last complete written
-    time instead, on the ranks it was decomposed for unless `ranks` is given (ValueError, with
-    `resume_problem`'s reason, when it cannot). Raises FoamNotFound before
-    anything runs when a tool is missing; every other failure is returned as status 'failed' with the reason.
-    CPU seconds are those of the child processes; wall and CPU seconds are over all the run's calls."""
+    time instead (ValueError, with `resume_problem`'s reason, when it cannot), on the ranks it was decomposed for
+    unless `ranks` is given: on other ranks its writes are first brought back into the case folder
+    (reconstructPar) and the restart write decomposed anew (decomposePar -time), the later ones follow as on any
+    run. Raises FoamNotFound before anything runs when a tool is missing; every other failure is returned as
+    status 'failed' with the reason. CPU seconds are those of the child processes; wall and CPU seconds are over
+    all the run's calls."""
     folder = Path(folder).resolve()  # the tools run inside the folder with -case <folder>
-    ranks = (resume and resume_ranks(folder) or case.settings.ranks) if ranks is None else ranks
+    decomposed = resume_ranks(folder) if resume else None  # the ranks the stopped run ran on
+    ranks = (decomposed or case.settings.ranks) if ranks is None else ranks
     if not (isinstance(ranks, int) and ranks >= 1):
         raise ValueError(f"ranks = {ranks!r}: must be an integer >= 1")
     env = foam_environment(env)
     tools = ["interFoam", "blockMesh", "postProcess"] + (["decomposePar", "reconstructPar", "mpirun"]
-                                                         if ranks > 1 else [])
+                                                         if max(ranks, decomposed or 1) > 1 else [])
     exe = {name: find_tool(name, env) for name in tools}
-    if ranks != case.settings.ranks:
-        case = replace(case, settings=replace(case.settings, ranks=ranks))
+    case = on_ranks(case, ranks)
     result = FoamRun(status="ok", cells=case.cells, ranks=ranks)
     latest = 0.0
     if resume:
@@ -448,7 +484,7 @@ def run_case(case: DamBreakCase, folder: str | os.PathLike, *, ranks: int | None
         latest = float(name)
         result.earlier_wall_s, result.earlier_cpu_s = state["writes"][name]
         result.resumed_at = [*state.get("resumed_at", []), latest]
-        _discard_after(folder, ranks, name)
+        _discard_after(folder, decomposed, name)
         state["writes"] = {n: v for n, v in state["writes"].items() if float(n) <= latest}
     else:
         write_case(case, folder)
@@ -499,6 +535,18 @@ def run_case(case: DamBreakCase, folder: str | os.PathLike, *, ranks: int | None
         else:
             step([exe["blockMesh"]], "log.blockMesh")
             step([exe["postProcess"], "-func", "writeCellCentres", "-time", "0"], "log.writeCellCentres")
+        if resume and decomposed != ranks:  # progress.json says at each stage where the writes lie
+            if decomposed > 1:  # every kept write back into the case folder, as at a run's end
+                step([exe["reconstructPar"]], "log.reconstructPar")
+                state.update(case=case_digest(on_ranks(case, 1)), ranks=1)
+                _save_progress(folder, state)
+                for proc_dir in folder.glob("processor*"):
+                    shutil.rmtree(proc_dir)
+            write_decomposition(case, folder)
+            if ranks > 1:
+                step([exe["decomposePar"], "-force", "-time", name], "log.decomposePar")
+                state.update(case=case_digest(case), ranks=ranks)
+                _save_progress(folder, state)
         if ranks > 1:
             if not resume:
                 step([exe["decomposePar"], "-force"], "log.decomposePar")

@@ -26,8 +26,8 @@ from comparisons.scene import load_scene
 from openfoam_cases.case import TRACERS, CaseError, DamBreakCase, write_case
 from openfoam_cases.config import FoamSettings
 from openfoam_cases.reader import CaseFields, depth, water_volume
-from openfoam_cases.runner import (FoamNotFound, foam_environment, last_complete_time, restart_precision,
-                                   resume_problem, run_case)
+from openfoam_cases.runner import (FoamNotFound, foam_environment, last_complete_time, reconstructed_copy,
+                                   restart_precision, restart_time, resume_problem, resume_ranks, run_case)
 from conftest import HAVE_FOAM, NO_FOAM
 from swe import DamBreak
 
@@ -360,15 +360,8 @@ def test_a_killed_solver_ends_the_run_as_failed(tmp_path):
     assert 0 < result.sim_time < 3.0
 
 
-@foam
-@pytest.mark.parametrize("ranks", [1, 2])
-def test_a_stopped_run_resumes_from_its_last_complete_write_to_the_uninterrupted_fields(dry_runs, tmp_path, ranks):
-    """Killed in its second segment, a run continues from its last complete written time (a field cut short there,
-    a restart field or MULES's alphaPhi0.water, sends it one write further back) to the uninterrupted run's written fields, to the 10 digits a restart reads,
-    in as many steps; its seconds add the killed call's up to that write. Another case's folder is refused."""
-    case, (serial, res1), (parallel, res2) = dry_runs
-    reference, fields = (serial, res1) if ranks == 1 else (parallel, res2)
-    folder = tmp_path / "case"
+def _killed_in_second_segment(case, folder: Path, ranks: int) -> None:
+    """Run `case` in `folder` on `ranks` and SIGKILL its solver after a complete write of its second segment."""
     box = {}
     worker = threading.Thread(target=lambda: box.setdefault("r", run_case(case, folder, ranks=ranks, progress=False)))
     worker.start()
@@ -383,6 +376,46 @@ def test_a_stopped_run_resumes_from_its_last_complete_write_to_the_uninterrupted
         time.sleep(0.02)
     worker.join(timeout=60)
     assert box["r"].status == "failed" and "killed" in box["r"].reason
+
+
+@foam
+@pytest.mark.parametrize("stopped, resumed_on", [(1, 2), (2, 1)])
+def test_a_stopped_run_resumes_on_other_ranks_to_the_serial_fronts(dry_runs, tmp_path, stopped, resumed_on):
+    """Killed on one rank and resumed on two, or the other way: the kept writes are brought back into the case
+    folder and the restart write decomposed anew, and the run ends with the uninterrupted serial run's write times
+    and fronts within a tenth of a cell (two ranks alone give 5e-6 m), every write in the case folder and no
+    rank's folder left. A decomposed stopped run's `reconstructed_copy` is the same run on one rank: the writes
+    its ranks held up to the restart, in its case folder, resumable."""
+    case, (serial, res1), _ = dry_runs
+    folder = tmp_path / "case"
+    _killed_in_second_segment(case, folder, stopped)
+    restart = restart_time(case, folder)[0]  # the latest complete write that progress.json has the cost of
+    if stopped > 1:
+        copy = tmp_path / "copy"
+        assert reconstructed_copy(case, folder, copy) == restart
+        held = sorted((d.name for d in (folder / "processor0").glob("0.*") if float(d.name) <= float(restart)),
+                      key=float)
+        assert sorted((d.name for d in copy.glob("0.*")), key=float) == held
+        assert resume_ranks(copy) == 1 and not list(copy.glob("processor*")) and resume_problem(case, copy) == ""
+    resumed = run_case(case, folder, ranks=resumed_on, progress=False, resume=True)
+    assert resumed.status == "ok", resumed.reason
+    assert resumed.ranks == resumed_on and resumed.resumed_at == [float(restart)]
+    res = CaseFields(folder)
+    np.testing.assert_allclose(res.times, res1.times, rtol=1e-12)
+    assert np.abs(fronts(res, 0.0) - fronts(res1, 0.0)).max() <= 0.1 * CELL
+    assert not list(folder.glob("processor*")) and resume_ranks(folder) == resumed_on
+
+
+@foam
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_a_stopped_run_resumes_from_its_last_complete_write_to_the_uninterrupted_fields(dry_runs, tmp_path, ranks):
+    """Killed in its second segment, a run continues from its last complete written time (a field cut short there,
+    a restart field or MULES's alphaPhi0.water, sends it one write further back) to the uninterrupted run's written fields, to the 10 digits a restart reads,
+    in as many steps; its seconds add the killed call's up to that write. Another case's folder is refused."""
+    case, (serial, res1), (parallel, res2) = dry_runs
+    reference, fields = (serial, res1) if ranks == 1 else (parallel, res2)
+    folder = tmp_path / "case"
+    _killed_in_second_segment(case, folder, ranks)
     written = sorted((d.name for d in (folder if ranks == 1 else folder / "processor0").glob("0.*")), key=float)
     written = written[: written.index(last_complete_time(case, folder, ranks)) + 1]
     assert resume_problem(replace(case, h0=0.9), folder) == "the case in the folder was written for other parameters"

@@ -34,20 +34,38 @@ def _tables(entry):
     return {name: pd.DataFrame(cols) for name, cols in read_run(entry)[1].items()}
 
 
-@pytest.mark.skipif(not HAVE_FOAM, reason=NO_FOAM)
-def test_a_parked_vof_run_resumes_elsewhere_to_the_tables_of_a_resume_where_it_stopped(tmp_path, capsys):
-    campaign = load_campaign(write_campaign(tmp_path, CAMPAIGN, scene=WET))
-    run = next(r for r in campaign.runs if r.solver == "openfoam")
-    whole = validate(campaign, tmp_path / "whole", tmp_path / "whole_store", jobs=2, progress=False)
-    assert all(o.record.status == "ok" for o in whole)
-    # the run as a budget leaves it at 0.3 s: the writes after it gone, its record that of a run stopped from outside
-    stopped = run.folder(tmp_path / "here")
-    shutil.copytree(run.folder(tmp_path / "whole"), stopped)
+def _stopped_at(run, whole, stopped) -> dict[str, float]:
+    """Copy the finished VOF run `whole` to `stopped` as a budget leaves it at STOP: the writes after it gone, its
+    record that of a run stopped from outside. Returns the finished run's writes (name: time)."""
+    shutil.copytree(whole, stopped)
     writes = {d.name: float(d.name) for d in (stopped / "case").iterdir() if d.name.replace(".", "").isdigit()}
     for name, t in writes.items():
         if t > STOP + 1e-9:
             shutil.rmtree(stopped / "case" / name)
     write_run(stopped, _unfinished(run, "did not finish: stopped by the test"), {})
+    return writes
+
+
+@pytest.fixture(scope="module")
+def wet(tmp_path_factory):
+    """(campaign, its VOF run, the folder holding `whole`, the run uninterrupted, with its store `whole_store`, and
+    `here_store`: the entry of the same run stopped at STOP and resumed in its own runs folder `here`)."""
+    if not HAVE_FOAM:
+        pytest.skip(NO_FOAM)
+    root = tmp_path_factory.mktemp("wet")
+    campaign = load_campaign(write_campaign(root, CAMPAIGN, scene=WET))
+    run = next(r for r in campaign.runs if r.solver == "openfoam")
+    whole = validate(campaign, root / "whole", root / "whole_store", jobs=2, progress=False)
+    assert all(o.record.status == "ok" for o in whole)
+    _stopped_at(run, run.folder(root / "whole"), run.folder(root / "here"))
+    validate(campaign, root / "here", root / "here_store", jobs=2, progress=False)
+    return campaign, run, root
+
+
+def test_a_parked_vof_run_resumes_elsewhere_to_the_tables_of_a_resume_where_it_stopped(wet, tmp_path):
+    campaign, run, root = wet
+    stopped = run.folder(tmp_path / "stopped")
+    writes = _stopped_at(run, run.folder(root / "whole"), stopped)
     before = sum(p.stat().st_size for p in stopped.rglob("*") if p.is_file())
 
     store = tmp_path / "store"
@@ -65,21 +83,62 @@ def test_a_parked_vof_run_resumes_elsewhere_to_the_tables_of_a_resume_where_it_s
     assert left_share(run, tmp_path / "elsewhere", store) == pytest.approx(1 - STOP / 0.6)
     assert parking.parked_state(run, store, frozenset({"another version"})) is None
 
-    here = validate(campaign, tmp_path / "here", tmp_path / "here_store", jobs=2, progress=False)
-    elsewhere = validate(campaign, tmp_path / "elsewhere", store, jobs=2, progress=False)
-    for outcomes in (here, elsewhere):
-        record = next(o.record for o in outcomes if o.run.solver == "openfoam")
+    validate(campaign, tmp_path / "elsewhere", store, jobs=2, progress=False)
+    for entry in (run.folder(root / "here_store"), run.folder(store)):
+        record = read_run(entry)[0]
         assert record.status == "ok" and record.notes["resumed_at"] == [STOP]
         assert record.notes["writes"] == len(writes) == 13  # 0 and one per front sample
-    a, b = _tables(run.folder(tmp_path / "here_store")), _tables(run.folder(store))
+    a, b = _tables(run.folder(root / "here_store")), _tables(run.folder(store))
     assert sorted(a) == sorted(b) and {"fronts", "profiles", "share", "velocity"} <= set(a)
     for name in a:
         pd.testing.assert_frame_equal(a[name], b[name], check_exact=True)
     assert not archive.exists() and not meta.exists()  # the entry supersedes the parked state
     # and both agree with the run that never stopped to the digits a restart reads
-    ref = _tables(run.folder(tmp_path / "whole_store"))
+    ref = _tables(run.folder(root / "whole_store"))
     np.testing.assert_allclose(b["fronts"]["x_front"], ref["fronts"]["x_front"], atol=0.02)  # one cell
     np.testing.assert_allclose(b["profiles"]["eta"], ref["profiles"]["eta"], atol=1e-6)
+
+
+def test_a_decomposed_vof_run_parks_as_one_rank_and_resumes_to_the_tables_of_the_serial_resume(wet, tmp_path):
+    """The same stopped run decomposed over 2 ranks (real decomposePar of its writes; the case folder then holds
+    only the time 0, as a decomposed run's does until it ends) parks as the run on one rank: the archive holds the
+    time 0 and the restart write in the case folder and no rank's folder, and the rows of the writes brought back
+    from the ranks; resumed on one rank on a fresh runs folder, its tables equal those of the serial stopped run
+    resumed, exactly (a decomposition and reconstruction give back the fields to the digits written)."""
+    from openfoam_cases.case import write_decomposition
+    from openfoam_cases.runner import case_digest, foam_environment, on_ranks
+    from comparisons.adapters.openfoam import make_case
+    campaign, run, root = wet
+    decomposed = run.folder(tmp_path / "decomposed")
+    _stopped_at(run, run.folder(root / "whole"), decomposed)
+    case, folder = on_ranks(make_case(run.scene), 2), decomposed / "case"
+    write_decomposition(case, folder)
+    subprocess.run(["decomposePar", "-force", "-time", f":{STOP}"], cwd=folder, env=foam_environment(), check=True,
+                   stdout=subprocess.DEVNULL)
+    for d in folder.iterdir():
+        if d.is_dir() and d.name.replace(".", "").isdigit() and d.name != "0":
+            for rank in ("processor0", "processor1"):  # decomposePar links uniform/ to the case's; interFoam's
+                (folder / rank / d.name / "uniform").unlink()  # ranks each write their own
+                shutil.copytree(d / "uniform", folder / rank / d.name / "uniform")
+            shutil.rmtree(d)
+    progress = json.loads((folder / "progress.json").read_text())
+    (folder / "progress.json").write_text(json.dumps({**progress, "ranks": 2, "case": case_digest(case)}))
+
+    store = tmp_path / "store"
+    said = parking.park(run, decomposed, store)
+    assert said.startswith("parked at 50% done"), said
+    with tarfile.open(parking.parked_paths(run, store)[0]) as tar:
+        names = tar.getnames()
+    assert {n.split("/")[1] for n in names if n.startswith("case/") and n.split("/")[1][0].isdigit()} == {"0", "0.3"}
+    assert not [n for n in names if "processor" in n or "reconstructed" in n]
+    assert (folder / "processor1" / "0.3").is_dir()  # the stopped run itself is left as it was
+    validate(campaign, tmp_path / "elsewhere", store, jobs=2, progress=False)
+    record = read_run(run.folder(store))[0]
+    assert record.status == "ok" and record.notes["resumed_at"] == [STOP] and record.notes["ranks"] == 1
+    a, b = _tables(run.folder(root / "here_store")), _tables(run.folder(store))
+    assert sorted(a) == sorted(b)
+    for name in a:
+        pd.testing.assert_frame_equal(a[name], b[name], check_exact=True)
 
 
 @pytest.mark.skipif(not HAVE_FOAM, reason=NO_FOAM)

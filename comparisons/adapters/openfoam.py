@@ -78,7 +78,7 @@ class OpenFOAMAdapter(Adapter):
     code_package = "openfoam_cases"
     notes_class = FoamNotes
     unsupported = {"moving_gate": "the generated case has no moving gate (no overset or moving mesh yet)"}
-    resumable = True  # from the last complete written time, on the ranks the case was decomposed for
+    resumable = True  # from the last complete written time, on any ranks
 
     def resolution(self, scene: Scene) -> float:
         return self.settings(scene).cell_size(scene.h0)
@@ -114,13 +114,13 @@ class OpenFOAMAdapter(Adapter):
         """The case is written and run in `<folder>/case`. Fronts are taken at every written time (about
         scene.front_samples of them), profiles, interface and velocity at the scene's output times, which the
         case writes exactly. Walls and bed are slip (the study's frictionless bed). With options.resume, a
-        stopped run continues from its last complete written time (openfoam_cases.runner)."""
+        stopped run continues from its last complete written time, on options.ranks (openfoam_cases.runner)."""
         from openfoam_cases.case import CaseError
         from openfoam_cases.runner import FoamNotFound, run_case
         try:
             case = make_case(scene)
             progress = sys.stderr.isatty() if options.progress is None else options.progress
-            ranks = None if options.resume else options.ranks or None  # a resumed case keeps its decomposition
+            ranks = options.ranks or None  # a resumed case on other ranks is decomposed anew (the runner)
             result = run_case(case, Path(folder) / "case", ranks=ranks, progress=progress, resume=options.resume)
         except (CaseError, FoamNotFound) as exc:
             return RunOutput({}, FoamNotes(), steps=0, dof=0, failed=str(exc))
@@ -161,28 +161,31 @@ class OpenFOAMAdapter(Adapter):
         tables: its record and log, the case as openfoam_cases.runner.resume_copy leaves it (the time 0 and the
         restart write in full, no other write) and, in PARKED_ROWS (comparisons.adapters.parked), the write rows
         and output rows of every write up to the restart (with those of an earlier parking), which `_tables`
-        reads in place of the writes left out. Returns "" when written, else why not."""
+        reads in place of the writes left out. A run decomposed over several ranks is parked as the same run on
+        one rank (openfoam_cases.runner.reconstructed_copy, made in `into` and removed), which resumes on any.
+        Returns "" when written, else why not."""
         from openfoam_cases.case import CaseError
         from openfoam_cases.reader import CaseFields
-        from openfoam_cases.runner import resume_copy, resume_ranks
+        from openfoam_cases.runner import FoamNotFound, reconstructed_copy, resume_copy, resume_ranks
         case_folder = Path(folder) / "case"
-        ranks = resume_ranks(case_folder)
-        if ranks is not None and ranks > 1:
-            return (f"it was decomposed over {ranks} ranks, whose writes lie in the processor folders until the "
-                    "run ends: only a run on one rank is parked (validate gives each run one rank with --jobs "
-                    "equal to the cores)")
+        source = case_folder if (resume_ranks(case_folder) or 1) == 1 else Path(into) / "reconstructed"
         try:
-            restart = float(resume_copy(make_case(scene), case_folder, Path(into) / "case"))
-            res = CaseFields(case_folder)
-        except (CaseError, ValueError, OSError) as exc:
+            if source != case_folder:
+                reconstructed_copy(make_case(scene), case_folder, source)
+            restart = float(resume_copy(make_case(scene), source, Path(into) / "case"))
+            res = CaseFields(source)
+            writes, outputs = parked_rows(case_folder)
+            rows = {f"write {t!r}": dict(zip(("x_front", "volume", "body_error"), r))
+                    for t, r in write_rows(scene, res, writes, restart).items()}
+            rows.update({f"output {t!r}": r for t, r in output_rows(scene, res, outputs, restart).items()})
+        except (CaseError, FoamNotFound, ValueError, OSError) as exc:
             return str(exc)
+        finally:
+            if source != case_folder:
+                shutil.rmtree(source, ignore_errors=True)
         for item in Path(folder).iterdir():
             if item.is_file() and item.name != ".lock":
                 shutil.copy2(item, Path(into) / item.name)
-        writes, outputs = parked_rows(case_folder)
-        rows = {f"write {t!r}": dict(zip(("x_front", "volume", "body_error"), r))
-                for t, r in write_rows(scene, res, writes, restart).items()}
-        rows.update({f"output {t!r}": r for t, r in output_rows(scene, res, outputs, restart).items()})
         save_rows(Path(into) / "case" / PARKED_ROWS, rows)
         return ""
 
