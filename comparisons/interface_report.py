@@ -457,7 +457,7 @@ def final_interfaces_figure(results: list[RunResult]):
         ax.set_title(f"{REGISTRY[solver].label}: interfaces at the last output time", fontsize=9, loc="left")
         ax_n.set_xlabel("(x − x_bed) / span")
         ax_n.set_ylabel("(y − y_bed) / mixing-zone depth")
-        ax_n.set_title(f"{REGISTRY[solver].label}: normalised (grey: the band of the top slope)", fontsize=9,
+        ax_n.set_title(f"{REGISTRY[solver].label}: normalised (grey: the band of the top's lean)", fontsize=9,
                        loc="left")
         ax.legend(fontsize=6)
         ax_n.legend(fontsize=6)
