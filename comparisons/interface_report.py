@@ -42,8 +42,8 @@ CONVERGED_ABS = {"velocity_deficit": (0.01, "a third of the study's smallest def
 # Lengths measured on the field: a change below its smoothing length L is below what the field resolves, so their
 # bound is CONVERGED_REL of the value or L, whichever is larger.
 FIELD_LENGTHS = {"span_m", "equivalent_span_m", "mean_span_m", "mixing_depth_m", "top_excess_m", "mean_top_excess_m",
-                 "surface_layer_length_m",
-                 "surface_layer_thickness_m", "shear_span_m", "shear_centre_m", "shear_thickness_m"}
+                 "surface_layer_length_m", "surface_layer_thickness_m", "shear_span_m", "shear_centre_m",
+                 "shear_thickness_m"}
 
 
 def has_tables(r: RunResult, *tables: str) -> bool:

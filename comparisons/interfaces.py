@@ -23,11 +23,12 @@ Long channel (section 5, Figures 12-17), at each output time:
 - the top's lean (the study: the normalised interface is "milder above 80 %" of the depth): over the top band
   NORMALISED_TOP, of height H = 0.15 d, the horizontal travel of the band's own fit a_top H less that of the
   whole-line fit a_whole H, a length, taken in the direction the line leans (the span's sign): > 0 the top leans
-  further than the line below it would (milder, in the study's words), < 0 it stands steeper. Not the band's angle: the band is short (1.2 m of an 8 m zone at
-  h1 = 7 m) and nearly upright, so an angle fitted to it turns on a travel below the field's smoothing length
-  (the SPH h1 = 7 m top read 62 deg at 0.2 m and 75 deg at 0.25 m from travels of 0.28 and 0.10 m, with L =
-  0.5 m, while every other slope of those runs agreed within 5 deg); as a length it is judged as the field's
-  lengths are, and a lean within L is one the field does not resolve;
+  further than the line below it would (milder, in the study's words), < 0 it stands steeper. Not the band's
+  angle: the band is short (1.2 m of an 8 m zone at h1 = 7 m) and nearly upright, so an angle fitted to it turns
+  on a travel below the field's smoothing length (the SPH h1 = 7 m top read 62 deg at 0.2 m and 75 deg at
+  0.25 m from travels of 0.28 and 0.10 m, with L = 0.5 m, while every other slope of those runs agreed within
+  5 deg); as a length it is judged as the field's lengths are, and a lean within L is one the field does not
+  resolve;
 - the equivalent interface, beside the traced line (a second definition of the same slopes, span and normalised
   slope, by the same band fits): in each row of the field from the bed height up, x_e(y) = x_lo + sum_x phi psi
   dx, the row's reservoir water laid out from the field's upstream edge x_lo (pure reservoir water), up to the

@@ -509,7 +509,7 @@ def top_milder(store: Store, row) -> Ours:
     text = "the top's lean past the whole line " + lean.text + " (L " + _listed(smoothing, "m") + ")"
     if within and not steeper:
         raise NoValue(f"not measurable here ({text}: within L at {', '.join(within)})")
-    return Ours(text, lean.values, not steeper and not within)
+    return Ours(text, lean.values, not steeper)
 
 
 def bed_height(store: Store, row) -> Ours:

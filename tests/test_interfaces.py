@@ -154,13 +154,15 @@ def test_one_body_has_no_mixing_zone():
 def test_equilibrium_time_of_a_known_settling():
     """Span 20 (1 - exp(-t / 4)) + noise of +-3 % at every other output: within 10 % of its settled value from
     t = 4 ln(10) = 9.2 s on; the smoothed history, sampled every 2.5 s and interpolated between outputs, finds
-    it within 1 s (the centred mean delays it a little), the noise moving it by under a quarter of an output
-    interval. A span still growing linearly never settles."""
+    it within 0.3 of an output interval (the centred mean delays it a little: 9.8 s without noise), the noise
+    moving it by under a quarter of an interval. A span still growing linearly never settles."""
     t = np.arange(2.5, 50.01, 2.5)
     noise = np.where(np.arange(t.size) % 2 == 0, 1.03, 0.97)
     clean = equilibrium_time(t, 20.0 * (1 - np.exp(-t / 4.0)))
     noisy = equilibrium_time(t, 20.0 * (1 - np.exp(-t / 4.0)) * noise)
-    assert abs(noisy - 4.0 * math.log(10.0)) < 1.0 and abs(noisy - clean) < 0.25 * 2.5
+    for found in (clean, noisy):
+        assert abs(found - 4.0 * math.log(10.0)) < 0.3 * 2.5
+    assert abs(noisy - clean) < 0.25 * 2.5
     assert math.isnan(equilibrium_time(t, 2.0 * t))
 
 
