@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 import signal
 import sys
 from dataclasses import replace
@@ -11,7 +10,7 @@ from pathlib import Path
 from comparisons.adapters import SOLVERS
 from comparisons.adapters.base import RunOptions
 from comparisons.campaign import Campaign, CampaignError
-from comparisons.execution import ClusterError, worker_count
+from comparisons.execution import SITTING_MIN, ClusterError, sittings_text, worker_count
 from comparisons.runs import ResumeError
 from comparisons.scene import SceneError, load_scene, schema_markdown
 
@@ -129,14 +128,6 @@ def cmd_status(args) -> int:
           + (f"; and up to {sum(fallbacks) / 3600:.3g} CPU hours more for {len(fallbacks)} fallback runs, each "
              "needed only if the run it stands in for fails on its own" if fallbacks else ""))
     return 0
-
-
-def sittings_text(seconds: list[float], cores: int, sitting_min: float) -> str:
-    """How many budgeted calls of `sitting_min` the runs' expected CPU seconds need at least: the work spread over
-    the cores, and no fewer than the longest run takes on one (a run resumes across calls)."""
-    sitting_s = sitting_min * 60
-    n = max(math.ceil(sum(seconds) / (cores * sitting_s)), math.ceil(max(seconds) / sitting_s), 1)
-    return f"at least {n} sitting{'s' if n > 1 else ''} of {sitting_min:g} min on {cores} core{'s' if cores > 1 else ''}"
 
 
 def cmd_report(args) -> int:
@@ -289,8 +280,8 @@ def main(argv=None) -> int:
     p.add_argument("campaign")
     p.add_argument("--store", default="results", help=STORE_HELP)
     p.add_argument("--out", default="runs", help="runs folder, where stopped runs wait to resume (default runs/)")
-    p.add_argument("--sitting-min", type=float, default=150.0,
-                   help="length of one budgeted call, for the count of calls the campaign needs (default 150)")
+    p.add_argument("--sitting-min", type=float, default=SITTING_MIN,
+                   help=f"length of one budgeted call, for the count of calls the campaign needs (default {SITTING_MIN:g})")
     p.set_defaults(func=cmd_status)
     p = sub.add_parser("report", help="write reports/<campaign>/index.md and index.html from the results store")
     p.add_argument("campaign")

@@ -508,6 +508,31 @@ def runs_table(results: list[RunResult], version: str) -> pd.DataFrame:
     } for r in results])
 
 
+def cost_rows(results: list[RunResult]) -> pd.DataFrame:
+    """What the campaign's stored runs cost, per solver and in all, from their records: runs with an entry (a
+    failed run is a result and cost its time too), CPU and wall hours summed over every sitting a run was built
+    over (`resumed_at` in its notes), the longest run, the runs built over more than one sitting, and the
+    machines; `sittings` is how many budgeted calls of SITTING_MIN the wall hours are on 2 cores, runs pinned one
+    per core (`execution.sittings_text`)."""
+    from comparisons.execution import SITTING_MIN, sittings_text
+    made = [r for r in results if r.record is not None and not r.stale and r.status in ("ok", "failed")]
+    rows = []
+    for solver in [*sorted({r.run.solver for r in made}), "all"]:
+        mine = [r for r in made if solver in ("all", r.run.solver)]
+        if not mine or (solver == "all" and len({r.run.solver for r in made}) < 2):
+            continue
+        wall = [r.record.wall_s for r in mine]
+        rows.append({
+            "solver": solver, "runs": len(mine), "failed": sum(r.status == "failed" for r in mine),
+            "cpu_h": sum(r.record.cpu_s for r in mine) / 3600, "wall_h": sum(wall) / 3600,
+            "longest_wall_h": max(wall) / 3600,
+            "longest": max(mine, key=lambda r: r.record.wall_s).run.label,
+            "over_sittings": sum(bool(r.record.notes.get("resumed_at")) for r in mine),
+            "machines": "; ".join(sorted({r.record.machine.get("cpu", "?") for r in mine})),
+            "sittings": sittings_text(wall, 2, SITTING_MIN)})
+    return pd.DataFrame(rows)
+
+
 # --- the report -----------------------------------------------------------------------------------------------
 def _figure_per_scene(doc, read, unread, version, make_figure, prefix: str, what: str) -> None:
     """One figure per (tier, scene) group that has runs read ok, then the list of groups that had none."""
@@ -564,6 +589,18 @@ def write_report(campaign: Campaign, store: str | Path = "results", reports: str
         doc.text("These entries were made by other solver code than the working tree's, or from another version "
                  "of the scene; they are left out of every figure and table (`dambreak validate` reruns them):")
         doc.bullets([f"`{r.run.label}`: {r.stale}" for r in stale])
+
+    cost = cost_rows(results)
+    if not cost.empty:
+        doc.heading("What the campaign cost")
+        doc.text("The CPU and wall hours of every current stored run, summed from the records over all the sittings "
+                 "each was built over (`over_sittings`: runs resumed from a checkpoint or a parked state at least "
+                 "once), on the machines named; `sittings` is the least number of budgeted calls these wall hours "
+                 "fill with two runs at a time, one per core (the runs of a sitting shared their machine with "
+                 "tests and other runs, so their wall time is an upper bound). Runs not made yet are not counted: "
+                 f"`dambreak status {campaign.name}` estimates them.")
+        doc.table(cost, "cost", "Measured cost of the stored runs (comparisons.report.cost_rows); each run's "
+                  f"record: the runs table; code {version}.")
 
     doc.heading("Table 1 of the study, measured here")
     t1 = table1(results)

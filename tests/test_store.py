@@ -110,7 +110,7 @@ def test_a_budget_stop_leaves_a_consistent_store_that_a_second_call_completes(tm
 def test_the_sittings_a_campaign_needs_count_its_work_over_the_cores_and_its_longest_run():
     """Ten hour-long runs on 2 cores are 5 h of wall time: 2 sittings of 150 min; one run of 6 h alone needs 3
     sittings whatever the cores (a run resumes across calls but runs on one worker)."""
-    from comparisons.cli import sittings_text
+    from comparisons.execution import sittings_text
     assert sittings_text([3600.0] * 10, 2, 150) == "at least 2 sittings of 150 min on 2 cores"
     assert sittings_text([6 * 3600.0, 60.0], 16, 150) == "at least 3 sittings of 150 min on 16 cores"
     assert sittings_text([60.0], 1, 90) == "at least 1 sitting of 90 min on 1 core"
