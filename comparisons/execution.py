@@ -350,25 +350,35 @@ def store_run(run: Run, folder: Path, entry: Path) -> str:
     return ""
 
 
-def execute(run: Run, out: Path, store: Path, threads: int, event_key: str,
-            reuse: bool = True) -> tuple[RunRecord, bool, str]:
+CODE_CHANGED = ("not run: the {solver} code changed since this validate call began ({then} -> {now}); its workers "
+                "hold the modules they imported then, and a run started now would record code it did not run: call "
+                "validate again")
+
+
+def execute(run: Run, out: Path, store: Path, threads: int, event_key: str, reuse: bool = True,
+            version: str = "") -> tuple[RunRecord | None, bool, str]:
     """Worker side: one run, unless the store already holds it (another campaign may have just run it), through
     runs.run_scene with `threads` Numba threads or, for VOF, MPI ranks (0 = the worker's own threads, the
     scene's ranks), its console output in `<folder>/log.txt` (so that progress bars of parallel runs do not mix),
     an interrupted SPH run continued from its checkpoint; then its entry stored. A run folder that already holds
-    the run, finished ok by accepted code from this scene (its storing failed), is stored without running. Returns (record, reused, why it was not stored). Tells the client when it starts (a
-    Dask event carrying `event_key`), for the progress display."""
+    the run, finished ok by accepted code from this scene (its storing failed), is stored without running. Returns
+    (record, reused, why it was not stored); (None, False, CODE_CHANGED) without touching the folder when the
+    solver's code is no longer `version`, the one the call began with. Tells the client when it starts (a Dask
+    event carrying `event_key`), for the progress display."""
     import numba
     from distributed import get_worker
     with contextlib.suppress(ValueError):  # not in a Dask worker (direct call)
         get_worker().log_event(EVENTS, {"key": event_key, "state": "started", "time": time.time()})
+    now = code_version(run.solver)
+    if version and now != version:
+        return None, False, CODE_CHANGED.format(solver=run.solver, then=version, now=now)
     threads = run_threads(run, threads)
     if threads:
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     folder, entry = run.folder(out), run.folder(store)
     folder.mkdir(parents=True, exist_ok=True)
     with run_lock(folder):
-        versions = accepted_versions(store, run.solver, code_version(run.solver))
+        versions = accepted_versions(store, run.solver, now)
         digest = run.scene.digest(run.solver)
         done = current_record(entry, versions, digest) if reuse else None
         if done:
@@ -520,7 +530,7 @@ class Progress:
         from tqdm import tqdm
         self.keys, self.workers, self.expected = keys, max(workers, 1), expected
         self.started: dict[str, float] = {}
-        self.done: dict[str, RunRecord] = {}
+        self.done: dict[str, RunRecord | None] = {}
         self.lines = show and not sys.stderr.isatty()  # a log, not a terminal: one line per finished run
         self.bar = tqdm(total=len(keys), unit="run", desc="campaign", disable=not show or self.lines,
                         bar_format="{desc}: {n}/{total} done |{bar}| {elapsed} {postfix}")
@@ -530,13 +540,15 @@ class Progress:
         self.started.setdefault(key, when)
         self.show()
 
-    def finish(self, key: str, record: RunRecord):
+    def finish(self, key: str, record: RunRecord | None, why: str = ""):
+        """A run ended with `record`, or was not run (None, and `why`)."""
         self.done[key] = record
         self.bar.update(1)
         self.show()
         if self.lines:
-            print(f"[{len(self.done)}/{len(self.keys)}] {self.keys[key].label}: {record.status} "
-                  f"({record.wall_s:.1f} s){' ' + record.reason if record.reason else ''}; {self.summary()}",
+            said = f"{record.status} ({record.wall_s:.1f} s){' ' + record.reason if record.reason else ''}" \
+                if record else why
+            print(f"[{len(self.done)}/{len(self.keys)}] {self.keys[key].label}: {said}; {self.summary()}",
                   file=sys.stderr, flush=True)
 
     def time_left(self) -> float:
@@ -547,7 +559,7 @@ class Progress:
 
     def summary(self) -> str:
         running = len(set(self.started) - set(self.done))
-        failed = sum(r.status == "failed" for r in self.done.values())
+        failed = sum(r is not None and r.status == "failed" for r in self.done.values())
         eta = time.strftime("%H:%M:%S", time.gmtime(self.time_left()))
         return f"running {running}, failed {failed}, time left ~{eta}"
 
@@ -641,8 +653,9 @@ def _run_round(campaign: Campaign, todo: list[Run], out: Path, store: Path, jobs
         keys = {f"{EVENTS}-{r.label}-{uuid.uuid4().hex[:8]}": r for r in chosen}
         bar = Progress(keys, workers, progress, seconds)
         client.subscribe_topic(EVENTS, lambda event: bar.start(event[1]["key"], event[1]["time"]))
-        futures = {client.submit(execute, run, out, store, 0 if scheduler else threads, key, not fresh, key=key,
-                                 pure=False): key for key, run in keys.items()}
+        began = {solver: code_version(solver) for solver in {r.solver for r in chosen}}
+        futures = {client.submit(execute, run, out, store, 0 if scheduler else threads, key, not fresh,
+                                 began[run.solver], key=key, pure=False): key for key, run in keys.items()}
         deadline = None if budget_s is None else started + budget_s
         try:
             _collect(futures, keys, out, outcomes, bar, deadline)
@@ -671,7 +684,7 @@ def _collect(futures: dict, keys: dict[str, Run], out: Path, outcomes: dict, bar
                 if not _finished(run.folder(out)):  # a run that ended keeps its record and tables
                     write_run(run.folder(out), record, {})
             outcomes[run.label] = ValidatedRun(run, record, reused, problem)
-            bar.finish(key, record)
+            bar.finish(key, record, problem)
         if not done and deadline is not None and time.monotonic() >= deadline:
             for future in pending:  # stopped by the budget: no entry; an SPH or VOF run resumes where it stopped
                 run = keys[futures[future]]

@@ -11,7 +11,7 @@ import pytest
 from comparisons import contract, store
 from comparisons.campaign import load_campaign
 from comparisons.cli import main
-from comparisons.contract import OutputError, RunRecord, read_run, write_run
+from comparisons.contract import OutputError, RunRecord, code_version, read_run, write_run
 from comparisons.execution import CostModel, status, store_run, validate
 from comparisons.report import DATE_LINE, write_report
 from test_campaign import write_campaign
@@ -333,6 +333,19 @@ def test_a_run_whose_storing_fails_keeps_its_folder_and_is_stored_by_the_next_ca
     assert record.status == "ok" and not reused and "ImportError" in problem and "is kept" in problem
     assert read_run(sph.folder(out))[0].cpu_s == record.cpu_s and not sph.folder(results).exists()
     monkeypatch.undo()
-    again, reused, problem = execution.execute(sph, out, results, 1, "key")
+    again, reused, problem = execution.execute(sph, out, results, 1, "key", version=code_version("sph"))
     assert (again.cpu_s, again.digest, reused, problem) == (record.cpu_s, record.digest, False, "")
     assert read_run(sph.folder(results))[0].cpu_s == record.cpu_s
+
+
+def test_a_worker_runs_nothing_once_its_solvers_code_changed_since_the_call_began(tmp_path):
+    """The call's code version of the solver is not the working tree's any more (an edit while the campaign ran):
+    the worker's modules are the old ones, so the run is not started and its runs folder not even made, rather
+    than recording the new version over the old code."""
+    from comparisons import execution
+    campaign = load_campaign(write_campaign(tmp_path, CAMPAIGN))
+    sph = next(r for r in campaign.runs if r.solver == "sph")
+    then = code_version("sph").rsplit("-", 1)[0] + "-000000000000"
+    record, reused, problem = execution.execute(sph, tmp_path / "runs", tmp_path / "store", 1, "key", version=then)
+    assert (record, reused) == (None, False) and then in problem and code_version("sph") in problem
+    assert not (tmp_path / "runs").exists() and not (tmp_path / "store").exists()
