@@ -335,6 +335,13 @@ def profile_pair_rows(results: list[RunResult]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def machine_text(record, solver: str) -> str:
+    """Where a run ran, from its record: the CPU model and the MPI ranks (VOF) or Numba threads it used."""
+    n = record.notes.get("ranks", 1) if solver == "openfoam" else record.machine.get("threads", 1)
+    unit = "rank" if solver == "openfoam" else "thread"
+    return f"{record.machine.get('cpu', 'unknown CPU')}, {n} {unit}{'s' if n != 1 else ''}"
+
+
 def table1(results: list[RunResult]) -> pd.DataFrame:
     """Table 1 of the study, measured: each section-3 case's physical time, CPU and wall seconds, steps and
     particles/cells per solver, and the CPU hours the study's resolution takes here, next to the study's hours:
@@ -365,6 +372,7 @@ def table1(results: list[RunResult]) -> pd.DataFrame:
             row[f"{key}_steps"] = r.record.steps if ok else np.nan
             row[f"{key}_cpu_s"] = r.record.cpu_s if ok else np.nan
             row[f"{key}_wall_s"] = r.record.wall_s if ok else np.nan
+            row[f"{key}_machine"] = machine_text(r.record, solver) if ok else ""
             if r and not ok:
                 notes.append(f"{REGISTRY[solver].label} {r.status}")
             if not REGISTRY[solver].reference:
@@ -607,7 +615,8 @@ def write_report(campaign: Campaign, store: str | Path = "results", reports: str
     if t1.empty:
         doc.text("No section-3 case of the study (sec3_*.toml) is in this campaign.")
     else:
-        doc.text("CPU time of each solver on the study's section-3 cases. The study's Table 1 gives CPU hours at "
+        doc.text("CPU time of each solver on the study's section-3 cases, with the machine each run had "
+                 "(`*_machine`: CPU model, Numba threads or MPI ranks). The study's Table 1 gives CPU hours at "
                  "its resolution (SPH dr = 0.1 m, VOF cells 0.1 m); a coarse tier is marked in the last column, "
                  "and `*_cpu_h_at_study_grid` is the CPU time at the study's grid for the study's physical time: "
                  "measured where the run is there, else from the case's cost law fitted to its runs where the "
@@ -616,7 +625,8 @@ def write_report(campaign: Campaign, store: str | Path = "results", reports: str
                  "`*_extrapolation` says which.")
         doc.table(t1, "table1", caption(_flat(results, t1.case), version) + " Study: Jian et al. (2015), Table 1.",
                   show=["case", "tier", "physical_time_s", "sph_grid_m", "sph_dof", "sph_steps", "sph_cpu_s",
-                        "vof_grid_m", "vof_dof", "vof_steps", "vof_cpu_s", "swe_cpu_s", "sph_cpu_h_at_study_grid",
+                        "sph_machine", "vof_grid_m", "vof_dof", "vof_steps", "vof_cpu_s", "vof_machine", "swe_cpu_s",
+                        "sph_cpu_h_at_study_grid",
                         "sph_cpu_h_low", "sph_cpu_h_high", "vof_cpu_h_at_study_grid", "vof_cpu_h_low",
                         "vof_cpu_h_high", "sph_extrapolation", "vof_extrapolation", "study_sph_cpu_h",
                         "study_vof_cpu_h", "vof_over_sph_cpu", "study_vof_over_sph", "note"])

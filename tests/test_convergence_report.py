@@ -128,14 +128,16 @@ def _result(run, cpu_s: float) -> RunResult:
     record = RunRecord(scene=run.scene.name, scene_file=str(run.scene.path), scene_digest=run.scene.digest(run.solver),
                        solver=run.solver, status="ok", code_version="test", cpu_s=cpu_s, dof=1, steps=1,
                        parameters={"activity": False} if run.solver == "sph" else {},
-                       machine={"calibration_s": 0.5})
+                       machine={"calibration_s": 0.5, "cpu": "Test CPU", "threads": 2},
+                       notes={"ranks": 4} if run.solver == "openfoam" else {})
     return RunResult(run, Path("unused"), record, {})
 
 
 def test_table1_uses_the_fitted_law_where_a_case_has_three_spacings():
     """The convergence campaign's section-3 dry bed: SPH at three spacings with cpu = 2 d^-2.5 (a law, not d^-3),
     VOF at two. Table 1 predicts SPH at 0.1 m from the law, 2 x 0.1^-2.5 s, for every tier's row, and nothing
-    for VOF (two spacings: no law is assumed); the law in calibrated units has the same exponent."""
+    for VOF (two spacings: no law is assumed); the law in calibrated units has the same exponent. Each row names
+    the machine of its runs: the CPU and the Numba threads or MPI ranks of its record."""
     runs = [r for r in load_campaign("convergence").runs if r.scene.name == "sec3_dry_bed"
             and ((r.solver == "sph" and r.tier in ("h0_20", "h0_40", "h0_60")) or
                  (r.solver == "openfoam" and r.tier in ("h0_20", "h0_40")))]
@@ -150,6 +152,7 @@ def test_table1_uses_the_fitted_law_where_a_case_has_three_spacings():
         np.testing.assert_allclose(sph[column], expected, rtol=1e-9)
     assert set(sph.sph_extrapolation) == {"fitted d^-2.50 (3 runs)"}
     for tier in ("h0_20", "h0_40"):
+        assert (t1.loc[tier, "sph_machine"], t1.loc[tier, "vof_machine"]) == ("Test CPU, 2 threads", "Test CPU, 4 ranks")
         assert np.isnan(t1.loc[tier, "vof_cpu_h_at_study_grid"])
         assert t1.loc[tier, "vof_extrapolation"] == "not extrapolated: 2 spacings of the case here, a cost law needs 3"
     [row] = study_grid_table(cost_laws(results), {"sec3_dry_bed": runs[0].scene}).to_dict("records")
