@@ -432,9 +432,14 @@ def mean_interfaces_figure(results: list[RunResult]):
     return fig
 
 
+NORMALISED_X = (-1.5, 2.5)  # spans shown in the normalised panel: the study's curve runs over 0-1; a folded
+# line of a mixing interface reaches tens of spans (the metre panel beside it shows it whole)
+
+
 def final_interfaces_figure(results: list[RunResult]):
     """Final interfaces of every h1 from their bed points (Figure 15) and normalised by span and mixing-zone
-    depth (Figure 17), one row per solver, the finest run of each scene."""
+    depth (Figure 17), one row per solver, the finest run of each scene; dotted: the equivalent interface of the
+    same field, normalised by the same span and depth."""
     by_solver = _channel_runs(results)
     fig, axes = plt.subplots(len(by_solver), 2, figsize=(11, 3.6 * len(by_solver)), squeeze=False)
     cmap = plt.get_cmap("plasma")
@@ -450,15 +455,17 @@ def final_interfaces_figure(results: list[RunResult]):
             x_e, y_e = equivalent_line(share_at(r.tables["share"], last.t), r.run.scene.interface_bed_height)
             ax.plot(x_e - last.x_bed, y_e, color=colour, ls=":", lw=1.0)
             ax_n.plot(*last.normalised(), color=colour, label=label)
+            ax_n.plot((x_e - last.x_bed) / last.span, (y_e - last.y_bed) / last.depth, color=colour, ls=":", lw=1.0)
         ax_n.plot([0, 1], [0, 1], color="0.5", ls="--", lw=0.8, label="45° (the study's overall slope)")
+        ax_n.set_xlim(*NORMALISED_X)
         ax_n.axhspan(*NORMALISED_TOP, color="0.92", lw=0)
         ax.set_xlabel("x − x_bed (m)")
         ax.set_ylabel("y (m)")
         ax.set_title(f"{REGISTRY[solver].label}: interfaces at the last output time", fontsize=9, loc="left")
         ax_n.set_xlabel("(x − x_bed) / span")
         ax_n.set_ylabel("(y − y_bed) / mixing-zone depth")
-        ax_n.set_title(f"{REGISTRY[solver].label}: normalised (grey: the band of the top's lean)", fontsize=9,
-                       loc="left")
+        ax_n.set_title(f"{REGISTRY[solver].label}: normalised, {NORMALISED_X[0]:g} to {NORMALISED_X[1]:g} spans "
+                       "shown (grey: the band of the top's lean)", fontsize=9, loc="left")
         ax.legend(fontsize=6)
         ax_n.legend(fontsize=6)
     fig.tight_layout()
