@@ -335,11 +335,14 @@ def profile_pair_rows(results: list[RunResult]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+UNKNOWN_CPU = "unknown CPU"  # a record without its machine's CPU model
+
+
 def machine_text(record, solver: str) -> str:
     """Where a run ran, from its record: the CPU model and the MPI ranks (VOF) or Numba threads it used."""
     n = record.notes.get("ranks", 1) if solver == "openfoam" else record.machine.get("threads", 1)
     unit = "rank" if solver == "openfoam" else "thread"
-    return f"{record.machine.get('cpu', 'unknown CPU')}, {n} {unit}{'s' if n != 1 else ''}"
+    return f"{record.machine.get('cpu', UNKNOWN_CPU)}, {n} {unit}{'s' if n != 1 else ''}"
 
 
 def table1(results: list[RunResult]) -> pd.DataFrame:
@@ -536,7 +539,7 @@ def cost_rows(results: list[RunResult]) -> pd.DataFrame:
             "longest_wall_h": max(wall) / 3600,
             "longest": max(mine, key=lambda r: r.record.wall_s).run.label,
             "over_sittings": sum(bool(r.record.notes.get("resumed_at")) for r in mine),
-            "machines": "; ".join(sorted({r.record.machine.get("cpu", "?") for r in mine})),
+            "machines": "; ".join(sorted({r.record.machine.get("cpu", UNKNOWN_CPU) for r in mine})),
             "sittings": sittings_text(wall, 2, SITTING_MIN)})
     return pd.DataFrame(rows)
 
