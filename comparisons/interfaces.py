@@ -108,7 +108,8 @@ Overturning (sections 3 and 4: a front that breaks, a plunging wave that forms),
 (phi >= 0.5): the surface overhangs where, in one column, air lies below water of the main body (the largest
 connected wet region, so that a detached splash does not count), by at least the smoothing length L (two grid
 points: thinner air is below what the field resolves); the overhang is the column with the deepest such air, its x
-and that depth.
+and that depth. In a scene with a gate, the columns within L of the gate are left out: the gate's plate, while
+in the water, is dry under the reservoir water that the smoothing spreads over it.
 Mushroom jet (sections 3 and 4: "a mushroom-shaped jet forms where the plunging front meets the tail water"), on
 the same field: the tail water (wet, psi < 0.5) of the largest connected tail body that has risen above the tail
 depth h1 by more than 2L is the jet; a column of the jet is undercut where at least two grid points (L) below its
@@ -657,8 +658,9 @@ class Overhang:
     air_depth: float
 
 
-def overhang(g: ShareGrid) -> Overhang | None:
-    """The deepest air under main-body water in one column of the field; None where no column has any."""
+def overhang(g: ShareGrid, skip: tuple[float, float] | None = None) -> Overhang | None:
+    """The deepest air under main-body water in one column of the field, leaving out the columns with x in `skip`
+    (a gate's: its plate reads as air under the reservoir water beside it); None where no column has any."""
     wet = g.wet
     main = _largest_region(wet)
     if main is None:
@@ -666,7 +668,7 @@ def overhang(g: ShareGrid) -> Overhang | None:
     best = None
     for c in range(g.x.size):
         rows = np.nonzero(main[:, c])[0]
-        if rows.size == 0:
+        if rows.size == 0 or (skip and skip[0] <= g.x[c] <= skip[1]):
             continue
         air = int((~wet[: rows[-1], c]).sum())  # dry points below the column's highest main-body water
         if air >= 2 and (best is None or air > best[1]):  # 2 grid points: the smoothing length

@@ -403,8 +403,10 @@ def opposite_waves(store: Store, row) -> Ours:
 
 
 def overhangs(r: RunResult) -> dict[float, Overhang]:
-    """Output time -> where the surface overhangs air then (interfaces.overhang)."""
-    return at_output_times(r, overhang)
+    """Output time -> where the surface overhangs air then (interfaces.overhang), the gate's columns left out."""
+    s = r.run.scene
+    return at_output_times(r, lambda g: overhang(g, (s.gate_x - g.smoothing, s.gate_x + g.smoothing)
+                                                 if s.lift_speed else None))
 
 
 def _overhang_text(found: dict) -> str:

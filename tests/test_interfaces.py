@@ -269,6 +269,22 @@ def test_overhang_of_a_plunging_jet_and_not_of_a_splash(jet, splash, air):
         assert 20.0 < found.x < 26.0 and abs(found.air_depth - air) <= L
 
 
+def test_overhang_leaves_out_the_gate_columns():
+    """Reservoir water 8 m deep behind x = 30 m and tail water 3 m deep, with the 1 m wide dry band that a lifted
+    gate's plate leaves in the field from 2 m to 6.5 m under the water smoothed over it: without the gate's columns
+    left out that band is an overhang at the gate with 4.5 m of air (within L); left out (x within L of the gate),
+    there is none."""
+    dr = 0.1
+    X, Y = np.meshgrid((np.arange(600) + 0.5) * dr, (np.arange(90) + 0.5) * dr)
+    water = ((X < 30.0) & (Y < 8.0)) | (Y < 3.0)
+    water &= ~((X > 29.5) & (X < 30.5) & (Y > 2.0) & (Y < 6.5))
+    x, y = X[water], Y[water]
+    g = measured(x, y, np.full(x.size, dr * dr), (x < 30.0).astype(float))
+    found = overhang(g)
+    assert abs(found.x - 30.0) <= L and abs(found.air_depth - 4.5) <= L
+    assert overhang(g, (30.0 - L, 30.0 + L)) is None
+
+
 @pytest.mark.parametrize("dr", [0.1, 0.2])
 @pytest.mark.parametrize("head, found", [((18.5, 21.8), True), ((20.0, 21.8), False), ((20.0, 21.0), False)])
 def test_mushroom_jet_overhangs_its_stem_on_both_sides(dr, head, found):
