@@ -73,6 +73,9 @@ LAW_MIN_SPREAD = math.log(1.1)  # an exponent is fitted only over runs more than
 LAW_MIN_CPU_S = 300.0  # a scene's law speaks for others only with a stored run this long: below it, fixed costs
 # (compilation, output) flatten it (measured: SPH dry-bed experiments of 10-120 s, e = 0.36-0.44; section 4 and 5
 # runs of 900-2200 s, e = 0.81-1.01)
+LAW_MIN_RUNS = 3  # a scene's own law needs this many of those runs: two fit any exponent exactly, and one run slowed
+# by a busy machine then sets it (measured: the wet-bed VOF runs at h0/40 and h0/60 gave e = 1.46 where every scene
+# with three or more gives 0.78-1.06, and predicted the study's 0.1 m run at 3.4 times the deep wet bed's)
 
 
 def work_of(record: RunRecord) -> float:
@@ -94,9 +97,9 @@ class CostModel:
     solver in any campaign of the store (the run's own earlier entry, stale or not, where there is one): cost =
     fit x r, r = measured / fit of the stored run nearest in estimated work, carried to the run's work along the
     scene's own cost law (cost ~ work^e fitted over its stored runs of LAW_MIN_CPU_S or longer: below that, fixed
-    costs flatten the law, and extrapolated it put VOF's finer runs at 0.3-0.5 of their cost; with fewer than two
-    such runs, the median e of the solver's scenes that have two, or failing those the median of the laws fitted
-    over all of each scene's runs; `COST_EXPONENT` bounds e)."""
+    costs flatten the law, and extrapolated it put VOF's finer runs at 0.3-0.5 of their cost; with fewer than
+    LAW_MIN_RUNS such runs, the median e of the solver's scenes that have them, or failing those the median of the
+    laws fitted over all of each scene's runs, two or more; `COST_EXPONENT` bounds e)."""
     fits: dict[str, tuple[float, float, int]]  # solver -> (c, b, entries)
     calibration_s: float
     scale: dict[str, tuple[float, str]] = field(default_factory=dict)  # run label -> (factor, the run it is from)
@@ -137,7 +140,8 @@ class CostModel:
                 if record.cpu_s >= LAW_MIN_CPU_S:
                     costly.setdefault(key, []).append(point)
         laws = {key: e for key, near in measured.items() if (e := self._scene_exponent(key[1], near)) is not None}
-        own = {key: e for key, near in costly.items() if (e := self._scene_exponent(key[1], near)) is not None}
+        own = {key: e for key, near in costly.items()
+               if len(near) >= LAW_MIN_RUNS and (e := self._scene_exponent(key[1], near)) is not None}
         typical = {}
         for solver in self.fits:
             exponents = [e for key, e in own.items() if key[1] == solver] or [
@@ -164,8 +168,8 @@ class CostModel:
     def _scene_factor(self, solver: str, lw: float, near: list[tuple[float, float, str]], own: float | None,
                       typical: float | None) -> tuple[float, str]:
         """measured / fit at log work `lw` from a scene's stored runs (log work, log ratio, label): the nearest
-        run's, carried along the scene's own cost law (`own`, `_scene_exponent`), or with a single stored run along the
-        median law of the solver's scenes that have two (`typical`)."""
+        run's, carried along the scene's own cost law (`own`, `_scene_exponent`), or without one along the median law
+        of the solver's scenes that have theirs (`typical`)."""
         lw0, lr0, label = min(near, key=lambda m: abs(m[0] - lw))
         exponent, whose = own, "the scene's"
         if exponent is None:

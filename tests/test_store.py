@@ -234,24 +234,33 @@ def test_the_cost_model_takes_a_scene_s_measured_bias_from_its_stored_runs(tmp_p
     assert scaled.scale[fine.label][1] == coarse.label and "2 runs scaled" in scaled.basis("sph")
 
 
-def test_the_cost_model_follows_a_scene_s_own_cost_law_and_lends_it_to_a_scene_with_one_run(tmp_path):
+def test_the_cost_model_follows_a_scene_s_own_cost_law_and_lends_it_to_scenes_without_one(tmp_path):
     """The store-wide fit mixes scenes of every size (measured: SPH cost ~ work^0.39 across the store, section 5's
-    own runs ~ work^0.89): a scene stored at two spacings of LAW_MIN_CPU_S or more has its third predicted on its
-    own law (here cost ~ work^1.5); a scene whose stored runs are all shorter borrows that exponent, not the flat
-    law of its own fixed costs (here 1.2 times the cost for 8 times the work: VOF's small runs put their finer
-    levels at 0.3-0.5 of their cost so)."""
+    own runs ~ work^0.89): a scene stored at LAW_MIN_RUNS spacings of LAW_MIN_CPU_S or more has its next predicted on
+    its own law (here cost ~ work^1.5). A scene with two such runs has no law of its own (two fit any exponent: here
+    2.5, as one slow run makes it) and one whose stored runs are all shorter has none either (here 1.2 times the
+    cost for 8 times the work: VOF's small runs put their finer levels at 0.3-0.5 of their cost so): each borrows
+    the median exponent of the scenes that have theirs."""
     from comparisons.adapters import REGISTRY
     from comparisons.execution import LAW_MIN_CPU_S
     from test_campaign import TINY
-    (tmp_path / "twin.toml").write_text(TINY.replace('name = "tiny"', 'name = "twin"'))
-    path = write_campaign(tmp_path, f'scenes = ["TINY", "{tmp_path / "twin.toml"}"]\nsolvers = ["swe", "sph"]\n'
-                          '[tiers.a]\nper_h0 = 10\n[tiers.b]\nper_h0 = 20\n[tiers.c]\nper_h0 = 40\n')
+    scenes = ["TINY"]
+    for name in ("pair", "brief"):
+        (tmp_path / f"{name}.toml").write_text(TINY.replace('name = "tiny"', f'name = "{name}"'))
+        scenes.append(str(tmp_path / f"{name}.toml"))
+    path = write_campaign(tmp_path, f"scenes = {json.dumps(scenes)}\nsolvers = [\"swe\", \"sph\"]\n"
+                          "[tiers.a]\nper_h0 = 10\n[tiers.b]\nper_h0 = 20\n[tiers.c]\nper_h0 = 40\n"
+                          "[tiers.d]\nper_h0 = 80\n")
     runs = {(r.scene.name, r.tier): r for r in load_campaign(path).runs if r.solver == "sph"}
     work = {key: REGISTRY["sph"].estimate(r.scene) for key, r in runs.items()}
     w = {key: e.dof * e.steps for key, e in work.items()}
     first = 2 * LAW_MIN_CPU_S
-    stored = {("tiny", "a"): first, ("tiny", "b"): first * (w["tiny", "b"] / w["tiny", "a"]) ** 1.5,
-              ("twin", "a"): first / 10, ("twin", "b"): first / 10 * 1.2}
+
+    def law(scene, tier, e, at="a", cost=first):
+        return cost * (w[scene, tier] / w[scene, at]) ** e
+    stored = {("tiny", "a"): first, ("tiny", "b"): law("tiny", "b", 1.5), ("tiny", "c"): law("tiny", "c", 1.5),
+              ("pair", "a"): first, ("pair", "b"): law("pair", "b", 2.5),
+              ("brief", "a"): first / 10, ("brief", "b"): first / 10 * 1.2}
     results = tmp_path / "store"
     for key, cpu in stored.items():
         record = _record(runs[key], "v0")
@@ -263,12 +272,13 @@ def test_the_cost_model_follows_a_scene_s_own_cost_law_and_lends_it_to_a_scene_w
     scaled = model.scaled(load_campaign(path), results)
     for key, cpu in stored.items():
         assert scaled.cpu_seconds(runs[key]) == pytest.approx(cpu, rel=1e-9)
-    assert scaled.cpu_seconds(runs["tiny", "c"]) == pytest.approx(
-        stored["tiny", "b"] * (w["tiny", "c"] / w["tiny", "b"]) ** 1.5, rel=1e-9)
-    assert scaled.cpu_seconds(runs["twin", "c"]) == pytest.approx(
-        stored["twin", "b"] * (w["twin", "c"] / w["twin", "b"]) ** 1.5, rel=1e-9)
-    assert "the scene's exponent 1.50" in scaled.scale[runs["tiny", "c"].label][1]
-    assert "the median scene's exponent 1.50" in scaled.scale[runs["twin", "c"].label][1]
+    for scene, tier in (("tiny", "d"), ("pair", "c"), ("brief", "c")):
+        below = chr(ord(tier) - 1)
+        assert scaled.cpu_seconds(runs[scene, tier]) == pytest.approx(
+            law(scene, tier, 1.5, below, stored[scene, below]), rel=1e-9)
+    assert "the scene's exponent 1.50" in scaled.scale[runs["tiny", "d"].label][1]
+    for scene in ("pair", "brief"):
+        assert "the median scene's exponent 1.50" in scaled.scale[runs[scene, "c"].label][1]
 
 
 def test_the_store_wide_exponent_is_fitted_only_over_runs_apart_in_work_and_stays_bounded(tmp_path):
