@@ -51,6 +51,7 @@ OSCILLATING = 2.0
 # (prominence, scipy.signal.find_peaks: a crest's height above the higher of the troughs that separate it from
 # higher ground), each of CREST_PROMINENCE (h0 - h1) or more.
 CREST_PROMINENCE = 0.1
+ONSET_UNTIL_S = 0.3  # the wave-onset figure's last time: the onset comes well before (section 4's runs end at 0.6 s)
 
 
 def numbers() -> pd.DataFrame:
@@ -658,6 +659,45 @@ def paper_section(doc, results: list[RunResult], version: str) -> None:
     scenes = {c for case in rows.case for c in case.split(";")}
     doc.table(rows, "study_against_here", "The study against here. " + caption(_flat(results, scenes), version),
               show=["id", "case", "study", "study_value", "unit", "ours", "runs", "scheme", "verdict", "note"])
+    onset = next((_Row(r) for r in numbers().itertuples(index=False) if r.measure == "wave_onset"), None)
+    drawn = onset and wave_onset_figure(Store(results, version), onset)
+    if drawn:
+        fig, used = drawn
+        cap = caption(used, version)
+        doc.figure(fig, "wave_onset", f"Row {onset.id}: the depth of air under the surface where it overhangs past "
+                   "the gate (interfaces.overhang) at each output time, per tail-water depth; a ring marks the "
+                   f"first overhang, the wave's onset. {cap}", cap)
+
+
+def wave_onset_figure(store: Store, row):
+    """The depth of air under the overhang past the gate against time for each case of the wave-onset row, the
+    first overhang ringed; with the runs drawn, or None where no case has a run with a share field."""
+    import matplotlib.pyplot as plt
+    drawn = []
+    for case in row.cases:
+        try:
+            r = store.finest(case, row.solvers)
+            drawn.append((r, overhangs(r)))
+        except (NoValue, RunFailed):
+            continue
+    if not drawn:
+        return None
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    for r, found in drawn:
+        times = [t for t in r.run.scene.times if t <= ONSET_UNTIL_S]
+        depth = [found[t].air_depth * 1000 if t in found else 0.0 for t in times]
+        line, = ax.plot(times, depth, marker=".", label=f"h1 = {r.run.scene.h1:g} m ({where(r)})")
+        if found:
+            first = min(found)
+            ax.plot(first, found[first].air_depth * 1000, "o", mfc="none", ms=11, color=line.get_color())
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("air under the overhang (mm)")
+    ax.set_title("The wave's onset: the first output time whose surface overhangs air past the gate", fontsize=10,
+                 loc="left")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig, [r for r, _ in drawn]
 
 
 # --- where the study's scheme fails (issue 22, item 4) ---------------------------------------------------------

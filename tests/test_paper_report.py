@@ -300,16 +300,37 @@ def test_the_mushroom_jet_is_seen_where_the_tail_water_head_overhangs_its_stem_o
     assert ("0.327 s, stem at x = 0.1 m, head over 0.0925-0.109 m" in row.ours) == bool(at), row.ours
 
 
-@pytest.mark.parametrize("onsets, expected", [((0.2, 0.25, 0.3), "reproduced (seen)"),
-                                              ((0.3, 0.25, 0.3), "differs (not seen)"),
-                                              ((0.15, 0.15, 0.3), "not measurable here (the surface overhangs at "
-                                                                  "the first output time, 0.15 s")])
-def test_the_wave_forms_later_in_deeper_tail_water(onsets, expected):
-    """Section 4's three deeper layers with a jet from the given times on (L = 2.5 mm)."""
+def onset_share(t: float, h1: float, onset: float) -> pd.DataFrame:
+    """A share table at time t on section 4's field grid (1.25 mm, L = 2.5 mm): a reservoir 0.15 m deep behind the
+    gate at x = 0.38 m and tail water h1 deep; until 0.05 s the lifted gate's plate, a dry band 4 mm wide at the gate
+    from 0.03 to 0.12 m under the reservoir water; from `onset` on, a jet 10 mm thick reaching from a wall of water
+    past the gate out to 0.45 m over 10 mm of air above the tail water."""
+    X, Y = np.meshgrid(np.arange(480) * 0.00125, np.arange(160) * 0.00125)
+    water = ((X < 0.38) & (Y < 0.15)) | (Y < h1)
+    if t <= 0.05 + 1e-9:
+        water &= ~((np.abs(X - 0.38) < 0.002) & (Y > 0.03) & (Y < 0.12))
+    if t >= onset - 1e-9:
+        water |= ((X >= 0.38) & (X < 0.40) & (Y < h1 + 0.02)) | ((X >= 0.38) & (X < 0.45) & (Y >= h1 + 0.01)
+                                                                   & (Y < h1 + 0.02))
+    return pd.DataFrame({"t": t, "x": X[water], "y": Y[water], "phi": 1.0, "psi": (X[water] < 0.38) * 1.0})
+
+
+@pytest.mark.parametrize("onsets, expected", [((0.06, 0.08, 0.09), "reproduced (seen)"),
+                                              ((0.09, 0.08, 0.09), "differs (not seen)"),
+                                              ((0.04, 0.04, 0.09), "not measurable here (the surface overhangs at "
+                                                                   "the first output time, 0.04 s")])
+def test_the_wave_s_onset_is_the_first_overhang_past_the_gate(onsets, expected):
+    """Section 4's three 2 mm depths, each with the gate's plate reading as air under the reservoir water at the first
+    output times (every depth would overhang at 0.04 s, and the onset be unmeasurable, were the gate's columns
+    counted) and a jet past the gate from its own onset: later for a deeper layer is the study's finding, seen;
+    sooner for a deeper layer is not; two depths overhanging at the first output time leave the onset unknown.
+    Each depth's onset is its jet's."""
     results = []
     for h1, onset in zip(("0.030", "0.058", "0.070"), onsets):
-        r = _result("sec4", f"sec4_mixing_h1_{h1}", "sph", dt=0.00005, **STUDY)
-        r.tables["share"] = pd.concat([jet_share(t, t >= onset, 0.005) for t in r.run.scene.times])
+        r = _result("sec4", f"sec4_mixing_h1_{h1}", "sph", dt=2e-05, **STUDY)
+        r.tables["share"] = pd.concat([onset_share(t, float(h1), onset) for t in r.run.scene.times])
         results.append(r)
     row = study_rows(results, code_version()).set_index("id").loc["s4_wave_later"]
     assert row.verdict.startswith(expected), row.verdict
+    for h1, onset in zip(("0.030", "0.058", "0.070"), onsets):
+        assert f"sec4_mixing_h1_{h1}: {onset:.3g} s" in row.ours or expected.startswith("not"), row.ours
