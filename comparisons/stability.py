@@ -47,7 +47,6 @@ REPRODUCTIONS = {"stab_plunging_jet_h1_2_study_scheme": "paper/sec5_study/sec5_c
                  "stab_plunging_jet_h1_3_study_scheme": "paper/sec5_study/sec5_channel_h1_3/sph",
                  "stab_plunging_jet_h1_4_study_scheme": "paper/sec5_study/sec5_channel_h1_4/sph",
                  "stab_near_field_h1_0.015_study_scheme": "paper/sec4/sec4_mixing_h1_0.015/sph",
-                 "stab_near_field_h1_0.030_study_scheme": "paper/sec4/sec4_mixing_h1_0.030/sph",
                  "stab_dry_bed_far_wall_study_scheme": "paper/study/sec3_dry_bed/sph",
                  "stab_wet_bed_jet_h1_1.0_study_scheme": "paper/sec3_study/sec3_wet_bed_h1_1.0/sph"}
 RESULTS = Path(__file__).resolve().parent.parent / "results"
