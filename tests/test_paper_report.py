@@ -187,11 +187,11 @@ def test_a_failure_row_gives_the_guards_time_place_and_cause_and_its_reproductio
                          ("failed otherwise", "reproduced, not word for word (density at 4.2 s)")):
         stability = stability.assign(worst=worst, ok=True, reason="density at 4.2 s")
         assert failure_rows([failed], stability).reproduced.iloc[0] == shown
-    clump = _result("sec4", "sec4_mixing_h1_0.030", "sph", "failed", dt=2e-5, **STUDY, reason=(
-        "particles clump: particle 27508 at (0.8686, 0.05549) m has a neighbour 0.00886 dr away (bound 0.01 dr) "
-        "at step 22192, t = 0.442424 s"))
+    clump = _result("sec4", "sec4_mixing_h1_0.015", "sph", "failed", dt=1e-5, **STUDY, reason=(
+        "particles clump: particle 2376 at (0.7806, 0.0008345) m has a neighbour 0.00678 dr away (bound 0.01 dr) "
+        "at step 33992, t = 0.339394 s"))
     [row] = failure_rows([clump], None).itertuples()
-    assert (row.cause, row.x_m, row.y_m, row.t_s) == ("particles clump", 0.8686, 0.05549, 0.442424)
+    assert (row.cause, row.x_m, row.y_m, row.t_s) == ("particles clump", 0.7806, 0.0008345, 0.339394)
     assert row.reproduced == "not run yet (`dambreak stability`)" and row.beside == "none"
 
 
