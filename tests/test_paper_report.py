@@ -332,5 +332,6 @@ def test_the_wave_s_onset_is_the_first_overhang_past_the_gate(onsets, expected):
         results.append(r)
     row = study_rows(results, code_version()).set_index("id").loc["s4_wave_later"]
     assert row.verdict.startswith(expected), row.verdict
-    for h1, onset in zip(("0.030", "0.058", "0.070"), onsets):
-        assert f"sec4_mixing_h1_{h1}: {onset:.3g} s" in row.ours or expected.startswith("not"), row.ours
+    if not expected.startswith("not measurable"):
+        assert row.ours == "first overhang at " + "; ".join(
+            f"sec4_mixing_h1_{h1}: {onset:g} s" for h1, onset in zip(("0.030", "0.058", "0.070"), onsets))
