@@ -10,7 +10,7 @@ from pathlib import Path
 from comparisons.adapters import SOLVERS
 from comparisons.adapters.base import RunOptions
 from comparisons.campaign import Campaign, CampaignError
-from comparisons.execution import SITTING_MIN, ClusterError, sittings_text, worker_count
+from comparisons.execution import SITTING_MIN, ClusterError, sittings_text, worker_count, worker_threads
 from comparisons.runs import ResumeError
 from comparisons.scene import SceneError, load_scene, schema_markdown
 
@@ -124,7 +124,8 @@ def cmd_status(args) -> int:
           f"included: a result), " + (f"{len(spared)} fallbacks not needed, " if spared else "")
           + f"{len(need)} to run, about "
           f"{sum(seconds) / 3600:.3g} CPU hours on this machine ({basis or 'nothing to run'})"
-          + (f"; {sittings_text(seconds, worker_count(), args.sitting_min)}" if seconds else "")
+          + (f"; {sittings_text(seconds, worker_count(), args.sitting_min, worker_threads(args.jobs))}"
+             if seconds else "")
           + (f"; and up to {sum(fallbacks) / 3600:.3g} CPU hours more for {len(fallbacks)} fallback runs, each "
              "needed only if the run it stands in for fails on its own" if fallbacks else ""))
     return 0
@@ -213,12 +214,14 @@ def _campaign_run_options(p, jobs: int):
 
 
 def _duration(text: str) -> float:
-    """'150m', '2h', '90s' or '90' (seconds) -> seconds, for argparse."""
+    """'150m', '2h' or '90s' -> seconds, for argparse. A bare number is refused: '162' meant as minutes ran a
+    162-second budget that deferred every long run."""
     units = {"s": 1, "m": 60, "h": 3600}
-    number, unit = (text[:-1], text[-1]) if text and text[-1] in units else (text, "s")
+    if text and text[-1] not in units:
+        raise argparse.ArgumentTypeError(f"needs a unit (s, m or h), such as {text}m or {text}s, got {text!r}")
     try:
-        value = float(number) * units[unit]
-    except ValueError:
+        value = float(text[:-1]) * units[text[-1]]
+    except (ValueError, IndexError):
         raise argparse.ArgumentTypeError(f"must be a duration such as 150m, 2h or 90s, got {text!r}") from None
     if not (value > 0 and value < 1e8):
         raise argparse.ArgumentTypeError(f"must be a positive duration, got {text!r}")
@@ -282,6 +285,9 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="runs", help="runs folder, where stopped runs wait to resume (default runs/)")
     p.add_argument("--sitting-min", type=float, default=SITTING_MIN,
                    help=f"length of one budgeted call, for the count of calls the campaign needs (default {SITTING_MIN:g})")
+    p.add_argument("--jobs", type=_positive, default=jobs,
+                   help=f"parallel runs validate will use (default {jobs}): each run gets cores // jobs cores, "
+                   "which bounds how many calls its longest run needs")
     p.set_defaults(func=cmd_status)
     p = sub.add_parser("report", help="write reports/<campaign>/index.md and index.html from the results store")
     p.add_argument("campaign")

@@ -114,6 +114,20 @@ def test_the_sittings_a_campaign_needs_count_its_work_over_the_cores_and_its_lon
     assert sittings_text([3600.0] * 10, 2, 150) == "at least 2 sittings of 150 min on 2 cores"
     assert sittings_text([6 * 3600.0, 60.0], 16, 150) == "at least 3 sittings of 150 min on 16 cores"
     assert sittings_text([60.0], 1, 90) == "at least 1 sitting of 90 min on 1 core"
+    # the same 6 h run on both of 2 cores (validate --jobs 1: VOF on 2 ranks) fills 2 sittings, not 3
+    assert sittings_text([6 * 3600.0], 2, 150, per_run=2) == "at least 2 sittings of 150 min on 2 cores, 2 per run"
+
+
+def test_a_budget_without_its_unit_is_refused_naming_the_value(tmp_path, capsys):
+    """'--budget 162' meant as minutes was read as 162 s and deferred every long run: a bare number is refused, and
+    the message names the value and the units it takes."""
+    path = write_campaign(tmp_path, 'scenes = ["TINY"]\nsolvers = ["swe"]\n[tiers.a]\n')
+    with pytest.raises(SystemExit) as stop:
+        main(["validate", str(path), "--store", str(tmp_path / "store"), "--budget", "162"])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert "--budget" in err and "'162'" in err and "162m" in err
+    assert not (tmp_path / "store").exists()
 
 
 def test_a_deadline_that_passes_while_runs_go_on_stops_the_call_cleanly(tmp_path, capsys):
