@@ -769,3 +769,71 @@ def failures_section(doc, results: list[RunResult], stability_csv: Path) -> None
               "reason is the guard's message (sph.guards).", show=["case", "tier", "spacing_m", "scheme", "t_s",
                                                                   "end_time_s", "place_m", "cause",
                                                                   "reproduction", "reproduced", "beside"])
+
+
+STUDY_SOURCE = "Jian et al. (2015)"  # how a scene's source names the study
+# The study's figures by section (../shared/reference/jian2015.md): 1-3 section 3, 4-7 section 4, 8-17 section 5.
+STUDY_FIGURE_SECTIONS = {3: range(1, 4), 4: range(4, 8), 5: range(8, 18)}
+_FIGURE_LIST = r"\d+(?:\s*[-–]\s*\d+)?(?:(?:,\s*|\s+and\s+)\d+(?:\s*[-–]\s*\d+)?)*"
+
+
+def named_in_source(source: str) -> str:
+    """' (the study's Figure N)' for a scene whose source is a figure of the study, else ''."""
+    found = re.search(rf"Figures? {_FIGURE_LIST}", source) if source.startswith(STUDY_SOURCE) else None
+    return f" (the study's {found.group(0)})" if found else ""
+
+
+def figures_named(caption: str) -> tuple[str, list[int]]:
+    """The study's figures a caption names ('the study's Figures 12 and 14', ranges 'Figures 5-7'): the words and
+    the figure numbers, or ('', [])."""
+    found = re.search(rf"the study's (Figures? ({_FIGURE_LIST}))", caption)
+    if not found:
+        return "", []
+    numbers = []
+    for first, last in re.findall(r"(\d+)(?:\s*[-–]\s*(\d+))?", found.group(2)):
+        numbers += range(int(first), int(last or first) + 1)
+    return found.group(1), numbers
+
+
+def figure_index_rows(blocks: list[tuple]) -> tuple[pd.DataFrame, list[int]]:
+    """One row per set of the study's figures that the report's figures name (in their captions): the study's
+    figures, their section, ours and what ours show; and the study's figures that no figure of ours names."""
+    groups: dict[str, dict] = {}
+    for kind, *rest in blocks:
+        if kind != "figure":
+            continue
+        name, text = rest
+        words, numbers = figures_named(text)
+        if not numbers:
+            continue
+        shows = re.sub(r"^[\w.]+, [\w.]+: ", "", text.split(" (the study's")[0])
+        group = groups.setdefault(words, {"first": numbers[0], "study": words, "numbers": numbers, "shows": [],
+                                          "ours": []})
+        group["ours"].append(f"{name}.png")
+        if shows not in group["shows"]:
+            group["shows"].append(shows)
+    rows = pd.DataFrame([{"study": g["study"],
+                          "section": next(s for s, r in STUDY_FIGURE_SECTIONS.items() if g["first"] in r),
+                          "shows_here": "; ".join(g["shows"]), "figures_here": len(g["ours"]),
+                          "ours": ", ".join(g["ours"])}
+                         for g in sorted(groups.values(), key=lambda g: (g["first"], len(g["numbers"])))])
+    named = {n for g in groups.values() for n in g["numbers"]}
+    unnamed = [n for r in STUDY_FIGURE_SECTIONS.values() for n in r if n not in named]
+    return rows, unnamed
+
+
+def figure_index(doc, results: list[RunResult]) -> None:
+    """The section "The study's figures, figure by figure", where the campaign has a scene of the study: from the
+    captions of the figures the report drew (call it after them; `Document.move_back` places it early)."""
+    if not any(r.run.scene.name.startswith(STUDY_PREFIXES) for r in results):
+        return
+    rows, unnamed = figure_index_rows(doc.blocks)
+    doc.heading("The study's figures, figure by figure")
+    doc.text("For checking this reproduction against the study's own figures: each figure of Jian et al. (2015) "
+             "that a figure of this report stands for (its caption names it), with what ours show. The free-surface "
+             "and near-field snapshots name the figure their scene reproduces (the scene's source). "
+             + (f"Figures of the study that no figure here names: {', '.join(map(str, unnamed))}."
+                if unnamed else "Every figure of the study is named by one here."))
+    if not rows.empty:
+        doc.table(rows, "study_figures", "The study's figures and this report's (comparisons.paper_report."
+                  "figure_index_rows, from the figure captions).")

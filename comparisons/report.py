@@ -122,6 +122,13 @@ class Document:
         plt.close(fig)
         self.blocks.append(("figure", name, caption))
 
+    def move_back(self, start: int, to: int):
+        """Move the blocks added since `start` to position `to`: a section written last but read early (an index
+        of the figures drawn after it)."""
+        moved = self.blocks[start:]
+        del self.blocks[start:]
+        self.blocks[to:to] = moved
+
     def markdown(self) -> str:
         out = [f"# {self.title}", ""]
         for b in self.blocks:
@@ -545,12 +552,15 @@ def cost_rows(results: list[RunResult]) -> pd.DataFrame:
 
 
 # --- the report -----------------------------------------------------------------------------------------------
-def _figure_per_scene(doc, read, unread, version, make_figure, prefix: str, what: str) -> None:
-    """One figure per (tier, scene) group that has runs read ok, then the list of groups that had none."""
+def _figure_per_scene(doc, read, unread, version, make_figure, prefix: str, what: str, snapshots: bool = False) -> None:
+    """One figure per (tier, scene) group that has runs read ok, then the list of groups that had none; a
+    figure of `snapshots` names the study's figure its scene reproduces (`paper_report.named_in_source`)."""
+    from comparisons.paper_report import named_in_source
     for (tier, name), runs in read.items():
         scene = next(iter(runs.values())).run.scene
         cap = caption(list(runs.values()), version)
-        doc.figure(make_figure(scene, runs), f"{prefix}_{tier}_{name}", f"{name}, {tier}: {what}. {cap}", cap)
+        named = named_in_source(scene.source) if snapshots else ""
+        doc.figure(make_figure(scene, runs), f"{prefix}_{tier}_{name}", f"{name}, {tier}: {what}{named}. {cap}", cap)
     doc.bullets(unread)
 
 
@@ -634,9 +644,10 @@ def write_report(campaign: Campaign, store: str | Path = "results", reports: str
                         "vof_cpu_h_high", "sph_extrapolation", "vof_extrapolation", "study_sph_cpu_h",
                         "study_vof_cpu_h", "vof_over_sph_cpu", "study_vof_over_sph", "note"])
 
-    from comparisons.paper_report import failures_section, paper_section
+    from comparisons.paper_report import failures_section, figure_index, paper_section
     paper_section(doc, results, version)
     failures_section(doc, results, Path(reports) / "stability" / "stability.csv")
+    index_at = len(doc.blocks)
 
     groups = _group(results)
     read = {k: runs for k, runs in groups.items() if any(_ok(r) for r in runs.values())}
@@ -647,7 +658,7 @@ def write_report(campaign: Campaign, store: str | Path = "results", reports: str
              "each column, which is the α = 0.5 line where the surface is single-valued), the shallow-water "
              "profile (drawn only while the solution holds: before a wave reaches an end wall) and, where the "
              "scene has an experiment, the measured front position as a marker on the bed.")
-    _figure_per_scene(doc, read, unread, version, surface_figure, "surface", "free surface")
+    _figure_per_scene(doc, read, unread, version, surface_figure, "surface", "free surface", snapshots=True)
     pairs = profile_pair_rows(results)
     if not pairs.empty:
         doc.text("The two free surfaces against each other at every output time both wrote: ∫|η_SPH − η_VOF| dx / "
@@ -736,6 +747,9 @@ def write_report(campaign: Campaign, store: str | Path = "results", reports: str
               + caption(results, version, full=True),
               show=["tier", "scene", "solver", "status", "wall_s", "cpu_s", "compile_s", "calibrated_cost", "steps",
                     "dof", "active_share", "machine", "code_version", "settings", "reason"])
+    start = len(doc.blocks)
+    figure_index(doc, results)
+    doc.move_back(start, index_at)
     (folder / "index.md").write_text(doc.markdown())
     (folder / "index.html").write_text(doc.html())
     return (folder / "index.html").resolve()
@@ -859,6 +873,7 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
     """Sections 4 and 5 of the study: near-field mixing and the long channel (comparisons.interface_report)."""
     from comparisons import interface_report as ir
     from comparisons.interfaces import BANDS, MEAN_FROM, NORMALISED_TOP, SETTLED_SHARE, SMOOTHING_OUTPUTS
+    from comparisons.paper_report import named_in_source
     near, channel = ir.near_field_rows(results), ir.channel_rows(results)
     if not near.empty or not channel.empty:
         doc.heading("How the interface is measured")
@@ -890,7 +905,8 @@ def _interface_sections(doc: Document, results: list[RunResult], read: dict, ver
             frames = _sph_frames(runs["sph"]) if "sph" in runs and _ok(runs["sph"]) else {}
             cap = caption(list(runs.values()), version)
             doc.figure(ir.near_field_figure(scene, runs, rows, frames), f"near_field_{tier}_{name}",
-                       f"{name}, {tier}: reservoir and tail water at the study's snapshot times. {cap}", cap)
+                       f"{name}, {tier}: reservoir and tail water at the study's snapshot times"
+                       f"{named_in_source(scene.source)}. {cap}", cap)
         doc.table(near, "near_field", "Section-4 measurements. " + caption(_flat(results, near.scene), version))
     if not channel.empty:
         doc.heading("Long channel, later stage (the study's section 5)")

@@ -11,9 +11,11 @@ from comparisons.campaign import load_campaign
 from comparisons.contract import RunRecord, code_version
 from comparisons.interface_report import STUDY_C
 from comparisons.adapters.swe import solution
-from comparisons.paper_report import (MEASURES, NOT_MEASURABLE, NOT_RUN_HERE, Ours, bore_oscillation, failure_rows,
-                                       numbers, study_rows, verdict)
-from comparisons.report import STUDY_TABLE1, cost_rows, write_report
+from comparisons.paper_report import (MEASURES, NOT_MEASURABLE, NOT_RUN_HERE, STUDY_FIGURE_SECTIONS, Ours,
+                                       bore_oscillation, failure_rows, figure_index_rows, figures_named,
+                                       named_in_source, numbers, study_rows, verdict)
+from comparisons.report import STUDY_TABLE1, Document, cost_rows, write_report
+from comparisons.scene import load_scene
 from comparisons.results import RunResult, load_results
 
 ROOT = Path(__file__).parents[1]
@@ -201,6 +203,66 @@ def test_report_writes_the_section_and_its_csv(tmp_path):
     assert "## The study against here" in md
     table = pd.read_csv(index.parent / "study_against_here.csv")
     assert list(table.id) == list(numbers().id) and table.verdict.notna().all()
+
+
+def test_the_report_indexes_its_snapshot_figures_by_the_studys_figures_before_drawing_them(tmp_path):
+    """The dry and shallow wet beds through SWE alone (instant): their free-surface figures name the study's
+    Figures 1 and 2, the index lists those two files (written) ahead of the figures, and names Figure 3 and the
+    sections 4-5 figures as standing for nothing here."""
+    from comparisons.execution import validate
+    from test_campaign import write_campaign
+    path = write_campaign(tmp_path, 'scenes = ["sec3_dry_bed.toml", "sec3_wet_bed_h1_1.0.toml"]\n'
+                          'solvers = ["swe"]\n[tiers.a]\n')
+    validate(load_campaign(path), tmp_path / "runs", tmp_path / "store", progress=False)
+    index = write_report(load_campaign(path), tmp_path / "store", tmp_path / "reports")
+    md = (index.parent / "index.md").read_text()
+    assert md.index("## The study's figures, figure by figure") < md.index("## Free surface")
+    figures = pd.read_csv(index.parent / "study_figures.csv")
+    assert list(figures.study) == ["Figure 1", "Figure 2"]
+    assert list(figures.ours) == ["surface_a_sec3_dry_bed.png", "surface_a_sec3_wet_bed_h1_1.0.png"]
+    assert all((index.parent / f).exists() and f"({f})" in md for f in figures.ours)
+    assert f"no figure here names: {', '.join(map(str, range(3, 18)))}." in md
+
+
+def test_captions_name_the_studys_figures_as_numbers_ranges_and_lists():
+    assert figures_named("a (the study's Figures 12 and 14). Scene x") == ("Figures 12 and 14", [12, 14])
+    assert figures_named("b (the study's Figures 5-7). Scene x") == ("Figures 5-7", [5, 6, 7])
+    assert figures_named("c (the study's Figure 1). Scene scenes/sec3_dry_bed.toml") == ("Figure 1", [1])
+    assert figures_named("d: free surface. Scene x (Figure 2)") == ("", [])
+    assert named_in_source("Martin & Moyce (1952), Phil. Trans. R. Soc. A 244, Fig. 3: column") == ""
+
+
+def test_each_study_scene_names_figures_of_its_own_section_and_section_3_one_figure_per_case():
+    """The scenes' sources name the study's figures their snapshots reproduce: sec3's three cases Figures 1, 2, 3
+    (one each), sec4 and sec5 figures inside their sections' ranges (jian2015.md: 4-7, 8-17)."""
+    named = {}
+    for path in sorted((ROOT / "scenes").glob("sec[345]_*.toml")):
+        scene = load_scene(path)
+        words, numbers_ = figures_named("the study's" + named_in_source(scene.source).removeprefix(" (the study's"))
+        assert numbers_ and set(numbers_) <= set(STUDY_FIGURE_SECTIONS[int(scene.name[3])]), scene.name
+        named[scene.name] = numbers_
+    assert sorted(n for name, ns in named.items() if name.startswith("sec3_") for n in ns) == [1, 2, 3]
+
+
+def test_the_figure_index_groups_our_figures_by_the_studys_and_names_those_no_figure_stands_for(tmp_path):
+    doc = Document(tmp_path, "t")
+    doc.heading("early")
+    at = len(doc.blocks)
+    doc.heading("figures")
+    doc.blocks += [("figure", "surface_study_sec3_dry_bed", "sec3_dry_bed, study: free surface (the study's Figure 1)"
+                    ". Scene x"),
+                   ("figure", "surface_sec3_study_sec3_dry_bed", "sec3_dry_bed, sec3_study: free surface (the study's "
+                    "Figure 1). Scene x"),
+                   ("figure", "front_study_sec3_dry_bed", "sec3_dry_bed, study: front position. Scene x"),
+                   ("figure", "interfaces_final", "Final interfaces (the study's Figures 15 and 17), the finest")]
+    rows, unnamed = figure_index_rows(doc.blocks)
+    assert list(rows.study) == ["Figure 1", "Figures 15 and 17"] and list(rows.section) == [3, 5]
+    assert list(rows.figures_here) == [2, 1] and rows.shows_here[0] == "free surface"
+    assert unnamed == [n for n in range(2, 18) if n not in (15, 17)]
+    start = len(doc.blocks)
+    doc.heading("index")
+    doc.move_back(start, at)
+    assert [b[2] for b in doc.blocks if b[0] == "h"] == ["early", "index", "figures"]
 
 
 @pytest.mark.parametrize("amplitude, seen", [(0.0, False), (0.1, True)])
