@@ -238,7 +238,7 @@ def test_each_study_scene_names_figures_of_its_own_section_and_section_3_one_fig
     named = {}
     for path in sorted((ROOT / "scenes").glob("sec[345]_*.toml")):
         scene = load_scene(path)
-        words, numbers_ = figures_named("the study's" + named_in_source(scene.source).removeprefix(" (the study's"))
+        _, numbers_ = figures_named(named_in_source(scene.source))
         assert numbers_ and set(numbers_) <= set(STUDY_FIGURE_SECTIONS[int(scene.name[3])]), scene.name
         named[scene.name] = numbers_
     assert sorted(n for name, ns in named.items() if name.startswith("sec3_") for n in ns) == [1, 2, 3]
