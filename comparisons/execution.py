@@ -41,7 +41,7 @@ from comparisons.campaign import Campaign, Run
 from comparisons.contract import OutputError, RunRecord, code_version, read_run, record_digest, write_run
 from comparisons.effects import scene_effects
 from comparisons.parking import discard, park, parked_state, unpark
-from comparisons.runs import run_scene
+from comparisons.runs import ResumeError, run_scene
 from comparisons.store import (RECORD, StoreError, accepted_versions, current_record, fallback_waits, headline,
                                put, stopped_by_machine)
 
@@ -331,9 +331,21 @@ def _stopped(folder: Path) -> bool:
 
 
 def can_resume(run: Run, folder: Path) -> bool:
-    """Whether the runs folder holds a run of this scene stopped from outside that its solver can continue."""
+    """Whether the runs folder holds a run of this scene stopped from outside that its solver can continue.
+    ResumeError when it holds a state its solver could continue but no record that can be read (run.json edited,
+    corrupt or removed): a fresh start, or the parked state unpacked over it, would overwrite that state."""
     adapter = REGISTRY[run.solver]
-    return adapter.resumable and _stopped(folder) and not adapter.cannot_resume(run.scene, folder)
+    if not adapter.resumable or not folder.is_dir():
+        return False
+    try:
+        record, _ = read_run(folder)
+    except OutputError as exc:
+        if adapter.cannot_resume(run.scene, folder):
+            return False
+        raise ResumeError(f"{exc}; yet {folder} holds a state {adapter.label} could continue from, which a fresh "
+                          "start would overwrite: restore its run.json, or move the folder away to start afresh; "
+                          "the folder is left as it was") from None
+    return stopped_by_machine(record) and not adapter.cannot_resume(run.scene, folder)
 
 
 def store_run(run: Run, folder: Path, entry: Path) -> str:
@@ -645,6 +657,8 @@ def _run_round(campaign: Campaign, todo: list[Run], out: Path, store: Path, jobs
     if not todo:
         return
     started = time.monotonic()
+    for run in todo:  # before any run starts: ResumeError for a state whose record is refused (can_resume)
+        can_resume(run, run.folder(out))
     model = CostModel.fitted(store, calibration_seconds()).scaled(campaign, store)
     threads = worker_threads(jobs)
     left = {r.label: left_share(r, out, store) for r in todo}

@@ -99,6 +99,25 @@ def test_a_parked_vof_run_resumes_elsewhere_to_the_tables_of_a_resume_where_it_s
     np.testing.assert_allclose(b["profiles"]["eta"], ref["profiles"]["eta"], atol=1e-6)
 
 
+
+def test_a_resumable_state_whose_record_was_edited_is_refused_not_overwritten(wet, tmp_path, capsys):
+    """A stopped VOF run whose run.json was edited by hand (its digest no longer matches) would be read as no run:
+    validate would start afresh over the case and park would pass it by. Both refuse, exit 2 and name the file;
+    run.json and the case's last write stay as they were."""
+    campaign, run, root = wet
+    out, store = tmp_path / "runs", tmp_path / "store"
+    stopped = run.folder(out)
+    _stopped_at(run, run.folder(root / "whole"), stopped)
+    record = json.loads((stopped / "run.json").read_text())
+    (stopped / "run.json").write_text(json.dumps({**record, "reason": "did not finish: edited by hand"}))
+    edited = (stopped / "run.json").read_bytes()
+    for command in ("validate", "park"):
+        assert main([command, str(campaign.path), "--out", str(out), "--store", str(store)]) == 2
+        said = capsys.readouterr().err
+        assert f"{stopped / 'run.json'}: its content differs from its digest" in said and "move the folder" in said
+        assert (stopped / "run.json").read_bytes() == edited and (stopped / "case" / f"{STOP:g}").is_dir()
+    assert not run.folder(store).exists()
+
 def test_a_decomposed_vof_run_parks_as_one_rank_and_resumes_to_the_tables_of_the_serial_resume(wet, tmp_path):
     """The same stopped run decomposed over 2 ranks (real decomposePar of its writes; the case folder then holds
     only the time 0, as a decomposed run's does until it ends) parks as the run on one rank: the archive holds the
