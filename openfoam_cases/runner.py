@@ -54,6 +54,7 @@ _ALPHA_CO = re.compile(r"^Interface Courant Number mean: (\S+) max: (\S+)")
 _ALPHA = re.compile(r"Min\(alpha\.water\) = (\S+)\s+Max\(alpha\.water\) = (\S+)")
 _NAN = re.compile(r"\bnan\b", re.I)
 _MPI_SIGNAL = re.compile(r"exited on signal (\d+)")
+_MPI_REPORT = re.compile(r"^\s*(?:mpirun|ORTE|MPI_ABORT|Primary job)\b", re.M)  # mpirun's lines: a rank failed
 PROGRESS = "progress.json"  # in the case folder (module docstring)
 WRITE_POLL_S = 0.5  # how often a running segment is looked at for new time folders
 RESTART_FIELDS = ("alpha.water", "U", "p_rgh", "phi")  # what interFoam reads at a restart (and the tracers)
@@ -150,12 +151,15 @@ class _SolverLog:
             r.build = m.group(1).strip()
 
 
-def _log_reason(log: Path, rc: int, tool: str, sim_time: float | None) -> str:
-    """Why a tool ended with exit status rc (negative: killed by that signal), from the end of its log."""
-    text = log.read_text(errors="replace") if log.exists() else ""
+def _log_reason(log: Path, rc: int, tool: str, sim_time: float | None, since: int = 0,
+                mpi: bool = False) -> str:
+    """Why a tool ended with exit status rc (negative: killed by that signal), from what this call wrote to its log
+    (from byte `since`). Under mpirun (`mpi`), status 1 with nothing from mpirun is mpirun itself stopped by a
+    signal (it passes it on to the ranks and reports nothing); a rank that fails on its own makes mpirun say so."""
+    text = log.read_bytes()[since:].decode(errors="replace") if log.exists() else ""
     at = f" at t = {sim_time:.6g} s" if sim_time is not None else ""
-    mpi = _MPI_SIGNAL.search(text)
-    signum = -rc if rc < 0 else int(mpi.group(1)) if mpi else None
+    noticed = _MPI_SIGNAL.search(text)
+    signum = -rc if rc < 0 else int(noticed.group(1)) if noticed else None
     if signum == signal.SIGFPE or "sigFpe::sigHandler" in text:
         return f"{tool}: floating point exception{at} (the solution diverged); see {log}"
     fatal = re.search(r"--> FOAM FATAL (?:IO )?ERROR:?\s*\n(.*?)(?:\n\s*\n|\Z)", text, re.S)
@@ -168,6 +172,8 @@ def _log_reason(log: Path, rc: int, tool: str, sim_time: float | None) -> str:
         except ValueError:
             name = f"signal {signum}"
         return f"{tool} was killed by {name}{at}; see {log}"
+    if mpi and rc == 1 and not _MPI_REPORT.search(text):
+        return f"{tool} was killed by a signal to mpirun{at} (status 1, nothing from mpirun in the log); see {log}"
     return f"{tool} exited with status {rc}{at}; see {log}"
 
 
@@ -232,7 +238,8 @@ def _execute(args: list[str], folder: Path, log: Path, env: dict, *, stall_s: fl
     if pending and on_line:
         on_line(pending)
     if rc != 0:
-        raise _Failure(_log_reason(log, rc, tool, sim_time() if sim_time else None))
+        raise _Failure(_log_reason(log, rc, tool, sim_time() if sim_time else None, start,
+                                   Path(args[0]).name == "mpirun"))
 
 
 def case_digest(case: DamBreakCase) -> str:

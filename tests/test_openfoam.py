@@ -321,8 +321,8 @@ def test_missing_openfoam_is_a_clear_error(tmp_path, monkeypatch):
     assert record.status == "failed" and "interFoam not found" in record.reason
 
 
-def _solver_pid(folder: Path) -> int | None:
-    """The pid of the interFoam process running on `folder` (its command line names the case)."""
+def _solver_pid(folder: Path, tool: bytes = b"interFoam") -> int | None:
+    """The pid of the interFoam (or `tool`: mpirun) process running on `folder` (its command line names the case)."""
     for proc in Path("/proc").iterdir():
         if not proc.name.isdigit():
             continue
@@ -330,34 +330,55 @@ def _solver_pid(folder: Path) -> int | None:
             cmd = (proc / "cmdline").read_bytes().split(b"\0")
         except OSError:
             continue
-        if cmd and cmd[0].endswith(b"interFoam") and str(folder).encode() in cmd:
+        if cmd and cmd[0].endswith(tool) and str(folder).encode() in cmd:
             return int(proc.name)
     return None
 
 
-@foam
-def test_a_killed_solver_ends_the_run_as_failed(tmp_path):
-    folder = tmp_path / "case"
+def _killed_after_20_steps(folder: Path, ranks: int, tool: bytes, sig: int):
+    """Run a 3 s case in `folder` on `ranks`, send `sig` to its `tool` process (interFoam or mpirun) once the log
+    holds 20 steps, and return the run's result."""
     box = {}
     worker = threading.Thread(target=lambda: box.setdefault("r", run_case(small_case(end_time=3.0), folder,
-                                                                          progress=False)))
+                                                                          ranks=ranks, progress=False)))
     worker.start()
-    deadline = time.monotonic() + 60
-    killed = False
+    deadline, killed = time.monotonic() + 60, False
     while time.monotonic() < deadline and worker.is_alive():
         log = folder / "log.interFoam"
-        pid = _solver_pid(folder)
+        pid = _solver_pid(folder, tool)
         if pid and log.exists() and log.read_text(errors="replace").count("\nTime = ") >= 20:
-            os.kill(pid, signal.SIGKILL)
+            os.kill(pid, sig)
             killed = True
             break
         time.sleep(0.05)
     worker.join(timeout=60)
     assert killed and not worker.is_alive()
-    result = box["r"]
+    return box["r"]
+
+
+@foam
+def test_a_killed_solver_ends_the_run_as_failed(tmp_path):
+    result = _killed_after_20_steps(tmp_path / "case", 1, b"interFoam", signal.SIGKILL)
     assert result.status == "failed"
     assert "interFoam was killed by SIGKILL at t = " in result.reason
     assert 0 < result.sim_time < 3.0
+
+
+@foam
+def test_a_signal_to_mpirun_is_recorded_as_a_kill_that_a_campaign_resumes(tmp_path):
+    """mpirun passes a SIGTERM sent to it on to the ranks and exits with status 1, writing nothing: recorded as a
+    kill (store.MACHINE_STOPS, so a campaign resumes it), not as the solver's own failure."""
+    from comparisons.store import MACHINE_STOPS
+    result = _killed_after_20_steps(tmp_path / "case", 2, b"mpirun", signal.SIGTERM)
+    assert result.status == "failed" and "interFoam was killed by a signal to mpirun at t = " in result.reason
+    assert any(mark in result.reason for mark in MACHINE_STOPS) and 0 < result.sim_time < 3.0
+    assert _solver_pid(tmp_path / "case") is None  # its ranks went with it
+    # a rank that fails on its own, under the real mpirun, stays the tool's own failure (mpirun says so)
+    from openfoam_cases.runner import _execute, _Failure, find_tool, foam_environment
+    env = foam_environment()
+    mpirun = [find_tool("mpirun", env), "-np", "2", "--oversubscribe"] + ["--allow-run-as-root"] * (os.geteuid() == 0)
+    with pytest.raises(_Failure, match="^false exited with status 1; see "):
+        _execute(mpirun + ["false"], tmp_path, tmp_path / "log.false", env, stall_s=30, deadline=time.monotonic() + 30)
 
 
 def _killed_in_second_segment(case, folder: Path, ranks: int) -> None:
