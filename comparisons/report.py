@@ -530,8 +530,8 @@ def cost_rows(results: list[RunResult]) -> pd.DataFrame:
     """What the campaign's stored runs cost, per solver and in all, from their records: runs with an entry (a
     failed run is a result and cost its time too), CPU and wall hours summed over every sitting a run was built
     over (`resumed_at` in its notes), the longest run, the runs built over more than one sitting, and the
-    machines; `sittings` is how many budgeted calls of SITTING_MIN the wall hours are on 2 cores, runs pinned one
-    per core (`execution.sittings_text`)."""
+    machines; `sittings` is how many budgeted calls of SITTING_MIN the wall hours are on 2 cores, each run holding
+    the cores it used (its record's threads or MPI ranks, at most 2; `execution.sittings_text`)."""
     from comparisons.execution import SITTING_MIN, sittings_text
     made = [r for r in results if r.record is not None and not r.stale and r.status in ("ok", "failed")]
     rows = []
@@ -547,7 +547,8 @@ def cost_rows(results: list[RunResult]) -> pd.DataFrame:
             "longest": max(mine, key=lambda r: r.record.wall_s).run.label,
             "over_sittings": sum(bool(r.record.notes.get("resumed_at")) for r in mine),
             "machines": "; ".join(sorted({r.record.machine.get("cpu", UNKNOWN_CPU) for r in mine})),
-            "sittings": sittings_text(wall, 2, SITTING_MIN)})
+            "sittings": sittings_text(wall, 2, SITTING_MIN,
+                                      held=[min(max(int(r.record.machine.get("threads", 1)), 1), 2) for r in mine])})
     return pd.DataFrame(rows)
 
 
@@ -617,7 +618,8 @@ def write_report(campaign: Campaign, store: str | Path = "results", reports: str
         doc.text("The CPU and wall hours of every current stored run, summed from the records over all the sittings "
                  "each was built over (`over_sittings`: runs resumed from a checkpoint or a parked state at least "
                  "once), on the machines named; `sittings` is the least number of budgeted calls these wall hours "
-                 "fill with two runs at a time, one per core (the runs of a sitting shared their machine with "
+                 "fill on 2 cores, each run holding the cores it used, its threads or MPI ranks (the runs of a "
+                 "sitting shared their machine with "
                  "tests and other runs, so their wall time is an upper bound). Runs not made yet are not counted: "
                  f"`dambreak status {campaign.name}` estimates them.")
         doc.table(cost, "cost", "Measured cost of the stored runs (comparisons.report.cost_rows); each run's "

@@ -99,22 +99,24 @@ def _result(tier: str, scene: str, solver: str, status: str = "ok", cpu_s: float
 
 
 def test_the_campaign_cost_sums_every_sitting_of_each_stored_run_and_counts_the_longest_alone():
-    """A VOF run of 3 h wall built over two sittings and two SPH runs of 1 h (one failed: it cost its hour too)
-    are 5 h of wall time: one sitting of 150 min on 2 cores by the sum, but the 3 h run alone needs two. A run
-    with no entry costs nothing here (status estimates it)."""
+    """A VOF run of 3 h wall built over two sittings and two SPH runs of 1.5 h on 2 threads (one failed: it cost its
+    time too) are 6 h of wall time and 9 core-hours: two sittings of 150 min on 2 cores, as the 3 h run alone
+    needs; the SPH runs held both cores for 3 h: two sittings, not the one their wall hours over 2 cores would
+    give. A run with no entry costs nothing here (status estimates it)."""
     vof = _result("study", "sec3_dry_bed", "openfoam", cpu_s=2.5 * 3600)
     vof.record.wall_s, vof.record.notes = 3 * 3600, {"resumed_at": [4.9]}
     sph = [_result("study", name, "sph", status=status, cpu_s=1800) for name, status in
            (("sec3_wet_bed_h1_1.0", "ok"), ("sec3_dry_bed", "failed"))]
     for r in sph:
-        r.record.wall_s = 3600
+        r.record.wall_s, r.record.machine["threads"] = 1.5 * 3600, 2
     [missing] = [r for r in load_campaign("paper").runs if r.label == "study/sec3_wet_bed_h1_4.5/openfoam"]
     rows = cost_rows([vof, *sph, RunResult(missing, Path("no such folder"), None, {})]).set_index("solver")
     assert rows.loc["all", ["runs", "failed", "over_sittings"]].tolist() == [3, 1, 1]
-    assert rows.loc["all", "cpu_h"] == pytest.approx(3.5) and rows.loc["all", "wall_h"] == pytest.approx(5.0)
-    assert rows.loc["sph", "wall_h"] == pytest.approx(2.0) and rows.loc["openfoam", "longest_wall_h"] == 3.0
+    assert rows.loc["all", "cpu_h"] == pytest.approx(3.5) and rows.loc["all", "wall_h"] == pytest.approx(6.0)
+    assert rows.loc["sph", "wall_h"] == pytest.approx(3.0) and rows.loc["openfoam", "longest_wall_h"] == 3.0
     assert rows.loc["all", "sittings"] == "at least 2 sittings of 150 min on 2 cores"
-    assert rows.loc["sph", "sittings"] == "at least 1 sitting of 150 min on 2 cores"
+    assert rows.loc["sph", "sittings"] == "at least 2 sittings of 150 min on 2 cores"
+    assert rows.loc["openfoam", "sittings"] == "at least 2 sittings of 150 min on 2 cores"
 
 
 @pytest.mark.parametrize("factor, expected", [(1.5, "reproduced (within a factor 3)"),

@@ -116,6 +116,9 @@ def test_the_sittings_a_campaign_needs_count_its_work_over_the_cores_and_its_lon
     assert sittings_text([60.0], 1, 90) == "at least 1 sitting of 90 min on 1 core"
     # the same 6 h run on both of 2 cores (validate --jobs 1: VOF on 2 ranks) fills 2 sittings, not 3
     assert sittings_text([6 * 3600.0], 2, 150, per_run=2) == "at least 2 sittings of 150 min on 2 cores, 2 per run"
+    # measured wall hours of runs that each held both cores (2 threads or ranks) count twice over the cores
+    assert sittings_text([2 * 3600.0] * 3, 2, 150, held=[2, 2, 2]) == "at least 3 sittings of 150 min on 2 cores"
+    assert sittings_text([2 * 3600.0] * 3, 2, 150) == "at least 2 sittings of 150 min on 2 cores"
 
 
 def test_a_budget_without_its_unit_is_refused_naming_the_value(tmp_path, capsys):
