@@ -417,11 +417,11 @@ SITTING_MIN = 150.0  # minutes: one budgeted call, a session's working span on t
 def sittings_text(seconds: list[float], cores: int, sitting_min: float, per_run: int = 1,
                   held: list[int] | None = None) -> str:
     """How many budgeted calls of `sitting_min` runs of these `seconds` each (expected CPU seconds, or measured wall
-    seconds with `held`, the cores each run held: its threads or ranks) need at least: the work (seconds times
-    the cores held, default one) spread over the cores, and no fewer than the longest run takes on the `per_run`
-    cores each run gets (cores // jobs: Numba threads or MPI ranks; a run resumes across calls)."""
+    seconds with `held`, the cores each run held: its threads or ranks, 1 to `cores`) need at least: the work
+    (seconds times the cores held, default one) spread over the cores, and no fewer than the longest run takes on
+    the `per_run` cores each run gets (cores // jobs: Numba threads or MPI ranks; a run resumes across calls)."""
     sitting_s = sitting_min * 60
-    work = sum(s * h for s, h in zip(seconds, held or [1] * len(seconds)))
+    work = sum(s * min(max(h, 1), cores) for s, h in zip(seconds, held or [1] * len(seconds)))
     n = max(math.ceil(work / (cores * sitting_s)), math.ceil(max(seconds) / (per_run * sitting_s)), 1)
     return (f"at least {n} sitting{'s' if n > 1 else ''} of {sitting_min:g} min on {cores} core{'s' if cores > 1 else ''}"
             + (f", {per_run} per run" if per_run > 1 else ""))

@@ -531,7 +531,7 @@ def cost_rows(results: list[RunResult]) -> pd.DataFrame:
     failed run is a result and cost its time too), CPU and wall hours summed over every sitting a run was built
     over (`resumed_at` in its notes), the longest run, the runs built over more than one sitting, and the
     machines; `sittings` is how many budgeted calls of SITTING_MIN the wall hours are on 2 cores, each run holding
-    the cores it used (its record's threads or MPI ranks, at most 2; `execution.sittings_text`)."""
+    the cores it used (its record's threads or MPI ranks; `execution.sittings_text`)."""
     from comparisons.execution import SITTING_MIN, sittings_text
     made = [r for r in results if r.record is not None and not r.stale and r.status in ("ok", "failed")]
     rows = []
@@ -547,8 +547,7 @@ def cost_rows(results: list[RunResult]) -> pd.DataFrame:
             "longest": max(mine, key=lambda r: r.record.wall_s).run.label,
             "over_sittings": sum(bool(r.record.notes.get("resumed_at")) for r in mine),
             "machines": "; ".join(sorted({r.record.machine.get("cpu", UNKNOWN_CPU) for r in mine})),
-            "sittings": sittings_text(wall, 2, SITTING_MIN,
-                                      held=[min(max(int(r.record.machine.get("threads", 1)), 1), 2) for r in mine])})
+            "sittings": sittings_text(wall, 2, SITTING_MIN, held=[r.record.machine.get("threads", 1) for r in mine])})
     return pd.DataFrame(rows)
 
 

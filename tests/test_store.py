@@ -119,6 +119,7 @@ def test_the_sittings_a_campaign_needs_count_its_work_over_the_cores_and_its_lon
     # measured wall hours of runs that each held both cores (2 threads or ranks) count twice over the cores
     assert sittings_text([2 * 3600.0] * 3, 2, 150, held=[2, 2, 2]) == "at least 3 sittings of 150 min on 2 cores"
     assert sittings_text([2 * 3600.0] * 3, 2, 150) == "at least 2 sittings of 150 min on 2 cores"
+    assert sittings_text([2 * 3600.0] * 3, 2, 150, held=[4, 4, 4]) == "at least 3 sittings of 150 min on 2 cores"
 
 
 def test_a_budget_without_its_unit_is_refused_naming_the_value(tmp_path, capsys):
